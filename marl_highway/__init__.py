@@ -1,0 +1,37 @@
+"""marl-highway: a PettingZoo multi-agent highway of connected vehicles.
+
+>>> import marl_highway
+>>> env = marl_highway.parallel_env("paper-n5")       # ParallelEnv, every vehicle an agent
+>>> aec = marl_highway.env("paper-n5")                # the AEC form
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+from pettingzoo.utils import wrappers
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from .env import HighwayEnv
+
+try:
+    __version__ = version("marl-highway")
+except PackageNotFoundError:  # running from a source tree that was not installed
+    __version__ = "0+unknown"
+
+raw_env = HighwayEnv
+
+
+def parallel_env(scenario: Any = "paper-n5", render_mode: str | None = None, **overrides: Any) -> HighwayEnv:
+    """The PettingZoo ``ParallelEnv`` of a scenario (name, TOML path or Scenario) with overrides."""
+    return HighwayEnv(scenario, render_mode=render_mode, **overrides)
+
+
+def env(scenario: Any = "paper-n5", render_mode: str | None = None, **overrides: Any):
+    """The AEC form: ``parallel_to_aec`` with PettingZoo's usual bound and order checks."""
+    aec = parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))
+    return wrappers.OrderEnforcingWrapper(wrappers.AssertOutOfBoundsWrapper(aec))
+
+
+__all__ = ["HighwayEnv", "__version__", "env", "parallel_env", "raw_env"]

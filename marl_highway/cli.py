@@ -1,0 +1,96 @@
+"""The ``marl-highway`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+import scenarios
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    width = max(len(n) for n in scenarios.names())
+    for name in scenarios.names():
+        sc = scenarios.load(name)
+        print(f"{name:<{width}}  {sc.n_vehicles:>6} vehicles  {sc.road.lanes} lanes  {sc.description}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from . import parallel_env
+    from .runner import run_episode
+
+    overrides = _parse_sets(args.set)
+    overrides.setdefault("episode.max_steps", args.steps)
+    env = parallel_env(args.scenario, **overrides)
+    scripted_egos = {}  # every vehicle, egos included, drives by the scripted policy
+    env.reset(seed=args.seed)  # loads the compiled kernels outside the timed run
+    t0 = time.perf_counter()
+    summary = run_episode(env, scripted_egos, seed=args.seed)
+    wall = time.perf_counter() - t0
+    egos = [a for a in env.possible_agents if a.startswith("ego_")]
+    dist = np.array([summary.distance_m[a] for a in env.possible_agents])
+    print(f"scenario {env.scenario.name}: {len(env.possible_agents)} vehicles, seed {args.seed}, "
+          f"{summary.steps} steps ({summary.steps * env.scenario.dt_s:g} s simulated)")
+    for a in egos:
+        print(f"  {a}: distance {summary.distance_m[a]:.1f} m, collisions {summary.collisions[a]}, "
+              f"return {summary.returns[a]:.1f}")
+    print(f"  all vehicles: mean distance {dist.mean():.1f} m, collisions {sum(summary.collisions.values())}")
+    print(f"  {summary.steps / wall:,.0f} env steps/s, {summary.steps * dist.size / wall:,.0f} vehicle-steps/s "
+          f"(wall {wall:.3f} s)")
+    return 0
+
+
+def _parse_sets(pairs: list[str]) -> dict[str, object]:
+    """``section.field=value`` pairs; values are read as TOML scalars (numbers, strings, booleans)."""
+    import tomllib
+
+    out: dict[str, object] = {}
+    for pair in pairs or []:
+        key, eq, raw = pair.partition("=")
+        if not eq or "." not in key:
+            raise SystemExit(f"--set {pair!r}: expected section.field=value, e.g. traffic.n_per_lane=10")
+        try:
+            out[key] = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key] = raw  # a bare word: a string
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="marl-highway", description="A PettingZoo multi-agent highway of connected vehicles.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("scenarios", help="list the built-in scenarios",
+                       description="List the built-in scenarios with their size and description.")
+    p.set_defaults(func=_cmd_scenarios)
+
+    p = sub.add_parser("run", help="drive every vehicle with the scripted policy and print a summary",
+                       description="Run one episode with every vehicle (egos included) driven by the "
+                                   "scripted random-speed policy; print distance, collisions and speed.")
+    p.add_argument("--scenario", default="paper-n5", help="built-in name or TOML path (default: paper-n5)")
+    p.add_argument("--steps", type=int, default=1000, help="step limit (default: 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
+                   help="override a scenario field, e.g. --set traffic.n_per_lane=10 (repeatable)")
+    p.set_defaults(func=_cmd_run)
+
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as err:  # bad input: a clear message, no traceback
+        print(f"marl-highway {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,230 @@
+"""
+# marl_highway_v0: the two-lane highway overtaking task of Liu et al. as a PettingZoo ParallelEnv
+
+| | |
+|---|---|
+| Agents | `ego_0` .. `ego_{k-1}` (the learners), then `veh_0` .. `veh_{nL-1}` (traffic, lane by lane) |
+| Actions | `Discrete(3L)`, Table I order: `3 (lane - 1) + {0 accelerate, 1 decelerate, 2 maintain}` |
+| Observations | `paper`: `MultiDiscrete` D_1..D_2L, V_1..V_2L (eq. (1), (4), (5)); `kinematic`: float32 Box |
+| Reward | eq. (6) for every agent: `collision_reward` on collision, else `-w (v - v_max)^2` |
+| Termination | an ego that reaches `road.finish_m`, or collides (`episode.on_collision = "terminate"`) |
+| Truncation | every agent after `episode.max_steps` steps, and every remaining agent once all egos are done |
+| Version | v0: initial release |
+
+A lane action names the lane to drive in; a vehicle moves one lane per step towards it
+(on two lanes, a direct switch). Vehicles that are done leave the road. Observations are
+built from each agent's view of the others (`observations.truth_slots`: ground truth);
+collisions and rewards always use the truth.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+import scenarios
+from scenarios import Scenario
+
+from . import render as rendering
+from .observations import ObservationModel
+from .rewards import outcomes
+from .world import OFF_ROAD, World
+
+MAINTAIN = 2
+
+
+class HighwayEnv(ParallelEnv):
+    """The highway as a PettingZoo ``ParallelEnv``; see the module docstring (env card)."""
+
+    metadata = {"name": "marl_highway_v0", "render_modes": ["human", "rgb_array"],
+                "is_parallelizable": True, "render_fps": 4}
+
+    def __init__(self, scenario: str | Scenario = "paper-n5", render_mode: str | None = None,
+                 **overrides: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r}: allowed values are "
+                             f"{', '.join(self.metadata['render_modes'])} or None")
+        self.scenario = scenarios.load(scenario, **overrides)
+        self.render_mode = render_mode
+        sc = self.scenario
+        n_traffic = sc.traffic.n_per_lane * sc.road.lanes
+        self.possible_agents = ([f"ego_{k}" for k in range(sc.ego.count)]
+                                + [f"veh_{k}" for k in range(n_traffic)])
+        self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        v_cap = max(sc.ego.v_max_mps, sc.traffic.speed_max_mps)
+        self.observation_model = ObservationModel(sc, v_cap)
+        # Spaces built once; each agent gets its own objects so seeding one samples independently.
+        self.observation_spaces = {a: _copy_space(self.observation_model.space) for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(3 * sc.road.lanes) for a in self.possible_agents}
+        self.n_actions = 3 * sc.road.lanes
+        self._terminate_on_collision = sc.episode.on_collision == "terminate"
+        self._normalised_reward = sc.reward.speed_units == "normalised"
+        self.world: World | None = None
+        self.agents: list[str] = []
+        self.np_random, _ = seeding.np_random(None)
+        self.steps = 0
+        self._live = np.zeros(0, dtype=np.int64)
+        self._viewer = None
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    # -- episode ---------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None or self.world is None:
+            self.np_random, _ = seeding.np_random(seed)
+        self.world = World.from_scenario(self.scenario, self.np_random)
+        if options and "initial_state" in options:
+            self._place(options["initial_state"])
+        self.agents = self.possible_agents[:]
+        self._live = np.arange(len(self.agents))
+        self.steps = 0
+        self.start_x_m = self.world.x_m.copy()
+        obs = self._observe(self._live)
+        infos = self._infos(self.agents, self._live, np.zeros(self._live.size, dtype=bool),
+                            self.world.lane[self._live])
+        return dict(zip(self.agents, obs)), infos
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended: call reset() first")
+        w, sc = self.world, self.scenario
+        agents, live = self.agents, self._live
+        act = np.full(w.n, MAINTAIN, dtype=np.int64)
+        act[live] = self._action_array(actions)
+        w.step(act)
+        self.steps += 1
+
+        n = live.size
+        r, terminated, collision = np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        egos_left = outcomes(live, w.is_ego, w.x_m, w.v_mps, w.v_max_mps, w.collision, sc.road.finish_m,
+                             self._terminate_on_collision, sc.reward.collision_reward,
+                             sc.reward.speed_weight, self._normalised_reward, r, terminated, collision)
+        lane = w.lane[live]
+        infos = self._infos(agents, live, collision, lane)
+        over = self.steps >= sc.episode.max_steps or egos_left == 0
+        truncated = ~terminated if over else np.zeros(n, dtype=bool)
+        # A finishing agent's last observation is what it saw on the road; the others
+        # are observed again once it has left, unless the episode is over anyway.
+        obs = dict(zip(agents, self._observe(live)))
+        if np.count_nonzero(terminated):
+            w.remove(live[terminated])
+            if not over:
+                keep = ~terminated
+                self.agents = [a for a, k in zip(agents, keep.tolist()) if k]
+                self._live = live[keep]
+                obs.update(zip(self.agents, self._observe(self._live)))
+        if over:
+            self.agents, self._live = [], live[:0]
+        out = (obs, dict(zip(agents, r.tolist())), dict(zip(agents, terminated.tolist())),
+               dict(zip(agents, truncated.tolist())), infos)
+        if self.render_mode == "human":
+            self.render()
+        return out
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
+        agents = self.agents
+        try:
+            values = [actions[a] for a in agents]
+        except KeyError as err:
+            raise ValueError(f"missing action for live agent {err.args[0]!r}") from None
+        if len(actions) != len(agents):
+            live = set(agents)
+            for a in actions:
+                if a not in live:
+                    state = "finished" if a in self.agent_index else "unknown"
+                    raise ValueError(f"action given for {state} agent {a!r}; live agents: "
+                                     f"{len(agents)} (e.g. {agents[:3]})")
+        arr = np.array(values)
+        # Negative integers wrap to huge unsigned ones: one max() checks both bounds.
+        if arr.dtype != np.int64 or arr.ndim != 1 or (arr.size and arr.view(np.uint64).max() >= self.n_actions):
+            for a, v in zip(agents, values):
+                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v < self.n_actions:
+                    raise ValueError(f"action for {a!r} = {v!r}: allowed values are integers "
+                                     f"0 .. {self.n_actions - 1} (Table I)")
+        return arr
+
+    def _observe(self, observers: np.ndarray) -> np.ndarray:
+        return self.observation_model.observe_truth(self.world, observers)
+
+    def _infos(self, agents: list[str], idx: np.ndarray, collision: np.ndarray,
+               lane: np.ndarray) -> dict[str, dict]:
+        """Per-agent x [m], v [m/s], lane (1-based) and collision; arrays aligned with ``agents``."""
+        w = self.world
+        return {a: {"x": x, "v": v, "lane": ln + 1, "collision": c}
+                for a, x, v, ln, c in zip(agents, w.x_m[idx].tolist(), w.v_mps[idx].tolist(),
+                                          lane.tolist(), collision.tolist())}
+
+    def _place(self, initial_state: dict[str, dict[str, float]]) -> None:
+        """Apply ``reset(options={"initial_state": {agent: {"x", "v", "lane"}}})``."""
+        w, sc = self.world, self.scenario
+        if not isinstance(initial_state, dict):
+            raise ValueError(f"options['initial_state'] = {initial_state!r}: expected "
+                             "{agent: {'x': .., 'v': .., 'lane': ..}}")
+        for agent, state in initial_state.items():
+            if agent not in self.agent_index:
+                raise ValueError(f"initial_state: unknown agent {agent!r}")
+            i = self.agent_index[agent]
+            unknown = set(state) - {"x", "v", "lane"}
+            if unknown:
+                raise ValueError(f"initial_state[{agent!r}]: unknown keys {sorted(unknown)}; "
+                                 "allowed keys are x, v, lane")
+            if "x" in state:
+                x = float(state["x"])
+                if not np.isfinite(x):
+                    raise ValueError(f"initial_state[{agent!r}]['x'] = {state['x']!r}: must be finite")
+                w.x_m[i] = x
+            if "v" in state:
+                v = float(state["v"])
+                if not 0.0 <= v <= w.v_max_mps[i]:
+                    raise ValueError(f"initial_state[{agent!r}]['v'] = {state['v']!r}: allowed range "
+                                     f"is [0, {w.v_max_mps[i]}] (its v_max)")
+                w.v_mps[i] = v
+            if "lane" in state:
+                lane = state["lane"]
+                if not (isinstance(lane, (int, np.integer)) and 1 <= lane <= sc.road.lanes):
+                    raise ValueError(f"initial_state[{agent!r}]['lane'] = {lane!r}: allowed values "
+                                     f"are 1 .. {sc.road.lanes}")
+                w.lane[i] = lane - 1
+        w.sort()
+        pairs = w.overlapping_pairs()
+        if len(pairs):
+            a, b = (self.possible_agents[j] for j in pairs[0])
+            raise ValueError(f"initial_state: {a!r} (x = {w.x_m[pairs[0][0]]:g} m) and {b!r} "
+                             f"(x = {w.x_m[pairs[0][1]]:g} m) overlap in lane {w.lane[pairs[0][0]] + 1}")
+
+    # -- rendering -------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self.world is None:
+            raise RuntimeError("render() called before reset()")
+        frame = rendering.frame(self.world, self.scenario)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._viewer = rendering.show(frame, self._viewer)
+        return None
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            rendering.close(self._viewer)
+            self._viewer = None
+
+    def state(self) -> np.ndarray:
+        """Global state: x, v and 1-based lane (0 off the road) of every vehicle."""
+        w = self.world
+        return np.stack([w.x_m, w.v_mps, np.where(w.lane == OFF_ROAD, 0, w.lane + 1)]).astype(np.float32).T
+
+
+def _copy_space(space: spaces.Space) -> spaces.Space:
+    if isinstance(space, spaces.MultiDiscrete):
+        return spaces.MultiDiscrete(space.nvec.copy())
+    return spaces.Box(space.low.copy(), space.high.copy(), dtype=space.dtype)

@@ -1,0 +1,85 @@
+"""The paper's surrounding vehicles: random predefined speeds, kept safely, in their lane."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from scenarios import Scenario
+
+from ..world import World
+from ..world.kinematics import displacement_m, speed_update, stopping_distance_m
+
+# Table I offsets within a lane's three actions.
+ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
+
+
+class RandomSpeedPolicy:
+    """Drives any set of vehicles at random target speeds, all in one call.
+
+    Speed profile: each vehicle starts at its initial speed as target; targets are
+    redrawn from U[speed_min, speed_max] by a Poisson process of rate
+    ``traffic.speed_change_hz``. A vehicle accelerates or decelerates (Table I) towards
+    its target, keeps its lane, and never runs into the vehicle ahead: it takes the
+    fastest of its wanted action or slower ones whose stopping point stays
+    ``min_gap_m`` behind the leader's stopping point if the leader brakes at once. That
+    invariant survives every step (braking keeps one's own stopping point, a leader
+    can only push its own forward), so scripted vehicles fall in behind slower ones and
+    every collision involves a vehicle that left the invariant: a learner.
+
+    The random draws per step do not depend on the traffic state, so a seed gives every
+    algorithm the same speed schedule.
+    """
+
+    def __init__(self, scenario: Scenario):
+        t = scenario.traffic
+        self.dt_s = scenario.dt_s
+        self.speed_min_mps, self.speed_max_mps = t.speed_min_mps, t.speed_max_mps
+        self.p_change = -np.expm1(-t.speed_change_hz * scenario.dt_s)
+        self.min_gap_m = t.min_gap_m
+        self.target_mps = np.zeros(0)
+        self.rng: np.random.Generator | None = None
+
+    def reset(self, world: World, vehicles: np.ndarray, rng: np.random.Generator) -> None:
+        """Start an episode: targets are the vehicles' initial speeds."""
+        self.rng = rng
+        self.target_mps = world.v_mps.copy()
+
+    def act(self, world: World, vehicles: np.ndarray) -> np.ndarray:
+        """Table I actions for ``vehicles`` (world indices)."""
+        if self.rng is None:
+            raise RuntimeError("RandomSpeedPolicy.act called before reset")
+        n = vehicles.size
+        redraw = self.rng.random(n) < self.p_change
+        drawn = self.rng.uniform(self.speed_min_mps, self.speed_max_mps, n)
+        self.target_mps[vehicles[redraw]] = drawn[redraw]
+        out = np.empty(n, dtype=np.int64)
+        _choose(vehicles, self.target_mps, world.x_m, world.v_mps, world.lane, world.length_m,
+                world.accel_mps2, world.v_max_mps, world.leader, world.dt_s, self.min_gap_m, out)
+        return out
+
+
+@njit(cache=True)
+def _stop_point(x, v, a_mps2, dt, v_max, sign):
+    """Where a vehicle stops if it takes ``sign`` (+1, 0, -1) now and then brakes fully."""
+    v_next = speed_update(v, sign * a_mps2, dt, v_max)
+    return x + displacement_m(v, v_next, dt) + stopping_distance_m(v_next, a_mps2, dt)
+
+
+@njit(cache=True)
+def _choose(vehicles, target, x, v, lane, length, accel, v_max, leader, dt, min_gap, out):
+    for r in range(vehicles.size):
+        i = vehicles[r]
+        a = accel[i]
+        diff = target[i] - v[i]
+        want = 1 if diff > 0.5 * a * dt else (-1 if diff < -0.5 * a * dt else 0)
+        j = leader[i]
+        room = np.inf
+        if j >= 0:  # the leader's stopping point if it brakes at once, less its length and a gap
+            room = x[j] + stopping_distance_m(v[j], accel[j], dt) - length[j] - min_gap
+        choice = DECELERATE
+        if want == 1 and _stop_point(x[i], v[i], a, dt, v_max[i], 1.0) <= room:
+            choice = ACCELERATE
+        elif want >= 0 and _stop_point(x[i], v[i], a, dt, v_max[i], 0.0) <= room:
+            choice = MAINTAIN
+        out[r] = 3 * max(lane[i], 0) + choice

@@ -1,0 +1,45 @@
+"""Initial positions and speeds: random but reproducible from the seed, never overlapping."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from scenarios import Scenario
+
+from .kinematics import stopping_distance_m
+
+
+def safe_gap_m(v_follow_mps: np.ndarray, v_lead_mps: np.ndarray, brake_mps2: float, dt_s: float,
+               lead_length_m: float, min_gap_m: float) -> np.ndarray:
+    """Front-to-front distance at which a follower can always stop behind its leader.
+
+    Both brake fully from now on: the follower's stopping point must stay ``min_gap_m``
+    behind the leader's tail, D(v_f) + length + min_gap <= gap + D(v_l).
+    """
+    stop_f = stopping_distance_m(v_follow_mps, brake_mps2, dt_s)
+    stop_l = stopping_distance_m(v_lead_mps, brake_mps2, dt_s)
+    return lead_length_m + min_gap_m + np.maximum(0.0, stop_f - stop_l)
+
+
+def place_traffic(scenario: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Positions, speeds and 0-based lanes of the 2n scripted vehicles, n per lane.
+
+    Speeds are U[speed_min, speed_max]. Each lane is built from the back: every vehicle
+    stands the safe gap plus U(0, gap_extra_max) ahead of the one behind it, so the
+    scripted traffic starts in a state from which it can never collide by itself.
+    """
+    t, lanes = scenario.traffic, scenario.road.lanes
+    v = rng.uniform(t.speed_min_mps, t.speed_max_mps, size=(lanes, t.n_per_lane))
+    extra = rng.uniform(0.0, t.gap_extra_max_m, size=(lanes, t.n_per_lane))
+    gaps = safe_gap_m(v[:, :-1], v[:, 1:], t.accel_mps2, scenario.dt_s, t.length_m, t.min_gap_m)
+    x = t.spawn_start_m + np.cumsum(extra, axis=1)
+    x[:, 1:] += np.cumsum(gaps, axis=1)
+    lane = np.repeat(np.arange(lanes), t.n_per_lane).reshape(lanes, t.n_per_lane)
+    return x.ravel(), v.ravel(), lane.ravel()
+
+
+def place_egos(scenario: Scenario) -> tuple[np.ndarray, ...]:
+    """Egos in the start lane, ``ego_k`` ``k * spacing_m`` behind ``ego_0``."""
+    e = scenario.ego
+    x = e.start_x_m - e.spacing_m * np.arange(e.count, dtype=np.float64)
+    return x, np.full(e.count, e.start_speed_mps), np.full(e.count, e.start_lane - 1)

@@ -1,0 +1,53 @@
+"""What is simulated: typed scenario configs and the built-in scenario files (TOML data)."""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .config import SECTIONS, Ego, Episode, Observation, Reward, Road, Scenario, Traffic, merge_overrides
+
+__all__ = ["SECTIONS", "Ego", "Episode", "Observation", "Reward", "Road", "Scenario", "Traffic",
+           "describe", "load", "names"]
+
+_DATA = resources.files(__package__) / "data"
+
+
+def names() -> list[str]:
+    """Names of the built-in scenarios, sorted."""
+    return sorted(p.name.removesuffix(".toml") for p in _DATA.iterdir() if p.name.endswith(".toml"))
+
+
+def _read(name_or_path: str | Path) -> dict[str, Any]:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" and path.is_file():
+        text = path.read_text(encoding="utf-8")
+    elif str(name_or_path) in names():
+        text = (_DATA / f"{name_or_path}.toml").read_text(encoding="utf-8")
+    else:
+        raise ValueError(f"scenario = {str(name_or_path)!r}: not a built-in scenario "
+                         f"({', '.join(names())}) nor an existing .toml file")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"scenario file {str(name_or_path)!r} is not valid TOML: {err}") from err
+    data.setdefault("name", path.stem if path.suffix == ".toml" else str(name_or_path))
+    return data
+
+
+def load(name_or_path: str | Path | Scenario = "paper-n5", **overrides: Any) -> Scenario:
+    """A validated Scenario from a built-in name or a TOML path, with overrides applied.
+
+    Overrides are ``section={field: value}`` or ``**{"section.field": value}``, e.g.
+    ``load("paper-n5", traffic={"n_per_lane": 10})``.
+    """
+    if isinstance(name_or_path, Scenario):
+        return name_or_path.with_overrides(**overrides)
+    return Scenario.from_dict(merge_overrides(_read(name_or_path), overrides))
+
+
+def describe(name: str) -> str:
+    """The one-line description of a built-in scenario."""
+    return load(name).description

@@ -1,0 +1,242 @@
+"""Typed, frozen scenario configuration: what is simulated, with units in every name.
+
+Every section is a frozen dataclass whose fields carry their allowed values in
+``metadata`` (``between(lo, hi)`` or ``one_of(...)``); one generic check in
+``_Section.__post_init__`` turns a wrong value into a ``ValueError`` that names the
+field, the value and what is allowed. TOML files map onto these classes one to one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+INF = math.inf
+
+
+def between(default: Any, lo: float, hi: float) -> Any:
+    """A numeric field with an inclusive allowed range."""
+    return field(default=default, metadata={"range": (lo, hi)})
+
+
+def one_of(default: str, *choices: str) -> Any:
+    """A string field with a fixed set of allowed values."""
+    return field(default=default, metadata={"choices": (default, *choices)})
+
+
+class _Section:
+    """Validates its fields from their type hints and metadata at construction."""
+
+    section: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            where = f"{self.section}.{f.name}" if self.section else f.name
+            kind = hints[f.name]
+            if kind is float and isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, f.name, float(value))
+                value = float(value)
+            if kind in (int, float, str, bool) and (
+                not isinstance(value, kind) or (kind is not bool and isinstance(value, bool))
+            ):
+                raise ValueError(f"{where} = {value!r}: expected {kind.__name__}")
+            if "range" in f.metadata:
+                lo, hi = f.metadata["range"]
+                if not (lo <= value <= hi):
+                    raise ValueError(f"{where} = {value!r}: allowed range is [{lo}, {hi}]")
+            if "choices" in f.metadata and value not in f.metadata["choices"]:
+                allowed = ", ".join(f.metadata["choices"])
+                raise ValueError(f"{where} = {value!r}: allowed values are {allowed}")
+        self._check()
+
+    def _check(self) -> None:
+        """Cross-field checks of one section."""
+
+    def _fail(self, name: str, value: Any, allowed: str) -> None:
+        raise ValueError(f"{self.section}.{name} = {value!r}: {allowed}")
+
+
+@dataclass(frozen=True)
+class Road(_Section):
+    section: ClassVar[str] = "road"
+    lanes: int = between(2, 1, 16)
+    length_m: float = between(1500.0, 1.0, 1e8)
+    finish_m: float = between(1000.0, 1.0, 1e8)
+
+    def _check(self) -> None:
+        if self.finish_m > self.length_m:
+            self._fail("finish_m", self.finish_m, f"must not exceed road.length_m = {self.length_m}")
+
+
+@dataclass(frozen=True)
+class Traffic(_Section):
+    """The 2n surrounding vehicles (n per lane) and their random predefined speeds."""
+
+    section: ClassVar[str] = "traffic"
+    n_per_lane: int = between(5, 0, 1_000_000)
+    speed_min_mps: float = between(15.0, 0.0, 100.0)
+    speed_max_mps: float = between(25.0, 0.0, 100.0)
+    accel_mps2: float = between(2.0, 0.01, 20.0)
+    length_m: float = between(5.0, 0.1, 50.0)
+    spawn_start_m: float = between(40.0, 0.0, 1e8)
+    # Gaps between consecutive vehicles of a lane: the safe gap plus U(0, gap_extra_max_m).
+    gap_extra_max_m: float = between(80.0, 0.0, 1e6)
+    min_gap_m: float = between(2.0, 0.0, 100.0)
+    # Rate of redrawing a vehicle's target speed (a Poisson process per vehicle).
+    speed_change_hz: float = between(0.05, 0.0, 100.0)
+
+    def _check(self) -> None:
+        if self.speed_min_mps > self.speed_max_mps:
+            self._fail("speed_min_mps", self.speed_min_mps,
+                       f"must not exceed traffic.speed_max_mps = {self.speed_max_mps}")
+
+
+@dataclass(frozen=True)
+class Ego(_Section):
+    """The learning vehicles: ``ego_0`` starts at ``start_x_m``, ``ego_k`` ``k * spacing_m`` behind."""
+
+    section: ClassVar[str] = "ego"
+    count: int = between(1, 1, 10_000)
+    start_x_m: float = between(0.0, 0.0, 1e8)
+    start_lane: int = between(1, 1, 16)
+    start_speed_mps: float = between(20.0, 0.0, 100.0)
+    v_max_mps: float = between(30.0, 0.1, 100.0)
+    accel_mps2: float = between(1.0, 0.01, 20.0)
+    length_m: float = between(5.0, 0.1, 50.0)
+    spacing_m: float = between(30.0, 0.0, 1e6)
+
+    def _check(self) -> None:
+        if self.start_speed_mps > self.v_max_mps:
+            self._fail("start_speed_mps", self.start_speed_mps,
+                       f"must not exceed ego.v_max_mps = {self.v_max_mps}")
+
+
+@dataclass(frozen=True)
+class Observation(_Section):
+    """Eq. (1), (4), (5): D_i = round(dx N_D / x_max), V_i = round(dv N_V / v_i,max)."""
+
+    section: ClassVar[str] = "observation"
+    kind: str = one_of("paper", "kinematic")
+    n_d: int = between(10, 1, 10_000)
+    n_v: int = between(5, 1, 10_000)
+    x_max_m: float = between(100.0, 0.1, 1e6)
+    # "absolute" is eq. (1) as printed; "signed" keeps whether the other is faster or slower.
+    relative_speed: str = one_of("absolute", "signed")
+
+
+@dataclass(frozen=True)
+class Reward(_Section):
+    """Eq. (6): r = collision_reward on collision, else -speed_weight (v - v_max)^2."""
+
+    section: ClassVar[str] = "reward"
+    collision_reward: float = between(-100.0, -1e9, 1e9)
+    speed_weight: float = between(10.0, 0.0, 1e9)
+    # "normalised": (v - v_max) / v_max, so a crash costs more than any speed deficit;
+    # "mps": eq. (6) literally in m/s, where 10 m/s too slow costs -1000, ten crashes.
+    speed_units: str = one_of("normalised", "mps")
+
+
+@dataclass(frozen=True)
+class Episode(_Section):
+    section: ClassVar[str] = "episode"
+    max_steps: int = between(1000, 1, 100_000_000)
+    on_collision: str = one_of("terminate", "continue")
+
+
+SECTIONS: dict[str, type[_Section]] = {
+    "road": Road,
+    "traffic": Traffic,
+    "ego": Ego,
+    "observation": Observation,
+    "reward": Reward,
+    "episode": Episode,
+}
+
+
+@dataclass(frozen=True)
+class Scenario(_Section):
+    """A whole scenario; ``dt_s`` is the sampling time step of eq. (2)-(3)."""
+
+    name: str = "custom"
+    description: str = ""
+    dt_s: float = between(1.0, 1e-4, 60.0)
+    road: Road = field(default_factory=Road)
+    traffic: Traffic = field(default_factory=Traffic)
+    ego: Ego = field(default_factory=Ego)
+    observation: Observation = field(default_factory=Observation)
+    reward: Reward = field(default_factory=Reward)
+    episode: Episode = field(default_factory=Episode)
+
+    def _check(self) -> None:
+        for key, cls in SECTIONS.items():
+            if not isinstance(getattr(self, key), cls):
+                raise ValueError(f"{key} = {getattr(self, key)!r}: expected a {cls.__name__} section")
+        if self.ego.start_lane > self.road.lanes:
+            raise ValueError(f"ego.start_lane = {self.ego.start_lane}: allowed range is [1, {self.road.lanes}]"
+                             f" (road.lanes = {self.road.lanes})")
+        ego_front_m = self.ego.start_x_m + self.traffic.length_m + self.traffic.min_gap_m
+        if self.traffic.n_per_lane and self.traffic.spawn_start_m < ego_front_m:
+            raise ValueError(f"traffic.spawn_start_m = {self.traffic.spawn_start_m}: must be at least "
+                             f"{ego_front_m} (ego.start_x_m + traffic.length_m + traffic.min_gap_m), "
+                             "so that traffic starts ahead of the egos")
+
+    @property
+    def n_vehicles(self) -> int:
+        return self.ego.count + self.traffic.n_per_lane * self.road.lanes
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (TOML/JSON-ready) that ``from_dict`` turns back into an equal Scenario."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Scenario:
+        data = dict(data)
+        top = {f.name for f in dataclasses.fields(cls)} - set(SECTIONS)
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key in SECTIONS:
+                if not isinstance(value, dict):
+                    raise ValueError(f"{key} = {value!r}: expected a table of fields")
+                kwargs[key] = _build_section(SECTIONS[key], key, value)
+            elif key in top:
+                kwargs[key] = value
+            else:
+                allowed = ", ".join(sorted(top | set(SECTIONS)))
+                raise ValueError(f"unknown key {key!r} in scenario: allowed keys are {allowed}")
+        return cls(**kwargs)
+
+    def with_overrides(self, **overrides: Any) -> Scenario:
+        """A copy with ``section={field: value}`` or ``"section.field"=value`` overrides applied."""
+        return Scenario.from_dict(merge_overrides(self.to_dict(), overrides))
+
+
+def _build_section(cls: type[_Section], key: str, values: dict[str, Any]) -> _Section:
+    names = {f.name for f in dataclasses.fields(cls)}
+    for name in values:
+        if name not in names:
+            raise ValueError(f"unknown key {key}.{name!s}: allowed keys are {', '.join(sorted(names))}")
+    return cls(**values)
+
+
+def merge_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Merge overrides into raw scenario data: nested tables merge, dotted keys address a field."""
+    merged = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for key, value in overrides.items():
+        section, dot, name = key.partition(".")
+        if dot:
+            if "." in name:
+                raise ValueError(f"unknown key {key!r}: expected section.field")
+            table = merged.setdefault(section, {})
+            if not isinstance(table, dict):
+                raise ValueError(f"unknown key {key!r}: {section!r} is not a section")
+            table[name] = value
+        elif isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key].update(value)
+        else:
+            merged[key] = value
+    return merged

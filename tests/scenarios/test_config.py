@@ -1,0 +1,72 @@
+import dataclasses
+
+import pytest
+
+import scenarios
+from scenarios import Scenario
+
+
+def test_builtin_scenarios_load_and_validate():
+    assert {"paper-n5", "paper-n10"} <= set(scenarios.names())
+    for name in scenarios.names():
+        sc = scenarios.load(name)
+        assert sc.name == name
+    assert scenarios.load("paper-n5").traffic.n_per_lane == 5
+    assert scenarios.load("paper-n10").traffic.n_per_lane == 10
+    assert scenarios.load("paper-n5").n_vehicles == 11
+
+
+def test_configs_are_frozen():
+    sc = scenarios.load("paper-n5")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sc.dt_s = 0.5
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"traffic.n_per_lane": -1}, r"traffic\.n_per_lane = -1: allowed range is \[0, "),
+    ({"dt_s": 0.0}, r"dt_s = 0\.0: allowed range"),
+    ({"observation.kind": "pixels"}, r"observation\.kind = 'pixels': allowed values are paper, kinematic"),
+    ({"episode.on_collision": "bounce"}, r"episode\.on_collision = 'bounce'"),
+    ({"ego.start_lane": 3}, r"ego\.start_lane = 3: allowed range is \[1, 2\]"),
+    ({"road.finish_m": 2000.0}, r"road\.finish_m = 2000\.0: must not exceed road\.length_m"),
+    ({"traffic.speed_min_mps": 30.0}, r"traffic\.speed_min_mps = 30\.0: must not exceed"),
+    ({"ego.start_speed_mps": 31.0}, r"ego\.start_speed_mps = 31\.0: must not exceed ego\.v_max_mps"),
+    ({"traffic.n_per_lane": "five"}, r"traffic\.n_per_lane = 'five': expected int"),
+    ({"traffic.n_per_lane": True}, r"traffic\.n_per_lane = True: expected int"),
+    ({"traffic.colour": "red"}, r"unknown key traffic\.colour: allowed keys are"),
+    ({"weather": "rain"}, r"unknown key 'weather' in scenario"),
+    ({"traffic.spawn_start_m": 1.0}, r"traffic\.spawn_start_m = 1\.0: must be at least"),
+])
+def test_bad_values_name_field_value_and_allowed(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        scenarios.load("paper-n5", **overrides)
+
+
+def test_unknown_key_in_file_is_named(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('[traffic]\nn_per_lane = 3\nlanes_per_direction = 2\n')
+    with pytest.raises(ValueError, match=r"unknown key traffic\.lanes_per_direction"):
+        scenarios.load(path)
+
+
+def test_file_scenario_and_invalid_toml(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text('dt_s = 0.5\n[traffic]\nn_per_lane = 2\n')
+    sc = scenarios.load(path)
+    assert (sc.name, sc.dt_s, sc.traffic.n_per_lane) == ("tiny", 0.5, 2)
+    path.write_text("dt_s = = 1")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        scenarios.load(path)
+    with pytest.raises(ValueError, match="not a built-in scenario"):
+        scenarios.load("no-such-scenario")
+
+
+def test_overrides_nested_and_dotted_agree():
+    a = scenarios.load("paper-n5", traffic={"n_per_lane": 7}, dt_s=0.5)
+    b = scenarios.load("paper-n5", **{"traffic.n_per_lane": 7, "dt_s": 0.5})
+    assert a == b and a.traffic.n_per_lane == 7 and a.traffic.speed_max_mps == 25.0
+
+
+def test_round_trip_through_plain_data():
+    sc = scenarios.load("paper-n10")
+    assert Scenario.from_dict(sc.to_dict()) == sc
