@@ -44,19 +44,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_sets(pairs: list[str]) -> dict[str, object]:
-    """``section.field=value`` pairs; values are read as TOML scalars (numbers, strings, booleans)."""
+def parse_value(raw: str) -> object:
+    """A command-line value read as a TOML scalar (number, boolean, quoted string); a bare word is a string."""
     import tomllib
 
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+def _parse_sets(pairs: list[str]) -> dict[str, object]:
+    """``section.field=value`` pairs."""
     out: dict[str, object] = {}
     for pair in pairs or []:
         key, eq, raw = pair.partition("=")
         if not eq or "." not in key:
-            raise SystemExit(f"--set {pair!r}: expected section.field=value, e.g. traffic.n_per_lane=10")
-        try:
-            out[key] = tomllib.loads(f"v = {raw}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key] = raw  # a bare word: a string
+            raise ValueError(f"--set {pair!r}: expected section.field=value, e.g. traffic.n_per_lane=10")
+        out[key] = parse_value(raw)
     return out
 
 
@@ -79,12 +84,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario field, e.g. --set traffic.n_per_lane=10 (repeatable)")
     p.set_defaults(func=_cmd_run)
 
+    from .experiments.cli import REGISTER
+
+    for register in REGISTER:
+        register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
     args = parser.parse_args(argv)
+    args.argv = argv
     try:
         return args.func(args)
     except ValueError as err:  # bad input: a clear message, no traceback

@@ -1,4 +1,4 @@
-"""Stepping an env with a policy per agent: scripted policies act for all their agents at once."""
+"""Stepping an env with a policy per agent; scripted traffic acts for all its agents at once."""
 
 from __future__ import annotations
 
@@ -11,6 +11,26 @@ from .env import HighwayEnv
 from .policies import RandomSpeedPolicy
 
 
+class ScriptedDriver:
+    """Drives every agent not in ``learners`` with one ``RandomSpeedPolicy`` call per step."""
+
+    def __init__(self, env: HighwayEnv, learners: set[str]):
+        unknown = set(learners) - set(env.possible_agents)
+        if unknown:
+            raise ValueError(f"policies given for unknown agents {sorted(unknown)}; "
+                             f"agents are {env.possible_agents[0]} .. {env.possible_agents[-1]}")
+        self.env, self.policy = env, RandomSpeedPolicy(env.scenario)
+        self.agents = [a for a in env.possible_agents if a not in learners]
+        self.index = np.array([env.agent_index[a] for a in self.agents], dtype=np.int64)
+
+    def reset(self) -> None:
+        """Call after ``env.reset``: the policy's draws come from a child of the env's seed."""
+        self.policy.reset(self.env.world, self.index, self.env.np_random.spawn(1)[0])
+
+    def actions(self) -> dict[str, int]:
+        return dict(zip(self.agents, self.policy.act(self.env.world, self.index).tolist()))
+
+
 @dataclass
 class EpisodeSummary:
     steps: int = 0
@@ -19,31 +39,20 @@ class EpisodeSummary:
     distance_m: dict[str, float] = field(default_factory=dict)
 
 
-def traffic_policy(env: HighwayEnv) -> RandomSpeedPolicy:
-    return RandomSpeedPolicy(env.scenario)
-
-
-def run_episode(env: HighwayEnv, policies: Mapping[str, object] | None = None, seed: int | None = None,
-                scripted: RandomSpeedPolicy | None = None,
+def run_episode(env: HighwayEnv, policies: Mapping[str, Callable] | None = None, seed: int | None = None,
                 on_step: Callable[[dict, dict, dict, dict, dict], None] | None = None) -> EpisodeSummary:
     """Run one episode; ``policies[agent]`` is a callable ``obs -> action``, every other
-    agent is driven by ``scripted`` (a ``RandomSpeedPolicy`` by default)."""
+    agent is driven by the scripted ``RandomSpeedPolicy``."""
     policies = dict(policies or {})
-    unknown = set(policies) - set(env.possible_agents)
-    if unknown:
-        raise ValueError(f"policies given for unknown agents {sorted(unknown)}")
-    scripted = scripted or traffic_policy(env)
+    driver = ScriptedDriver(env, set(policies))
     obs, _ = env.reset(seed=seed)
-    index = env.agent_index
-    script_agents = [a for a in env.agents if a not in policies]
-    script_idx = np.array([index[a] for a in script_agents], dtype=np.int64)
-    scripted.reset(env.world, script_idx, env.np_random.spawn(1)[0])
+    driver.reset()
     summary = EpisodeSummary(collisions=dict.fromkeys(env.possible_agents, 0),
                              returns=dict.fromkeys(env.possible_agents, 0.0))
     while env.agents:
+        actions = driver.actions()
         live = set(env.agents)
-        actions = {a: p(obs[a]) for a, p in policies.items() if a in live}
-        actions.update(zip(script_agents, scripted.act(env.world, script_idx).tolist()))
+        actions.update((a, p(obs[a])) for a, p in policies.items() if a in live)
         obs, rew, term, trunc, info = env.step(actions)
         summary.steps += 1
         for a, r in rew.items():

@@ -88,7 +88,7 @@ class Traffic(_Section):
     gap_extra_max_m: float = between(80.0, 0.0, 1e6)
     min_gap_m: float = between(2.0, 0.0, 100.0)
     # Rate of redrawing a vehicle's target speed (a Poisson process per vehicle).
-    speed_change_hz: float = between(0.05, 0.0, 100.0)
+    speed_change_hz: float = between(0.0, 0.0, 100.0)
 
     def _check(self) -> None:
         if self.speed_min_mps > self.speed_max_mps:

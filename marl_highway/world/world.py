@@ -14,6 +14,7 @@ from .placement import place_egos, place_traffic
 OFF_ROAD = -1  # lane index of a vehicle that left the road (finished or crashed)
 # Lanes sit this far apart in the road coordinate u = lane * stride + x, so one sort of u
 # orders vehicles by lane then position, and |du| <= x_max can only hold within a lane.
+# At this stride float64 resolves positions to about 1e-7 m (2^-23 m in the top lane).
 LANE_STRIDE_M = 1e9
 ACCEL_SIGN = np.array([1.0, -1.0, 0.0])  # Table I: accelerate, decelerate, maintain speed
 

@@ -54,7 +54,8 @@ def brute_force(x_prev, x, lane, length):
     return hit
 
 
-@given(st.lists(st.tuples(st.floats(0, 300), st.sampled_from([0.0, 10.0, 20.0, 30.0]),
+# Positions at mm resolution: the road coordinate resolves ~1e-7 m (float64 at the lane stride).
+@given(st.lists(st.tuples(st.integers(0, 300_000).map(lambda mm: mm / 1000), st.sampled_from([0.0, 10.0, 20.0, 30.0]),
                           st.integers(0, 1), st.sampled_from([0, 1, 2, 3, 4, 5])),
                 min_size=1, max_size=25))
 def test_collision_iff_overlap_or_swap(vehicles):

@@ -1,0 +1,152 @@
+"""The paper's experiments: six configurations x seeds x episodes, run in parallel, saved as data."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+import scenarios
+
+from .. import __version__, parallel_env
+from ..learners import Epsilon
+from .io import write_csv, write_json
+from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, run
+
+# The paper's settings (Section III.B): alpha 0.9, discount 0.2, epsilon 0.1*0.99^t, 200 episodes.
+PAPER_EPSILON = Epsilon(0.1, 0.99)
+
+
+def configurations(episodes: int, epsilon_per: str = "episode") -> list[RunSpec]:
+    """Figures 2-6 and Dyna-Q beside them; the last episode of each run is traced (Fig. 5)."""
+    decay = Epsilon(0.1, 0.99, epsilon_per)
+    last = (episodes - 1,)
+    return [
+        RunSpec("qlearning-n5", "qlearning", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
+        RunSpec("sarsa-n5", "sarsa", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
+        RunSpec("sarsa-n10", "sarsa", "paper-n10", epsilon=decay, episodes=episodes, trace_episodes=last),
+        RunSpec("sarsa-n5-eps0.9", "sarsa", "paper-n5", epsilon=Epsilon(0.1, 0.9, epsilon_per),
+                episodes=episodes, trace_episodes=last),
+        RunSpec("sarsa-n5-eps-fixed", "sarsa", "paper-n5", epsilon=Epsilon(0.1, 1.0, epsilon_per),
+                episodes=episodes, trace_episodes=last),
+        RunSpec("dyna_q-n5", "dyna_q", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
+    ]
+
+
+# Readings of the paper that `--variant KEY=VALUE` selects: run options, or any scenario field.
+RUN_OPTIONS = {"epsilon_per": ("episode", "step"), "traffic": ("fixed", "redraw")}
+VARIANT_SHORTHANDS = {"on_collision": "episode.on_collision", "speed_units": "reward.speed_units",
+                      "relative_speed": "observation.relative_speed"}
+
+
+def apply_variants(specs: list[RunSpec], variants: dict[str, Any]) -> list[RunSpec]:
+    """Apply ``--variant`` settings to every run; bad keys or values fail before any work."""
+    out = specs
+    overrides: dict[str, Any] = {}
+    for key, value in variants.items():
+        if key in RUN_OPTIONS:
+            if value not in RUN_OPTIONS[key]:
+                raise ValueError(f"variant {key} = {value!r}: allowed values are {', '.join(RUN_OPTIONS[key])}")
+            if key == "traffic":
+                out = [replace(s, traffic=value) for s in out]
+            else:
+                out = [replace(s, epsilon=replace(s.epsilon, per=value)) for s in out]
+        else:
+            overrides[VARIANT_SHORTHANDS.get(key, key)] = value
+    if overrides:
+        for name in {s.scenario for s in out}:
+            scenarios.load(name, **overrides)  # validates: names the field, value and range
+        out = [replace(s, overrides={**s.overrides, **overrides}) for s in out]
+    return out
+
+
+@dataclass
+class Results:
+    """Tidy rows of every run, and what produced them."""
+
+    episodes: list[tuple]
+    traces: list[tuple]
+    meta: dict[str, Any]
+
+    def column(self, name: str, **where: Any) -> np.ndarray:
+        idx = EPISODE_COLUMNS.index(name)
+        keys = [(EPISODE_COLUMNS.index(k), v) for k, v in where.items()]
+        return np.array([r[idx] for r in self.episodes if all(r[k] == v for k, v in keys)])
+
+    def matrix(self, name: str, label: str) -> np.ndarray:
+        """(seeds, episodes) array of one column for one configuration, seeds ascending."""
+        rows = [r for r in self.episodes if r[0] == label]
+        seeds = sorted({r[5] for r in rows})
+        n_ep = max(r[6] for r in rows)
+        out = np.full((len(seeds), n_ep), np.nan)
+        idx = EPISODE_COLUMNS.index(name)
+        pos = {s: k for k, s in enumerate(seeds)}
+        for r in rows:
+            out[pos[r[5]], r[6] - 1] = r[idx]
+        return out
+
+
+def _warm_up() -> None:
+    """Load the compiled kernels once in the parent, so forked workers inherit them."""
+    env = parallel_env("paper-n5")
+    env.reset(seed=0)
+    env.step({a: 2 for a in env.agents})
+
+
+def run_all(specs: list[RunSpec], seeds: list[int], workers: int | None = None,
+            progress: bool = True) -> tuple[list[tuple], list[tuple]]:
+    """Every spec x seed; seeds are paired: seed s gives every configuration the same traffic."""
+    jobs = [replace(s, seed=seed) for s in specs for seed in seeds]
+    workers = workers or min(os.cpu_count() or 1, len(jobs))
+    bar = tqdm(total=len(jobs), desc="runs", unit="run", disable=not progress, file=sys.stderr)
+    results = []
+    if workers == 1:
+        for job in jobs:
+            results.append(run(job))
+            bar.update()
+    else:
+        _warm_up()
+        ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
+        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            for res in pool.map(run, jobs, chunksize=1):
+                results.append(res)
+                bar.update()
+    bar.close()
+    return [r for res in results for r in res["episodes"]], [r for res in results for r in res["traces"]]
+
+
+def replicate(out_dir: Path, seeds: int = 10, episodes: int = 200, variants: dict[str, Any] | None = None,
+              workers: int | None = None, progress: bool = True, command: str = "") -> Results:
+    """Run the paper's experiments, then write episodes.csv, traces.csv, run.json, figures and report.md."""
+    from ..plots.paper import all_figures
+    from .report import write_report
+
+    variants = variants or {}
+    specs = apply_variants(configurations(episodes, variants.get("epsilon_per", "episode")), variants)
+    seed_list = list(range(seeds))
+    t0 = time.perf_counter()
+    episode_rows, trace_rows = run_all(specs, seed_list, workers, progress)
+    wall = time.perf_counter() - t0
+    meta = {
+        "command": command, "package_version": __version__, "seeds": seed_list, "episodes": episodes,
+        "variants": variants, "wall_s": round(wall, 2), "workers": workers or min(os.cpu_count() or 1, len(specs) * seeds),
+        "runs": [{"label": s.label, "algorithm": s.algorithm, "epsilon": s.epsilon.label, "alpha": s.alpha,
+                  "discount": s.discount, "traffic": s.traffic, "planning_steps": s.planning_steps,
+                  "scenario": scenarios.load(s.scenario, **s.overrides).to_dict()} for s in specs],
+    }
+    results = Results(episode_rows, trace_rows, meta)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(out_dir / "episodes.csv", EPISODE_COLUMNS, episode_rows)
+    write_csv(out_dir / "traces.csv", TRACE_COLUMNS, trace_rows)
+    write_json(out_dir / "run.json", meta)
+    all_figures(results, out_dir)
+    write_report(results, out_dir / "report.md")
+    return results

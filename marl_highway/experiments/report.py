@@ -1,0 +1,79 @@
+"""report.md: what the run measured, claim by claim; every number is computed from the results."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import scenarios
+
+from .claims import ALPHA, LATE, WINDOW, learning_checks, paper_claims, per_seed
+from .io import write_atomic
+from .train import kinematic_minimum_s
+
+
+def _f(x: float, digits: int = 2) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
+
+
+def render(results) -> str:
+    meta = results.meta
+    first = meta["runs"][0]["scenario"]
+    kin_min = kinematic_minimum_s(scenarios.Scenario.from_dict(first))
+    claims = paper_claims(results)
+    checks = learning_checks(results, kin_min)
+    lines = [
+        "# Replication of Liu et al., RL decision-making for a V-CPS", "",
+        f"- command: `{meta['command']}`",
+        f"- package version: {meta['package_version']}",
+        f"- seeds: {meta['seeds']}; episodes per run: {meta['episodes']}; variants: {meta['variants'] or 'none'}",
+        f"- wall time: {meta['wall_s']} s on {meta['workers']} worker processes",
+        "- configurations (scenario configs in full in `run.json`):", "",
+        "| run | algorithm | epsilon | alpha | discount | traffic | scenario |", "|---|---|---|---|---|---|---|",
+    ]
+    for r in meta["runs"]:
+        lines.append(f"| {r['label']} | {r['algorithm']} | {r['epsilon']} | {r['alpha']} | {r['discount']} | "
+                     f"{r['traffic']} | {r['scenario']['name']} (n = {r['scenario']['traffic']['n_per_lane']}) |")
+    holds = sum(c["verdict"] == "holds" for c in claims)
+    lines += [
+        "", "## The paper's claims", "",
+        f"{holds} of {len(claims)} claims hold in this run. Verdicts: *holds* when the difference has the "
+        f"paper's sign and p < {ALPHA}; *does not hold* when it has the opposite sign and p < {ALPHA}; "
+        "*inconclusive* otherwise. Means are over seeds; the same seed gives every algorithm the same "
+        "traffic, so algorithm comparisons are paired.", "",
+        "| claim | measure | left | right | left mean | right mean | difference | p | n | test | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in claims:
+        lines.append(f"| {c['claim']} | {c['measure']} | {c['left']} | {c['right']} | {_f(c['left_mean'])} | "
+                     f"{_f(c['right_mean'])} | {_f(c['difference'])} | {_f(c['p'], 3)} | {c['n']} | "
+                     f"{c['test']} | **{c['verdict']}** |")
+    lines += [
+        "", "## Does learning happen?", "",
+        f"Collision rate in the first vs the last {LATE} episodes (paired over seeds), and the mean travel "
+        f"time of finishing episodes among the last {LATE} against the kinematic minimum "
+        f"({_f(kin_min, 1)} s: accelerating whenever possible on an empty road).", "",
+        "| run | collisions, first 50 | collisions, last 50 | p | fewer collisions? | travel time [s] | / minimum |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for c in checks:
+        lines.append(f"| {c['label']} | {_f(c['collision_first'])} | {_f(c['collision_last'])} | {_f(c['p'], 3)} | "
+                     f"{'yes' if c['improved'] else 'no'} | {_f(c['travel_time_s'], 1)} | {_f(c['vs_minimum'])} |")
+    lines += ["", f"## Convergence per seed", "",
+              f"Convergence episode: the first of {WINDOW} collision-free episodes in a row.", ""]
+    for lab in dict.fromkeys(r[0] for r in results.episodes):
+        rows = per_seed(results, lab)
+        never = [r for r in rows if r["convergence_episode"] is None]
+        conv = ", ".join(f"{r['seed']}: {r['convergence_episode'] or 'never'}" for r in rows)
+        lines.append(f"- **{lab}**: {conv}")
+        for r in never:
+            lines.append(f"  - seed {r['seed']} never converges: {r['reason']}")
+    lines += ["", "## Figures", "", "![Fig. 2](fig2_collisions.png)", "![Fig. 3](fig3_distance_time.png)",
+              "![Fig. 4](fig4_collisions_n.png)", "![Fig. 5](fig5_acceleration.png)", "![Fig. 6](fig6_epsilon.png)",
+              "", "## Claims as data", "", "```json", json.dumps(claims, indent=1), "```", ""]
+    return "\n".join(lines)
+
+
+def write_report(results, path: Path) -> None:
+    write_atomic(path, render(results))

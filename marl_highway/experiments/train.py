@@ -1,0 +1,117 @@
+"""One learning run: a tabular learner drives ``ego_0`` through the PettingZoo env for many episodes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import parallel_env
+from ..learners import Epsilon, make
+from ..runner import ScriptedDriver
+
+EGO = "ego_0"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that determines a run; the same spec gives bit-identical results.
+
+    ``traffic = "fixed"`` replays the seed's one predefined scenario every episode (the
+    paper's "predefined driving scenario"); ``"redraw"`` draws a new one each episode.
+    Either way the traffic of episode k depends on the seed alone, so algorithms
+    compared on a seed meet the same traffic.
+    """
+
+    label: str
+    algorithm: str = "sarsa"
+    scenario: str = "paper-n5"
+    overrides: dict[str, Any] = field(default_factory=dict)
+    epsilon: Epsilon = Epsilon(0.1, 0.99, "episode")
+    alpha: float = 0.9
+    discount: float = 0.2
+    planning_steps: int = 5
+    seed: int = 0
+    episodes: int = 200
+    traffic: str = "fixed"
+    trace_episodes: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.traffic not in ("fixed", "redraw"):
+            raise ValueError(f"traffic = {self.traffic!r}: allowed values are fixed, redraw")
+        if self.episodes < 1:
+            raise ValueError(f"episodes = {self.episodes!r}: must be at least 1")
+
+    def learner_kwargs(self) -> dict[str, Any]:
+        kw: dict[str, Any] = {"alpha": self.alpha, "discount": self.discount, "epsilon": self.epsilon}
+        if self.algorithm == "dyna_q":
+            kw["planning_steps"] = self.planning_steps
+        return kw
+
+
+EPISODE_COLUMNS = ("label", "algorithm", "scenario", "n", "epsilon_schedule", "seed", "episode", "collision",
+                   "reached", "stalled", "distance_m", "travel_time_s", "steps", "return", "epsilon",
+                   "mean_speed_mps")
+TRACE_COLUMNS = ("label", "algorithm", "n", "seed", "episode", "step", "t_s", "x_m", "v_mps", "a_mps2", "lane")
+
+
+def run(spec: RunSpec) -> dict[str, list[tuple]]:
+    """Train for ``spec.episodes`` episodes; rows of ``EPISODE_COLUMNS`` and ``TRACE_COLUMNS``."""
+    env = parallel_env(spec.scenario, **spec.overrides)
+    sc = env.scenario
+    # Independent streams for the learner's exploration and the traffic, both from the seed.
+    learner_seed, traffic_seed = np.random.SeedSequence(spec.seed).spawn(2)
+    learner = make(spec.algorithm, env.n_actions, seed=learner_seed, **spec.learner_kwargs())
+    driver = ScriptedDriver(env, {EGO})
+    traffic_seed = int(traffic_seed.generate_state(1)[0])
+    ego = env.agent_index[EGO]
+    episodes, traces = [], []
+    traced = set(spec.trace_episodes)
+    n = sc.traffic.n_per_lane
+    for episode in range(spec.episodes):
+        fresh = spec.traffic == "fixed" or episode == 0
+        obs, info = env.reset(seed=traffic_seed if fresh else None)
+        driver.reset()
+        epsilon = learner.epsilon
+        state = obs[EGO]
+        action = learner.act(state)
+        total, speed_sum, steps, collided, done, stalled = 0.0, 0.0, 0, False, False, False
+        x_start = env.world.x_m[ego]
+        while env.agents:
+            actions = driver.actions()
+            actions[EGO] = action
+            obs, rew, term, trunc, info = env.step(actions)
+            steps += 1
+            nxt, reward, done = obs[EGO], rew[EGO], term[EGO]
+            nxt_action = None if done else learner.act(nxt)
+            learner.learn(state, action, reward, nxt, nxt_action, done)
+            total += reward
+            me = info[EGO]
+            speed_sum += me["v"]
+            collided |= me["collision"]
+            if episode in traced:
+                traces.append((spec.label, spec.algorithm, n, spec.seed, episode + 1, steps, steps * sc.dt_s,
+                               me["x"], me["v"], float(env.world.a_mps2[ego]), me["lane"]))
+            if done or trunc[EGO]:
+                stalled = trunc[EGO] and not done
+                break
+            state, action = nxt, nxt_action
+        learner.end_episode()
+        distance = float(me["x"] - x_start)
+        episodes.append((spec.label, spec.algorithm, sc.name, n, learner.schedule.label, spec.seed, episode + 1,
+                         int(collided), int(me["x"] >= sc.road.finish_m), int(stalled), distance,
+                         steps * sc.dt_s, steps, total, epsilon, speed_sum / steps))
+    return {"episodes": episodes, "traces": traces}
+
+
+def kinematic_minimum_s(scenario) -> float:
+    """Time to the finish line accelerating whenever possible on an empty road (eq. (2)-(3))."""
+    from ..world.kinematics import displacement_m, speed_update
+
+    e, dt = scenario.ego, scenario.dt_s
+    x, v, t = e.start_x_m, e.start_speed_mps, 0.0
+    while x < scenario.road.finish_m:
+        v_next = speed_update(v, e.accel_mps2, dt, e.v_max_mps)
+        x, v, t = x + displacement_m(v, v_next, dt), v_next, t + dt
+    return t

@@ -1,0 +1,148 @@
+"""The one interface of every tabular learner, and the sparse Q-table they share."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from abc import ABC, abstractmethod
+from pathlib import Path
+
+import numpy as np
+
+from .schedules import Epsilon
+
+_BLOCK = 4096  # uniforms drawn from the Generator at a time; the stream stays seeded
+
+
+class TabularLearner(ABC):
+    """Epsilon-greedy over a sparse Q-table keyed by the discretised state.
+
+    The paper's state space (11^4 * 6^4 states) is far too large for a dense table, so
+    a row of ``n_actions`` values is created the first time a state is met, at 0.
+    Subclasses define the bootstrap ``target`` of their update rule.
+
+    Interface: ``act(obs)``, ``learn(obs, action, reward, next_obs, next_action,
+    terminated)``, ``q(obs)``, ``end_episode()``, ``save(path)``, ``load(path)``.
+    """
+
+    name = "tabular"
+
+    def __init__(self, n_actions: int, alpha: float = 0.9, discount: float = 0.2,
+                 epsilon: float | str | Epsilon = Epsilon(), seed: int | None = None):
+        if not 0.0 <= alpha <= 1.0:
+            raise ValueError(f"alpha = {alpha!r}: allowed range is [0, 1]")
+        if not 0.0 <= discount <= 1.0:
+            raise ValueError(f"discount = {discount!r}: allowed range is [0, 1]")
+        if n_actions < 1:
+            raise ValueError(f"n_actions = {n_actions!r}: must be at least 1")
+        self.n_actions, self.alpha, self.discount = n_actions, alpha, discount
+        self.schedule = Epsilon.parse(epsilon)
+        self.rng = np.random.default_rng(seed)
+        self.table: dict[bytes, list[float]] = {}
+        self.episode = 0  # t of an episode-counted schedule
+        self.steps = 0    # t of a step-counted schedule
+        self._uniforms: list[float] = []
+
+    # -- acting ------------------------------------------------------------------------
+    @property
+    def epsilon(self) -> float:
+        return self.schedule(self.episode, self.steps)
+
+    def _uniform(self) -> float:
+        if not self._uniforms:
+            self._uniforms = self.rng.random(_BLOCK).tolist()[::-1]
+        return self._uniforms.pop()
+
+    def _row(self, key: bytes) -> list[float]:
+        row = self.table.get(key)
+        if row is None:
+            row = self.table[key] = [0.0] * self.n_actions
+        return row
+
+    def values(self, key: bytes) -> list[float]:
+        """Action values used for acting (Double Q-learning overrides: QA + QB)."""
+        return self._row(key)
+
+    def act(self, obs: np.ndarray) -> int:
+        """Epsilon-greedy: a random action with probability epsilon, else a greedy one,
+        ties broken at random."""
+        if self._uniform() < self.epsilon:
+            return int(self._uniform() * self.n_actions)
+        return self._greedy(self.values(obs.tobytes()))
+
+    def _greedy(self, row: list[float]) -> int:
+        best = max(row)
+        ties = [a for a, v in enumerate(row) if v == best]
+        return ties[0] if len(ties) == 1 else ties[int(self._uniform() * len(ties))]
+
+    def q(self, obs: np.ndarray) -> np.ndarray:
+        return np.array(self.values(obs.tobytes()))
+
+    # -- learning ----------------------------------------------------------------------
+    def learn(self, obs, action: int, reward: float, next_obs, next_action: int | None,
+              terminated: bool) -> None:
+        """One update of Q(s, a) towards r + beta * target(s', a'); no bootstrap past a
+        terminal state."""
+        self.steps += 1
+        self.update(obs.tobytes(), action, reward, next_obs.tobytes(), next_action, terminated)
+
+    def update(self, key: bytes, action: int, reward: float, next_key: bytes, next_action: int | None,
+               terminated: bool) -> None:
+        row = self._row(key)
+        future = 0.0 if terminated else self.discount * self.target(next_key, next_action)
+        row[action] += self.alpha * (reward + future - row[action])
+
+    @abstractmethod
+    def target(self, next_key: bytes, next_action: int | None) -> float:
+        """The value of the next state that the update bootstraps from."""
+
+    def end_episode(self) -> None:
+        self.episode += 1
+
+    # -- persistence (NPZ, never pickle) ----------------------------------------------
+    def _arrays(self) -> dict[str, np.ndarray]:
+        keys = list(self.table)
+        states = np.frombuffer(b"".join(keys), dtype=np.int64).reshape(len(keys), -1) if keys else \
+            np.zeros((0, 0), dtype=np.int64)
+        return {"states": states, "q": np.array([self.table[k] for k in keys]).reshape(len(keys), self.n_actions)}
+
+    def _meta(self) -> dict:
+        return {"algorithm": self.name, "n_actions": self.n_actions, "alpha": self.alpha,
+                "discount": self.discount, "episode": self.episode, "steps": self.steps,
+                "epsilon": [self.schedule.start, self.schedule.decay, self.schedule.per]}
+
+    def save(self, path: str | Path) -> None:
+        """Write the table as NPZ (atomically: a temporary file, then a rename)."""
+        path = Path(path)
+        arrays = self._arrays()
+        arrays["meta"] = np.array(json.dumps(self._meta()))
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    def load(self, path: str | Path) -> None:
+        """Read a table written by ``save``; a corrupt or mismatched file is a ValueError."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                arrays = {k: data[k] for k in data.files if k != "meta"}
+        except (OSError, ValueError, KeyError, json.JSONDecodeError) as err:
+            raise ValueError(f"{path}: not a learner table saved by marl-highway ({err})") from None
+        if meta.get("algorithm") != self.name or meta.get("n_actions") != self.n_actions:
+            raise ValueError(f"{path}: holds a {meta.get('algorithm')} table with "
+                             f"{meta.get('n_actions')} actions; this learner is {self.name} with "
+                             f"{self.n_actions} actions")
+        self.episode, self.steps = int(meta["episode"]), int(meta["steps"])
+        self._restore(arrays)
+
+    def _restore(self, arrays: dict[str, np.ndarray]) -> None:
+        states, q = arrays["states"], arrays["q"]
+        if q.shape != (len(states), self.n_actions):
+            raise ValueError(f"table shape {q.shape} does not match {len(states)} states x {self.n_actions} actions")
+        self.table = {s.astype(np.int64).tobytes(): row.tolist() for s, row in zip(states, q)}

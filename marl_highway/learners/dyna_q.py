@@ -1,0 +1,57 @@
+"""Dyna-Q (Sutton 1990): Q-learning from real steps plus k planning updates from a learnt model."""
+
+import numpy as np
+
+from .q_learning import QLearning
+
+
+class DynaQ(QLearning):
+    """The model remembers the last (reward, next state, terminated) seen for each (s, a);
+    after every real update, ``planning_steps`` remembered pairs drawn uniformly are
+    replayed through the same eq. (11) update."""
+
+    name = "dyna_q"
+
+    def __init__(self, *args, planning_steps: int = 5, **kwargs):
+        super().__init__(*args, **kwargs)
+        if planning_steps < 0:
+            raise ValueError(f"planning_steps = {planning_steps!r}: must be at least 0")
+        self.planning_steps = planning_steps
+        self.model: dict[tuple[bytes, int], tuple[float, bytes, bool]] = {}
+        self._seen: list[tuple[bytes, int]] = []
+
+    def update(self, key, action, reward, next_key, next_action, terminated):
+        super().update(key, action, reward, next_key, next_action, terminated)
+        pair = (key, action)
+        if pair not in self.model:
+            self._seen.append(pair)
+        self.model[pair] = (reward, next_key, terminated)
+        for _ in range(self.planning_steps):
+            k, a = self._seen[int(self._uniform() * len(self._seen))]
+            r, nk, done = self.model[k, a]
+            super().update(k, a, r, nk, None, done)
+
+    def _meta(self):
+        return {**super()._meta(), "planning_steps": self.planning_steps}
+
+    def _arrays(self):
+        arrays = super()._arrays()
+        pairs = self._seen
+        if pairs:
+            arrays["model_states"] = np.frombuffer(b"".join(k for k, _ in pairs), dtype=np.int64).reshape(len(pairs), -1)
+            arrays["model_next"] = np.frombuffer(b"".join(self.model[p][1] for p in pairs),
+                                                 dtype=np.int64).reshape(len(pairs), -1)
+            arrays["model_action"] = np.array([a for _, a in pairs])
+            arrays["model_reward"] = np.array([self.model[p][0] for p in pairs])
+            arrays["model_terminated"] = np.array([self.model[p][2] for p in pairs])
+        return arrays
+
+    def _restore(self, arrays):
+        super()._restore(arrays)
+        self.model, self._seen = {}, []
+        if "model_states" in arrays:
+            for s, a, r, n, d in zip(arrays["model_states"], arrays["model_action"], arrays["model_reward"],
+                                     arrays["model_next"], arrays["model_terminated"]):
+                pair = (s.astype(np.int64).tobytes(), int(a))
+                self._seen.append(pair)
+                self.model[pair] = (float(r), n.astype(np.int64).tobytes(), bool(d))

@@ -1,0 +1,124 @@
+"""Closed-form checks of the update rules, eq. (11), (12) and the others."""
+
+import numpy as np
+import pytest
+
+from marl_highway.learners import LEARNERS, Epsilon, make
+
+S, S2 = np.array([1, 2, 3, 4, 0, 0, 0, 0]), np.array([1, 2, 3, 5, 0, 0, 0, 0])
+
+
+def learner(name, **kw):
+    return make(name, 6, alpha=0.9, discount=0.2, epsilon=0.0, seed=0, **kw)
+
+
+def test_q_learning_first_crash_update_is_minus_90():
+    q = learner("qlearning")
+    q.learn(S, 3, -100.0, S2, None, True)
+    assert q.q(S)[3] == pytest.approx(-90.0)  # 0 + 0.9 (-100 + 0 - 0)
+    assert q.q(S).tolist().count(0.0) == 5
+
+
+def test_eq11_bootstraps_from_the_max_eq12_from_the_next_action():
+    q, s = learner("qlearning"), learner("sarsa")
+    for agent in (q, s):
+        agent.table[S2.tobytes()] = [-5.0, -1.0, -9.0, -2.0, -3.0, -4.0]
+        agent.table[S.tobytes()] = [0.0, -10.0, 0.0, 0.0, 0.0, 0.0]
+        agent.learn(S, 1, -2.0, S2, 2, False)
+    assert q.q(S)[1] == pytest.approx(-10 + 0.9 * (-2 + 0.2 * -1.0 + 10))  # eq. (11): max = -1
+    assert s.q(S)[1] == pytest.approx(-10 + 0.9 * (-2 + 0.2 * -9.0 + 10))  # eq. (12): Q(s', a'=2) = -9
+
+
+def test_expected_sarsa_bootstraps_from_the_policy_expectation():
+    e = make("expected_sarsa", 6, alpha=0.5, discount=0.5, epsilon=0.3, seed=0)
+    e.table[S2.tobytes()] = [-6.0, 0.0, -6.0, -6.0, -6.0, -6.0]
+    e.learn(S, 0, 1.0, S2, None, False)
+    expected = 0.3 * (-30.0 / 6) + 0.7 * 0.0
+    assert e.q(S)[0] == pytest.approx(0.5 * (1.0 + 0.5 * expected))
+
+
+def test_double_q_updates_one_table_from_the_other():
+    d = learner("double_q")
+    d.learn(S, 0, -100.0, S2, None, True)
+    a, b = (t.get(S.tobytes(), [0.0] * 6)[0] for t in (d.table, d.table_b))
+    assert sorted([a, b]) == [pytest.approx(-90.0), 0.0]
+    assert d.q(S)[0] == pytest.approx(-90.0)  # acting uses QA + QB
+
+
+def test_dyna_q_plans_from_its_model():
+    d = learner("dyna_q", planning_steps=3)
+    d.learn(S, 2, -100.0, S2, None, True)
+    # one real update and three planning replays of the only remembered pair, each eq. (11)
+    expected = 0.0
+    for _ in range(4):
+        expected += 0.9 * (-100.0 - expected)
+    assert d.q(S)[2] == pytest.approx(expected)
+
+
+def test_sarsa_without_next_action_is_an_error():
+    with pytest.raises(ValueError, match="next_action"):
+        learner("sarsa").learn(S, 0, -1.0, S2, None, False)
+
+
+def test_epsilon_schedules():
+    e = Epsilon(0.1, 0.99)
+    assert e(0, 500) == 0.1 and e(3, 0) == pytest.approx(0.1 * 0.99**3)
+    assert Epsilon(0.1, 0.9, "step")(7, 2) == pytest.approx(0.1 * 0.81)
+    assert Epsilon.parse("0.1*0.9^t") == Epsilon(0.1, 0.9) and Epsilon.parse(0.1) == Epsilon(0.1, 1.0)
+    with pytest.raises(ValueError, match="epsilon decay = 1.5"):
+        Epsilon(0.1, 1.5)
+    with pytest.raises(ValueError, match="expected a number or START\\*DECAY\\^t"):
+        Epsilon.parse("fast")
+    agent = learner("qlearning")
+    agent.schedule = Epsilon(0.1, 0.5)
+    agent.end_episode()
+    assert agent.epsilon == pytest.approx(0.05)
+
+
+def test_greedy_ties_are_broken_at_random_and_seeded():
+    picks = [make("qlearning", 6, epsilon=0.0, seed=k).act(S) for k in range(60)]
+    assert set(picks) == set(range(6))
+    a, b = (make("sarsa", 6, epsilon=0.5, seed=7) for _ in range(2))
+    assert [a.act(S) for _ in range(200)] == [b.act(S) for _ in range(200)]
+
+
+def test_greedy_action_and_exploration_rate():
+    agent = make("qlearning", 6, epsilon=0.2, seed=1)
+    agent.table[S.tobytes()] = [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+    acts = np.array([agent.act(S) for _ in range(20_000)])
+    # greedy with 1 - eps, plus eps / 6 from exploration
+    assert np.mean(acts == 4) == pytest.approx(0.8 + 0.2 / 6, abs=0.01)
+
+
+@pytest.mark.parametrize("name", sorted(LEARNERS))
+def test_save_load_round_trip(name, tmp_path):
+    agent = learner(name)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        s, s2 = rng.integers(0, 4, 8), rng.integers(0, 4, 8)
+        agent.learn(s, int(rng.integers(6)), float(rng.normal()), s2, int(rng.integers(6)), bool(rng.random() < 0.2))
+    agent.end_episode()
+    path = tmp_path / "table.npz"
+    agent.save(path)
+    again = learner(name)
+    again.load(path)
+    assert again.table == agent.table and again.episode == 1 and again.steps == 50
+    if name == "double_q":
+        assert again.table_b == agent.table_b
+    if name == "dyna_q":
+        assert again.model == agent.model
+
+
+def test_corrupt_or_mismatched_table_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a table")
+    with pytest.raises(ValueError, match="not a learner table saved by marl-highway"):
+        learner("sarsa").load(bad)
+    good = tmp_path / "q.npz"
+    learner("qlearning").save(good)
+    with pytest.raises(ValueError, match="holds a qlearning table with 6 actions; this learner is sarsa"):
+        learner("sarsa").load(good)
+    with pytest.raises(ValueError, match="algorithm = 'ppo'"):
+        make("ppo", 6)
+    with pytest.raises(ValueError, match="alpha = 1.5"):
+        make("sarsa", 6, alpha=1.5)
