@@ -21,16 +21,23 @@ NAMES = {"qlearning-n5": "Q-learning, n = 5", "sarsa-n5": "Sarsa, n = 5", "sarsa
 
 
 def _smooth(x: np.ndarray) -> np.ndarray:
-    kernel = np.ones(SMOOTH) / SMOOTH
-    return np.array([np.convolve(np.nan_to_num(row, nan=np.nanmean(row) if np.isfinite(row).any() else 0.0),
-                                 kernel, mode="same") for row in x])
+    """Centred moving mean over SMOOTH episodes; at the ends, over the episodes there are."""
+    kernel = np.ones(SMOOTH)
+    out = []
+    for row in x:
+        ok = np.isfinite(row)
+        total = np.convolve(np.where(ok, row, 0.0), kernel, mode="same")
+        count = np.convolve(ok.astype(float), kernel, mode="same")
+        out.append(np.divide(total, count, out=np.full_like(total, np.nan), where=count > 0))
+    return np.array(out)
 
 
 def _band(ax, values: np.ndarray, label: str, bounds: tuple[float, float] | None = None) -> None:
     """Mean over seeds of the smoothed per-episode values, with mean +- 1.96 standard errors."""
     v = _smooth(values)
-    mean = v.mean(axis=0)
-    half = 1.96 * v.std(axis=0, ddof=1) / np.sqrt(v.shape[0]) if v.shape[0] > 1 else np.zeros_like(mean)
+    n = np.sum(np.isfinite(v), axis=0)
+    mean = np.nanmean(v, axis=0)
+    half = 1.96 * np.nanstd(v, axis=0, ddof=1) / np.sqrt(n) if v.shape[0] > 1 else np.zeros_like(mean)
     lo, hi = mean - half, mean + half
     if bounds:
         lo, hi = np.clip(lo, *bounds), np.clip(hi, *bounds)
