@@ -26,6 +26,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+import comms
 import scenarios
 from scenarios import Scenario
 
@@ -64,6 +65,7 @@ class HighwayEnv(ParallelEnv):
         self._terminate_on_collision = sc.episode.on_collision == "terminate"
         self._normalised_reward = sc.reward.speed_units == "normalised"
         self.world: World | None = None
+        self.network: comms.Network | None = None
         self.agents: list[str] = []
         self.np_random, _ = seeding.np_random(None)
         self.steps = 0
@@ -87,6 +89,8 @@ class HighwayEnv(ParallelEnv):
         self._live = np.arange(len(self.agents))
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
+        self.network = self._make_network()
+        self._communicate()
         obs = self._observe(self._live)
         infos = self._infos(self.agents, self._live, np.zeros(self._live.size, dtype=bool),
                             self.world.lane[self._live])
@@ -107,24 +111,28 @@ class HighwayEnv(ParallelEnv):
         egos_left = outcomes(live, w.is_ego, w.x_m, w.v_mps, w.v_max_mps, w.collision, sc.road.finish_m,
                              self._terminate_on_collision, sc.reward.collision_reward,
                              sc.reward.speed_weight, self._normalised_reward, r, terminated, collision)
-        lane = w.lane[live]
-        infos = self._infos(agents, live, collision, lane)
+        infos = self._infos(agents, live, collision, w.lane[live])
         over = self.steps >= sc.episode.max_steps or egos_left == 0
         truncated = ~terminated if over else np.zeros(n, dtype=bool)
-        # A finishing agent's last observation is what it saw on the road; the others
-        # are observed again once it has left, unless the episode is over anyway.
-        obs = dict(zip(agents, self._observe(live)))
+
+        # A finisher's last observation is what it saw on the road; then it leaves, and
+        # the others communicate and observe without it.
+        obs: dict[str, np.ndarray] = {}
         if np.count_nonzero(terminated):
-            w.remove(live[terminated])
-            if not over:
-                keep = ~terminated
-                self.agents = [a for a, k in zip(agents, keep.tolist()) if k]
-                self._live = live[keep]
-                obs.update(zip(self.agents, self._observe(self._live)))
+            gone = live[terminated]
+            obs.update(zip([a for a, t in zip(agents, terminated.tolist()) if t], self._observe(gone)))
+            w.remove(gone)
+            if self.network is not None:
+                self.network.forget(gone)
+            keep = ~terminated
+            self.agents = [a for a, k in zip(agents, keep.tolist()) if k]
+            self._live = live[keep]
+        self._communicate()
+        obs.update(zip(self.agents, self._observe(self._live)))
         if over:
             self.agents, self._live = [], live[:0]
-        out = (obs, dict(zip(agents, r.tolist())), dict(zip(agents, terminated.tolist())),
-               dict(zip(agents, truncated.tolist())), infos)
+        out = ({a: obs[a] for a in agents}, dict(zip(agents, r.tolist())),
+               dict(zip(agents, terminated.tolist())), dict(zip(agents, truncated.tolist())), infos)
         if self.render_mode == "human":
             self.render()
         return out
@@ -153,7 +161,49 @@ class HighwayEnv(ParallelEnv):
         return arr
 
     def _observe(self, observers: np.ndarray) -> np.ndarray:
-        return self.observation_model.observe_truth(self.world, observers)
+        if self.network is None:
+            return self.observation_model.observe_truth(self.world, observers)
+        c = self.scenario.comms
+        return self.observation_model.observe_table(self.world, observers, self.network.table, self.world.t_s,
+                                                    c.sensor_range_m, c.dead_reckoning)
+
+    # -- communication ---------------------------------------------------------------------
+    def _make_network(self) -> comms.Network | None:
+        c = self.scenario.comms
+        if c.model == "ground_truth":
+            return None
+        channel = comms.make_channel(
+            c.model, range_m=c.range_m, loss=c.loss, burst_length=c.burst_length, tx_power_dbm=c.tx_power_dbm,
+            sensitivity_dbm=c.sensitivity_dbm, shadowing_db=c.shadowing_db, path_loss_exponent=c.path_loss_exponent,
+            reference_loss_db=c.reference_loss_db, frequency_ghz=c.frequency_ghz, nakagami_m_near=c.nakagami_m_near,
+            nakagami_m_far=c.nakagami_m_far, nakagami_breakpoint_m=c.nakagami_breakpoint_m)
+        return comms.Network(self.world.n, channel, self.scenario.dt_s, self.np_random.spawn(1)[0],
+                             latency_s=c.latency_s, jitter_s=c.jitter_s, beacon_hz=c.beacon_hz,
+                             max_age_s=c.max_age_s, track_metrics=c.metrics)
+
+    def _communicate(self) -> None:
+        if self.network is not None:
+            w = self.world
+            self.network.step(w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, w.lane != OFF_ROAD)
+
+    def neighbour_table(self, agent: str) -> dict[str, dict[str, float]]:
+        """What ``agent`` has heard: sender -> x [m], v [m/s], lane, a [m/s^2], t_sent [s], age [s]."""
+        if self.network is None:
+            raise RuntimeError("this scenario has comms.model = 'ground_truth': there are no neighbour tables")
+        now = self.world.t_s
+        return {self.possible_agents[s]: {**e, "age": now - e["t_sent"]}
+                for s, e in self.network.table.entries(self.agent_index[agent]).items()}
+
+    def comm_graph(self):
+        """``networkx.DiGraph`` of the messages delivered in the last step (distance [m], latency [s])."""
+        if self.network is None:
+            raise RuntimeError("this scenario has comms.model = 'ground_truth': there is no network")
+        return comms.delivered_graph(self.network.last_links, self.possible_agents)
+
+    def comm_stats(self) -> dict[str, float]:
+        """Counters since reset (sent, delivered, dropped, delivery ratio; AoI and position
+        error too with ``comms.metrics = true``)."""
+        return {} if self.network is None else self.network.metrics.summary()
 
     def _infos(self, agents: list[str], idx: np.ndarray, collision: np.ndarray,
                lane: np.ndarray) -> dict[str, dict]:

@@ -33,35 +33,80 @@ def truth_slots(world: World, observers: np.ndarray) -> Slots:
     """The ground-truth view: every vehicle on the road is known exactly."""
     shape = (observers.size, 2 * world.n_lanes)
     s = Slots(np.empty(shape), np.empty(shape), np.empty(shape))
-    _truth_slots(world.sorted_u, world.sorted_v_mps, world.sorted_inv_v_max,
+    _truth_slots(world.sorted_u, world.sorted_x_m, world.sorted_lane, world.sorted_v_mps, world.sorted_inv_v_max,
                  world.x_m[observers], world.lane[observers], s.dx_m, s.v_mps, s.inv_v_max)
     return s
 
 
 @njit(cache=True)
-def _truth_slots(sorted_u, sorted_v, sorted_inv, obs_x, obs_lane, dx, v, inv):
+def _truth_slots(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, obs_x, obs_lane, dx, v, inv):
     """Slot vehicles are the sorted neighbours of the observer's x shifted into each lane.
 
     In the observer's own lane the key equal to its own is itself and is skipped; a
-    vehicle level with it in another lane counts as in front. Index -1 and n both land
-    on the +inf sentinel at the end of the sorted arrays.
+    vehicle level with it in another lane counts as in front. A neighbour in the sorted
+    order that is in another lane (or the sentinel, reached by index -1 and n) means
+    the slot is empty: +inf ahead, -inf behind. Offsets are taken from x, not u, so they
+    are exact.
     """
     for r in range(obs_x.size):
         for lane in range(dx.shape[1] // 2):
-            q = lane * LANE_STRIDE_M + obs_x[r]
-            left = np.searchsorted(sorted_u, q)
+            left = np.searchsorted(sorted_u, lane * LANE_STRIDE_M + obs_x[r])
             front = left + 1 if obs_lane[r] == lane else left
-            for s, p in ((2 * lane, front), (2 * lane + 1, left - 1)):
-                dx[r, s] = sorted_u[p] - q
+            for s, p, empty in ((2 * lane, front, np.inf), (2 * lane + 1, left - 1, -np.inf)):
+                if sorted_lane[p] == lane:
+                    dx[r, s] = sorted_x[p] - obs_x[r]
+                else:
+                    dx[r, s] = empty
                 v[r, s] = sorted_v[p]
                 inv[r, s] = sorted_inv[p]
 
 
+def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor_range_m: float,
+                dead_reckoning: bool) -> Slots:
+    """The view through communication: each observer's neighbour table, plus the vehicles
+    its on-board sensors see exactly (within ``sensor_range_m``), whatever the channel did.
+    A slot holds the nearest believed vehicle of that lane, ahead or behind; a vehicle
+    the observer never heard of (and cannot sense) is not there."""
+    s = truth_slots(world, observers)
+    _table_slots(table.sender, table.x_m, table.v_mps, table.lane, table.t_sent_s, table.count, now_s, observers,
+                 world.x_m, world.lane, world.inv_v_max, sensor_range_m, dead_reckoning, s.dx_m, s.v_mps,
+                 s.inv_v_max)
+    return s
+
+
 @njit(cache=True)
-def _observe_truth_paper(sorted_u, sorted_v, sorted_inv, x, v, lane, observers, n_d, n_v, x_max, signed, out):
+def _table_slots(t_sender, t_x, t_v, t_lane, t_time, count, now, observers, x, lane, inv_v_max, sensor_range,
+                 dead_reckoning, dx, v, inv):
+    """On entry the slots hold the ground truth; keep what the sensors see, then let the
+    table's entries for vehicles beyond sensor range compete for each slot."""
+    for r in range(observers.size):
+        i = observers[r]
+        for s in range(dx.shape[1]):
+            if abs(dx[r, s]) > sensor_range:
+                dx[r, s] = np.inf if s % 2 == 0 else -np.inf  # not sensed: empty until heard
+        for e in range(count[i]):
+            j = t_sender[i, e]
+            if abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
+                continue  # sensed exactly, already in the slots
+            believed = t_x[i, e] + (t_v[i, e] * (now - t_time[i, e]) if dead_reckoning else 0.0)
+            d = believed - x[i]
+            ln = t_lane[i, e]
+            if d > 0 or (d == 0 and ln != lane[i]):
+                slot = 2 * ln
+                if d < dx[r, slot]:
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, t_v[i, e], inv_v_max[j]
+            elif d < 0:
+                slot = 2 * ln + 1
+                if d > dx[r, slot]:
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, t_v[i, e], inv_v_max[j]
+
+
+@njit(cache=True)
+def _observe_truth_paper(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x, v, lane, observers, n_d, n_v,
+                         x_max, signed, out):
     n_obs, k = observers.size, out.shape[1] // 2
     dx, vs, inv = np.empty((n_obs, k)), np.empty((n_obs, k)), np.empty((n_obs, k))
-    _truth_slots(sorted_u, sorted_v, sorted_inv, x[observers], lane[observers], dx, vs, inv)
+    _truth_slots(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x[observers], lane[observers], dx, vs, inv)
     _encode_paper(dx, vs, inv, v[observers], n_d, n_v, x_max, signed, out)
 
 
@@ -124,13 +169,20 @@ class ObservationModel:
             hi = np.array([cfg.x_max_m, v_cap_mps, 1.0] * k + [v_cap_mps, k / 2], dtype=np.float32)
             self.space = spaces.Box(lo, hi, dtype=np.float32)
 
+    def observe_table(self, world: World, observers: np.ndarray, table, now_s: float, sensor_range_m: float,
+                      dead_reckoning: bool) -> np.ndarray:
+        """Observations from each observer's neighbour table and sensors."""
+        slots = table_slots(world, table, now_s, observers, sensor_range_m, dead_reckoning)
+        return self.encode(world.v_mps[observers], world.lane[observers], slots)
+
     def observe_truth(self, world: World, observers: np.ndarray) -> np.ndarray:
         """Observations from the ground-truth view, slots and encoding in one compiled call."""
         cfg = self.cfg
         if cfg.kind == "kinematic":
             return self.encode(world.v_mps[observers], world.lane[observers], truth_slots(world, observers))
         out = np.empty((observers.size, 2 * self.n_slots), dtype=np.int64)
-        _observe_truth_paper(world.sorted_u, world.sorted_v_mps, world.sorted_inv_v_max, world.x_m,
+        _observe_truth_paper(world.sorted_u, world.sorted_x_m, world.sorted_lane, world.sorted_v_mps,
+                             world.sorted_inv_v_max, world.x_m,
                              world.v_mps, world.lane, observers, cfg.n_d, cfg.n_v, cfg.x_max_m,
                              self.signed, out)
         return out

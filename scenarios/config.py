@@ -148,6 +148,44 @@ class Episode(_Section):
     on_collision: str = one_of("terminate", "continue")
 
 
+@dataclass(frozen=True)
+class Comms(_Section):
+    """The V2V communication layer each agent observes the road through.
+
+    ``ground_truth``: no messages, every vehicle known exactly (the comms-off baseline).
+    Other models send beacons through a channel; ``range_m`` cuts off any model.
+    """
+
+    section: ClassVar[str] = "comms"
+    model: str = one_of("ground_truth", "ideal", "unit_disk", "bernoulli", "log_distance", "winner_b1",
+                        "nakagami", "gilbert_elliott")
+    range_m: float = between(INF, 0.0, INF)
+    loss: float = between(0.0, 0.0, 1.0)             # i.i.d. loss, or Gilbert-Elliott mean loss
+    burst_length: float = between(1.0, 1.0, 1e6)     # Gilbert-Elliott mean burst [messages]
+    latency_s: float = between(0.0, 0.0, 60.0)
+    jitter_s: float = between(0.0, 0.0, 60.0)        # extra delay ~ U(0, jitter_s)
+    beacon_hz: float = between(INF, 1e-6, INF)       # inf: every step (at most one beacon per step)
+    max_age_s: float = between(2.0, 0.0, INF)
+    sensor_range_m: float = between(0.0, 0.0, 1e5)   # vehicles this close are known exactly
+    dead_reckoning: bool = False                     # extrapolate heard positions by v * age
+    metrics: bool = False                            # track AoI, position error, delivery by distance
+    tx_power_dbm: float = between(23.0, -50.0, 60.0)
+    sensitivity_dbm: float = between(-85.0, -150.0, 0.0)
+    shadowing_db: float = between(3.0, 0.0, 30.0)
+    path_loss_exponent: float = between(3.0, 1.0, 8.0)
+    reference_loss_db: float = between(46.68, 0.0, 200.0)
+    frequency_ghz: float = between(5.9, 0.1, 100.0)
+    nakagami_m_near: float = between(1.5, 0.5, 20.0)
+    nakagami_m_far: float = between(0.75, 0.5, 20.0)
+    nakagami_breakpoint_m: float = between(80.0, 0.0, 1e5)
+
+    def _check(self) -> None:
+        if self.model == "unit_disk" and self.range_m == INF:
+            self._fail("range_m", self.range_m, "the unit_disk model needs a finite range (ns-3 default: 250 m)")
+        if self.model == "gilbert_elliott" and self.loss >= 1.0:
+            self._fail("loss", self.loss, "Gilbert-Elliott needs a mean loss below 1")
+
+
 SECTIONS: dict[str, type[_Section]] = {
     "road": Road,
     "traffic": Traffic,
@@ -155,6 +193,7 @@ SECTIONS: dict[str, type[_Section]] = {
     "observation": Observation,
     "reward": Reward,
     "episode": Episode,
+    "comms": Comms,
 }
 
 
@@ -171,6 +210,7 @@ class Scenario(_Section):
     observation: Observation = field(default_factory=Observation)
     reward: Reward = field(default_factory=Reward)
     episode: Episode = field(default_factory=Episode)
+    comms: Comms = field(default_factory=Comms)
 
     def _check(self) -> None:
         for key, cls in SECTIONS.items():

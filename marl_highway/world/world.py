@@ -24,8 +24,8 @@ class World:
 
     ``x_m`` is the front bumper; a vehicle spans [x - length, x]. ``order`` sorts the
     road coordinate ``u``: the one sort each step that collisions, observations and
-    car-following all read. ``sorted_*`` hold the sorted u, v and 1/v_max with a +inf
-    sentinel at the end, so a missing neighbour reads as infinitely far.
+    car-following all read. ``sorted_*`` hold the sorted u, x, lane, v and 1/v_max with a
+    sentinel at the end (u = x = +inf, in no lane), which index -1 and n both reach.
     """
 
     def __init__(self, scenario: Scenario, x_m, v_mps, lane, length_m, v_max_mps, accel_mps2, is_ego):
@@ -50,6 +50,8 @@ class World:
         self.leader = np.full(n, -1)
         self.collision = np.zeros(n, dtype=bool)
         self.sorted_u = np.full(n + 1, np.inf)
+        self.sorted_x_m = np.full(n + 1, np.inf)
+        self.sorted_lane = np.full(n + 1, -2)  # the sentinel is in no lane
         self.sorted_v_mps = np.zeros(n + 1)
         self.sorted_inv_v_max = np.ones(n + 1)
         self.sort()
@@ -76,14 +78,15 @@ class World:
         return self.lane != OFF_ROAD
 
     def sort(self) -> None:
-        _sort(self.x_m, self.x_m, self.lane, self.v_mps, self.inv_v_max, self.u, self._u_prev,
-              self.order, self.leader, self.sorted_u, self.sorted_v_mps, self.sorted_inv_v_max)
+        _sort(self.x_m, self.x_m, self.lane, self.v_mps, self.inv_v_max, self.u, self._u_prev, self.order,
+              self.leader, self.sorted_u, self.sorted_x_m, self.sorted_lane, self.sorted_v_mps, self.sorted_inv_v_max)
 
     def step(self, action: np.ndarray) -> np.ndarray:
         """Apply one Table I action per vehicle for ``dt_s``; return who collided."""
         _step(self.x_m, self._x_prev, self.v_mps, self.a_mps2, self.lane, self.accel_mps2, self.v_max_mps,
-              self.inv_v_max, self.length_m, action, self.dt_s, self.u, self._u_prev, self.order,
-              self.leader, self.sorted_u, self.sorted_v_mps, self.sorted_inv_v_max, self.collision)
+              self.inv_v_max, self.length_m, action, self.dt_s, self.u, self._u_prev, self.order, self.leader,
+              self.sorted_u, self.sorted_x_m, self.sorted_lane, self.sorted_v_mps, self.sorted_inv_v_max,
+              self.collision)
         self.t_s += self.dt_s
         return self.collision
 
@@ -104,11 +107,12 @@ class World:
 
 @njit(cache=True)
 def _step(x, x_prev, v, a_out, lane, accel, v_max, inv_v_max, length, action, dt, u, u_prev, order,
-          leader, sorted_u, sorted_v, sorted_inv, collision):
+          leader, sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, collision):
     """The whole physical step in one compiled call: move, sort, detect collisions."""
     x_prev[:] = x
     _advance(x, v, a_out, lane, accel, v_max, action, dt)
-    _sort(x_prev, x, lane, v, inv_v_max, u, u_prev, order, leader, sorted_u, sorted_v, sorted_inv)
+    _sort(x_prev, x, lane, v, inv_v_max, u, u_prev, order, leader, sorted_u, sorted_x, sorted_lane, sorted_v,
+          sorted_inv)
     collided(order, u_prev, u, length, collision)
 
 
@@ -131,7 +135,8 @@ def _advance(x, v, a_out, lane, accel, v_max, action, dt):
 
 
 @njit(cache=True)
-def _sort(x_prev, x, lane, v, inv_v_max, u, u_prev, order, leader, sorted_u, sorted_v, sorted_inv):
+def _sort(x_prev, x, lane, v, inv_v_max, u, u_prev, order, leader, sorted_u, sorted_x, sorted_lane, sorted_v,
+          sorted_inv):
     """Road coordinates, the sort of u, sorted copies, and each vehicle's leader."""
     n = x.size
     for i in range(n):
@@ -143,7 +148,8 @@ def _sort(x_prev, x, lane, v, inv_v_max, u, u_prev, order, leader, sorted_u, sor
     order[:] = np.argsort(u, kind="mergesort")
     for k in range(n):
         j = order[k]
-        sorted_u[k], sorted_v[k], sorted_inv[k] = u[j], v[j], inv_v_max[j]
+        sorted_u[k], sorted_x[k], sorted_lane[k] = u[j], x[j], lane[j]
+        sorted_v[k], sorted_inv[k] = v[j], inv_v_max[j]
         leader[j] = -1
         if k + 1 < n and lane[j] != OFF_ROAD and lane[order[k + 1]] == lane[j]:
             leader[j] = order[k + 1]

@@ -1,0 +1,227 @@
+"""Channel models: who receives a beacon, as a probability of the sender-receiver distance.
+
+One small interface: ``reception_probability(d_m)`` (the analytic curve, numpy in and
+out) and ``receive(d_m, link_keys, rng)`` (one Bernoulli draw per link, from the
+model's curve, or from its per-link state for Gilbert-Elliott). A range cut-off
+(``range_m``) multiplies every model: beyond it, nothing is received.
+
+Reference parameter values are the public ones of shared/ANCHORS.md (ns-3, Veins,
+Sepulcre et al. 2021, Blazek & Mecklenbrauker 2019).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import vectorize
+
+SPEED_OF_LIGHT_MPS = 299_792_458.0
+
+
+@vectorize(["float64(float64)"], cache=True)
+def _erf(x):
+    return math.erf(x)
+
+
+def _sensed(margin_db: np.ndarray, shadowing_db: float) -> np.ndarray:
+    """P(received power - sensitivity + shadowing > 0), shadowing ~ N(0, sigma^2):
+    1/2 [1 + erf(margin / (sigma sqrt 2))]; a step function when sigma = 0."""
+    if shadowing_db == 0:
+        return (margin_db >= 0).astype(float)
+    return 0.5 * (1.0 + _erf(margin_db / (shadowing_db * math.sqrt(2.0))))
+
+
+@dataclass(frozen=True)
+class Channel:
+    """Base: every message within ``range_m`` arrives (the ideal channel, or a unit disk)."""
+
+    range_m: float = math.inf
+
+    def success(self, d_m: np.ndarray) -> np.ndarray:
+        """Reception probability before the range cut-off."""
+        return np.ones_like(d_m, dtype=float)
+
+    def reception_probability(self, d_m) -> np.ndarray:
+        d = np.asarray(d_m, dtype=float)
+        return np.where(d <= self.range_m, self.success(d), 0.0)
+
+    def receive(self, d_m: np.ndarray, link_keys: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One draw per link (``link_keys`` identify sender-receiver pairs); the ideal
+        channel and the unit disk decide without drawing."""
+        if type(self) is Channel:
+            return d_m <= self.range_m
+        return rng.random(d_m.size) < self.reception_probability(d_m)
+
+
+@dataclass(frozen=True)
+class Bernoulli(Channel):
+    """i.i.d. loss with probability ``loss`` per message."""
+
+    loss: float = 0.0
+
+    def success(self, d_m):
+        return np.full_like(d_m, 1.0 - self.loss, dtype=float)
+
+
+@dataclass(frozen=True)
+class LogDistance(Channel):
+    """Log-distance path loss PL(d) = PL0 + 10 n log10(d / 1 m) with log-normal shadowing
+    (ns-3 defaults: n = 3, PL0 = 46.68 dB at 1 m)."""
+
+    tx_power_dbm: float = 23.0
+    sensitivity_dbm: float = -85.0
+    shadowing_db: float = 3.0
+    exponent: float = 3.0
+    reference_loss_db: float = 46.68
+
+    def path_loss_db(self, d_m):
+        return self.reference_loss_db + 10.0 * self.exponent * np.log10(np.maximum(d_m, 1.0))
+
+    def success(self, d_m):
+        return _sensed(self.tx_power_dbm - self.path_loss_db(d_m) - self.sensitivity_dbm, self.shadowing_db)
+
+
+@dataclass(frozen=True)
+class WinnerB1(LogDistance):
+    """WINNER+ B1 line-of-sight path loss (Sepulcre et al., IEEE TVT 2021), with the
+    breakpoint d_bp = 4 (h - h_e)^2 f_c / c; P(d) = 1/2 [1 + erf((P_t - PL(d) - P_sens) / (sigma sqrt 2))]."""
+
+    frequency_ghz: float = 5.9
+    antenna_height_m: float = 1.5
+    effective_height_m: float = 0.5
+
+    @property
+    def breakpoint_m(self) -> float:
+        h = self.antenna_height_m - self.effective_height_m
+        return 4.0 * h * h * self.frequency_ghz * 1e9 / SPEED_OF_LIGHT_MPS
+
+    def path_loss_db(self, d_m):
+        d = np.maximum(d_m, 1.0)
+        f, h = self.frequency_ghz, self.antenna_height_m - self.effective_height_m
+        near = 22.7 * np.log10(d) + 27.0 + 20.0 * np.log10(f)
+        far = 40.0 * np.log10(d) + 7.56 - 17.3 * np.log10(h * h) + 2.7 * np.log10(f)
+        return np.where(d < self.breakpoint_m, near, far)
+
+
+def gamma_upper_regularized(a: float, x: np.ndarray) -> np.ndarray:
+    """Q(a, x) = Gamma(a, x) / Gamma(a), by the series of the lower function (numpy has none)."""
+    x = np.asarray(x, dtype=float)
+    term = np.ones_like(x) / a
+    total = term.copy()
+    for n in range(1, 400):
+        term = term * x / (a + n)
+        total += term
+    lower = np.exp(a * np.log(np.maximum(x, 1e-300)) - x - math.lgamma(a)) * total
+    return np.clip(1.0 - np.where(x > 0, lower, 0.0), 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Nakagami(LogDistance):
+    """Nakagami-m fading on top of log-distance mean power, no shadowing (ns-3/Veins:
+    m = 1.5 below 80 m, 0.75 beyond). Received power ~ Gamma(m, mean / m); a message
+    arrives when it reaches the sensitivity: P = Q(m, m * P_sens / mean)."""
+
+    shadowing_db: float = 0.0
+    m_near: float = 1.5
+    m_far: float = 0.75
+    breakpoint_m: float = 80.0
+
+    def _mean_over_threshold(self, d_m):
+        return 10.0 ** ((self.tx_power_dbm - self.path_loss_db(d_m) - self.sensitivity_dbm) / 10.0)
+
+    def success(self, d_m):
+        d = np.asarray(d_m, dtype=float)
+        ratio = self._mean_over_threshold(d)
+        out = np.empty_like(d)
+        near = d < self.breakpoint_m
+        for mask, m in ((near, self.m_near), (~near, self.m_far)):
+            out[mask] = gamma_upper_regularized(m, m / ratio[mask])
+        return out
+
+    def receive(self, d_m, link_keys, rng):
+        d = np.asarray(d_m, dtype=float)
+        m = np.where(d < self.breakpoint_m, self.m_near, self.m_far)
+        power = rng.gamma(m, 1.0 / m) * self._mean_over_threshold(d)  # in units of the sensitivity
+        return (power >= 1.0) & (d <= self.range_m)
+
+
+class GilbertElliott:
+    """Burst loss: a two-state Markov chain per link, everything lost in the bad state.
+
+    From mean loss pi and mean burst length b (in messages): P(bad -> good) r = 1 / b,
+    P(good -> bad) p = pi r / (1 - pi), so the stationary loss is p / (p + r) = pi. A
+    link met for the first time (or unused for ``forget_after`` calls) starts in its
+    stationary state; each message on a link is one step of its chain.
+    """
+
+    forget_after = 1000  # calls without a message after which a link's state is dropped
+
+    def __init__(self, loss: float, burst_length: float, range_m: float = math.inf):
+        if not 0.0 <= loss < 1.0:
+            raise ValueError(f"loss = {loss!r}: Gilbert-Elliott needs a mean loss in [0, 1)")
+        if burst_length < 1.0:
+            raise ValueError(f"burst_length = {burst_length!r}: must be at least 1 message")
+        self.loss, self.burst_length, self.range_m = loss, burst_length, range_m
+        self.r = 1.0 / burst_length
+        self.p = loss * self.r / (1.0 - loss)
+        self._keys = np.zeros(0, dtype=np.int64)  # sorted keys of links with a state
+        self._bad = np.zeros(0, dtype=bool)
+        self._used = np.zeros(0, dtype=np.int64)
+        self._calls = 0
+
+    def reception_probability(self, d_m):
+        d = np.asarray(d_m, dtype=float)
+        return np.where(d <= self.range_m, 1.0 - self.loss, 0.0)
+
+    def receive(self, d_m, link_keys, rng):
+        self._calls += 1
+        n = link_keys.size
+        start_bad = rng.random(n) < self.loss
+        u = rng.random(n)
+        known = np.zeros(n, dtype=bool)
+        pos = np.zeros(n, dtype=np.int64)
+        if self._keys.size:
+            pos = np.minimum(np.searchsorted(self._keys, link_keys), self._keys.size - 1)
+            known = self._keys[pos] == link_keys
+        was_bad = np.where(known, self._bad[pos] if self._keys.size else False, start_bad)
+        bad = np.where(was_bad, u >= self.r, u < self.p)
+        self._bad[pos[known]], self._used[pos[known]] = bad[known], self._calls
+        keep = self._calls - self._used < self.forget_after
+        new = ~known
+        keys = np.concatenate([self._keys[keep], link_keys[new]])
+        order = np.argsort(keys, kind="stable")
+        self._keys = keys[order]
+        self._bad = np.concatenate([self._bad[keep], bad[new]])[order]
+        self._used = np.concatenate([self._used[keep], np.full(int(new.sum()), self._calls)])[order]
+        return ~bad & (np.asarray(d_m) <= self.range_m)
+
+
+MODELS = ("ideal", "unit_disk", "bernoulli", "log_distance", "winner_b1", "nakagami", "gilbert_elliott")
+
+
+def make_channel(model: str, *, range_m: float = math.inf, loss: float = 0.0, burst_length: float = 1.0,
+                 tx_power_dbm: float = 23.0, sensitivity_dbm: float = -85.0, shadowing_db: float = 3.0,
+                 path_loss_exponent: float = 3.0, reference_loss_db: float = 46.68, frequency_ghz: float = 5.9,
+                 nakagami_m_near: float = 1.5, nakagami_m_far: float = 0.75, nakagami_breakpoint_m: float = 80.0):
+    """A channel by name, with the range cut-off on top of the model."""
+    if model in ("ideal", "unit_disk"):
+        if model == "unit_disk" and not math.isfinite(range_m):
+            raise ValueError("range_m = inf: the unit_disk model needs a finite range (ns-3's default is 250 m)")
+        return Channel(range_m)
+    if model == "bernoulli":
+        return Bernoulli(range_m, loss)
+    radio = dict(tx_power_dbm=tx_power_dbm, sensitivity_dbm=sensitivity_dbm, exponent=path_loss_exponent,
+                 reference_loss_db=reference_loss_db)
+    if model == "log_distance":
+        return LogDistance(range_m, shadowing_db=shadowing_db, **radio)
+    if model == "winner_b1":
+        return WinnerB1(range_m, tx_power_dbm=tx_power_dbm, sensitivity_dbm=sensitivity_dbm,
+                        shadowing_db=shadowing_db, frequency_ghz=frequency_ghz)
+    if model == "nakagami":
+        return Nakagami(range_m, m_near=nakagami_m_near, m_far=nakagami_m_far,
+                        breakpoint_m=nakagami_breakpoint_m, **radio)
+    if model == "gilbert_elliott":
+        return GilbertElliott(loss, burst_length, range_m)
+    raise ValueError(f"model = {model!r}: allowed values are {', '.join(MODELS)}")

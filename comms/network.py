@@ -1,0 +1,78 @@
+"""The V2V network: beacons, channel draws, latency, and every receiver's neighbour table.
+
+Arrays in (positions, speeds, lanes, accelerations, who is on the road, the time),
+tables and counters out. All randomness comes from the one Generator passed in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .links import links_in_range
+from .metrics import Metrics
+from .table import NeighbourTable
+
+EPS_S = 1e-9  # float slack when comparing times that are sums of steps
+
+
+class Network:
+    """Beacons every ``1 / beacon_hz`` s with a random phase per vehicle (at most one per
+    step, so ``beacon_hz = inf`` means every step); each is received by each vehicle in
+    range with the channel's probability, after ``latency_s`` plus U(0, ``jitter_s``).
+    Table entries older than ``max_age_s`` expire; a message never overwrites a newer
+    entry."""
+
+    def __init__(self, n_vehicles: int, channel, dt_s: float, rng: np.random.Generator, *,
+                 latency_s: float = 0.0, jitter_s: float = 0.0, beacon_hz: float = math.inf,
+                 max_age_s: float = math.inf, track_metrics: bool = False):
+        if latency_s < 0 or jitter_s < 0:
+            raise ValueError(f"latency_s = {latency_s!r}, jitter_s = {jitter_s!r}: must be >= 0")
+        if not beacon_hz > 0:
+            raise ValueError(f"beacon_hz = {beacon_hz!r}: must be > 0")
+        self.n, self.channel, self.dt_s, self.rng = n_vehicles, channel, dt_s, rng
+        self.latency_s, self.jitter_s, self.max_age_s = latency_s, jitter_s, max_age_s
+        self.period_s = max(1.0 / beacon_hz, dt_s)
+        self.next_send_s = rng.uniform(0.0, self.period_s, n_vehicles) if self.period_s > dt_s \
+            else np.zeros(n_vehicles)
+        self.table = NeighbourTable(n_vehicles)
+        self.metrics = Metrics(track=track_metrics)
+        self._flight = {k: np.zeros(0, dtype=d) for k, d in _MESSAGE.items()}
+        self._gone = np.zeros(n_vehicles, dtype=bool)
+        self.last_links = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+
+    def forget(self, vehicles: np.ndarray) -> None:
+        """Vehicles that left the road: they fall silent and others drop what they heard of them."""
+        self._gone[vehicles] = True
+
+    def step(self, now_s: float, x_m, v_mps, lane, a_mps2, on_road) -> None:
+        """Send the beacons due at ``now_s``, deliver what has arrived, expire old entries."""
+        on = on_road & ~self._gone
+        senders = on & (self.next_send_s <= now_s + EPS_S)
+        if self.period_s > self.dt_s:
+            self.next_send_s[senders] += self.period_s
+        s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
+        ok = self.channel.receive(d, s * self.n + r, self.rng)
+        delay = np.full(int(ok.sum()), self.latency_s)
+        if self.jitter_s:
+            delay += self.rng.uniform(0.0, self.jitter_s, delay.size)
+        s_ok, r_ok = s[ok], r[ok]
+        sent = {"sender": s_ok, "receiver": r_ok, "x_m": x_m[s_ok], "v_mps": v_mps[s_ok], "lane": lane[s_ok],
+                "a_mps2": a_mps2[s_ok], "t_sent_s": np.full(s_ok.size, now_s), "t_arrive_s": now_s + delay,
+                "distance_m": d[ok]}
+        flight = {k: np.concatenate([self._flight[k], sent[k]]) for k in _MESSAGE} if self._flight["sender"].size \
+            else sent
+        due = flight["t_arrive_s"] <= now_s + EPS_S
+        arrived = {k: v[due] for k, v in flight.items()}
+        self._flight = {k: v[~due] for k, v in flight.items()}
+        self.table.deliver(arrived["receiver"], arrived["sender"], arrived["x_m"], arrived["v_mps"],
+                           arrived["lane"], arrived["a_mps2"], arrived["t_sent_s"])
+        self.table.expire(now_s, self.max_age_s, self._gone)
+        self.last_links = (arrived["sender"], arrived["receiver"], arrived["distance_m"],
+                           now_s - arrived["t_sent_s"])
+        self.metrics.record(d, ok, self.table, now_s, x_m)
+
+
+_MESSAGE = {"sender": np.int64, "receiver": np.int64, "x_m": np.float64, "v_mps": np.float64, "lane": np.int64,
+            "a_mps2": np.float64, "t_sent_s": np.float64, "t_arrive_s": np.float64, "distance_m": np.float64}
