@@ -5,9 +5,10 @@
 
 Prints ParallelEnv steps/s and AEC turns/s on paper-n5 (actions pre-drawn, converted to
 dicts), highway-env's highway-fast-v0 (2 lanes, 10 vehicles, one simulation sub-step
-per step) and the ratio; then vehicle-steps/s at 100 / 1,000 / 10,000 vehicles on 4
-lanes at one density, for the world alone (physics, sort, collisions, scripted
-traffic) and through the PettingZoo dict API.
+per step) and the ratio; paper-n5 with comms off, ideal and lossy; then, on the
+scale-100 / scale-1k / scale-10k scenarios, vehicle-steps/s of the world alone
+(physics, sort, collisions, scripted traffic), with the communication layer, and
+through the PettingZoo dict API, with the links per step.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ def timed(fn, seconds: float) -> float:
     return calls / elapsed
 
 
-def parallel_steps_per_s(seconds: float) -> float:
-    env = marl_highway.parallel_env("paper-n5", **ENDLESS)
+def parallel_steps_per_s(seconds: float, scenario: str = "paper-n5", comms: dict | None = None) -> float:
+    env = marl_highway.parallel_env(scenario, **ENDLESS, **({"comms": comms} if comms else {}))
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [dict(zip(env.possible_agents, a)) for a in rng.integers(0, 6, (4096, 11)).tolist()]
@@ -72,28 +73,33 @@ def highway_env_steps_per_s(seconds: float) -> float | None:
     return timed(step, seconds)
 
 
-def scale_vehicle_steps_per_s(n_vehicles: int, seconds: float) -> tuple[float, float]:
-    """World alone (physics + scripted traffic), and through ParallelEnv.step, in vehicle-steps/s."""
-    lanes = 4
-    per_lane = (n_vehicles - 1) // lanes
-    # One density for every size: the same gap distribution in every lane.
-    overrides = {"road": {"lanes": lanes, "finish_m": 1e8, "length_m": 1e8},
-                 "traffic": {"n_per_lane": per_lane, "gap_extra_max_m": 40.0},
-                 "episode": {"max_steps": 10**8, "on_collision": "continue"}}
-    env = marl_highway.parallel_env("paper-n5", **overrides)
+def scale_vehicle_steps_per_s(scenario: str, seconds: float) -> tuple[float, float, float, float]:
+    """vehicle-steps/s of the world alone (physics + scripted traffic), world + comms, and
+    through ParallelEnv.step; and links per step. The scale-* scenarios: 4 lanes at one
+    density, 300 m range, 10 Hz beacons."""
+    env = marl_highway.parallel_env(scenario, episode={"on_collision": "continue"})
     env.reset(seed=0)
     w, n = env.world, env.world.n
     policy = RandomSpeedPolicy(env.scenario)
     everyone = np.arange(n)
     policy.reset(w, everyone, np.random.default_rng(1))
     world_rate = timed(lambda: w.step(policy.act(w, everyone)), seconds) * n
+    sent = env.network.metrics.sent
+    calls = [0]
+
+    def with_comms():
+        w.step(policy.act(w, everyone))
+        env._communicate()
+        calls[0] += 1
+    comms_rate = timed(with_comms, seconds) * n
+    links = (env.network.metrics.sent - sent) / calls[0]
 
     env.reset(seed=0)
     policy.reset(env.world, everyone, np.random.default_rng(1))
     agents = env.possible_agents
     env_rate = timed(lambda: env.step(dict(zip(agents, policy.act(env.world, everyone).tolist()))),
                      seconds) * n
-    return world_rate, env_rate
+    return world_rate, comms_rate, env_rate, links
 
 
 def main() -> None:
@@ -109,13 +115,19 @@ def main() -> None:
     else:
         print(f"highway-fast-v0, 2 lanes, 10 veh    {hw:>12,.0f} steps/s")
         print(f"ratio ParallelEnv / highway-env     {par / hw:>12,.0f} x")
+    off = parallel_steps_per_s(s, comms={"model": "ground_truth"})
+    ideal = parallel_steps_per_s(s, comms={"model": "ideal"})
+    lossy = parallel_steps_per_s(s, "paper-n5-lossy")
+    print(f"paper-n5 comms off (ground truth)   {off:>12,.0f} steps/s")
+    print(f"paper-n5 ideal channel              {ideal:>12,.0f} steps/s ({ideal / off:.0%} of comms off)")
+    print(f"paper-n5-lossy (30 % loss, 100 ms)  {lossy:>12,.0f} steps/s ({lossy / off:.0%} of comms off)")
     rates = {}
-    for n in (100, 1_000, 10_000):
-        rates[n] = scale_vehicle_steps_per_s(n, s)
-        print(f"{n:>6} vehicles, 4 lanes: world {rates[n][0]:>12,.0f} vehicle-steps/s, "
-              f"ParallelEnv {rates[n][1]:>12,.0f} vehicle-steps/s")
-    cost = {n: 1.0 / r[0] for n, r in rates.items()}
-    print(f"per-vehicle cost at 10,000 / at 100 (world): {cost[10_000] / cost[100]:.2f}")
+    for name in ("scale-100", "scale-1k", "scale-10k"):
+        rates[name] = world, comms, env_rate, links = scale_vehicle_steps_per_s(name, s)
+        print(f"{name:>9}: world {world:>11,.0f}, world+comms {comms:>11,.0f}, ParallelEnv {env_rate:>11,.0f} "
+              f"vehicle-steps/s; {links:,.0f} links/step")
+    for i, what in ((0, "world"), (1, "world+comms")):
+        print(f"per-vehicle cost at 10k / at 100 ({what}): {rates['scale-100'][i] / rates['scale-10k'][i]:.2f}")
 
 
 if __name__ == "__main__":

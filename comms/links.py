@@ -11,8 +11,9 @@ def links_in_range(x_m, senders, receivers, range_m):
     """(sender, receiver, distance) of every ordered pair within ``range_m`` along the road.
 
     ``senders``/``receivers`` are boolean masks. Distance is longitudinal (lanes are a few
-    metres apart). Positions are sorted once; each sender's receivers are the window
-    [x - range, x + range], so the work is O(N log N + links).
+    metres apart). Positions are sorted once; each receiver's senders are the window
+    [x - range, x + range], so the work is O(N log N + links). Links come grouped by
+    receiver, the order in which tables are written.
     """
     idx = np.flatnonzero(receivers)
     order = idx[np.argsort(x_m[idx], kind="mergesort")]
@@ -21,14 +22,14 @@ def links_in_range(x_m, senders, receivers, range_m):
     count = 0
     lo = 0
     for k in range(n):  # first pass: how many links
-        if not senders[order[k]]:
-            continue
         while xs[k] - xs[lo] > range_m:
             lo += 1
         hi = k
         while hi + 1 < n and xs[hi + 1] - xs[k] <= range_m:
             hi += 1
-        count += hi - lo
+        for j in range(lo, hi + 1):
+            if j != k and senders[order[j]]:
+                count += 1
     s_out = np.empty(count, dtype=np.int64)
     r_out = np.empty(count, dtype=np.int64)
     d_out = np.empty(count)
@@ -36,8 +37,6 @@ def links_in_range(x_m, senders, receivers, range_m):
     lo = 0
     hi = 0
     for k in range(n):
-        if not senders[order[k]]:
-            continue
         while xs[k] - xs[lo] > range_m:
             lo += 1
         if hi < k:
@@ -45,9 +44,9 @@ def links_in_range(x_m, senders, receivers, range_m):
         while hi + 1 < n and xs[hi + 1] - xs[k] <= range_m:
             hi += 1
         for j in range(lo, hi + 1):
-            if j != k:
-                s_out[c] = order[k]
-                r_out[c] = order[j]
+            if j != k and senders[order[j]]:
+                s_out[c] = order[j]
+                r_out[c] = order[k]
                 d_out[c] = abs(xs[j] - xs[k])
                 c += 1
     return s_out, r_out, d_out

@@ -54,23 +54,26 @@ class Network:
             self.next_send_s[senders] += self.period_s
         s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
         ok = self.channel.receive(d, s * self.n + r, self.rng)
-        delay = np.full(int(ok.sum()), self.latency_s)
-        if self.jitter_s:
-            delay += self.rng.uniform(0.0, self.jitter_s, delay.size)
-        s_ok, r_ok = s[ok], r[ok]
-        sent = {"sender": s_ok, "receiver": r_ok, "x_m": x_m[s_ok], "v_mps": v_mps[s_ok], "lane": lane[s_ok],
-                "a_mps2": a_mps2[s_ok], "t_sent_s": np.full(s_ok.size, now_s), "t_arrive_s": now_s + delay,
-                "distance_m": d[ok]}
-        flight = {k: np.concatenate([self._flight[k], sent[k]]) for k in _MESSAGE} if self._flight["sender"].size \
-            else sent
-        due = flight["t_arrive_s"] <= now_s + EPS_S
-        arrived = {k: v[due] for k, v in flight.items()}
-        self._flight = {k: v[~due] for k, v in flight.items()}
-        self.table.deliver(arrived["receiver"], arrived["sender"], arrived["x_m"], arrived["v_mps"],
-                           arrived["lane"], arrived["a_mps2"], arrived["t_sent_s"])
+        s_ok, r_ok, d_ok = s[ok], r[ok], d[ok]
+        if self.latency_s == 0 and self.jitter_s == 0:
+            # Nothing is ever in flight: tables read the senders' state directly.
+            self.table.deliver(r_ok, s_ok, s_ok, x_m, v_mps, lane, a_mps2, np.full(self.n, now_s))
+            self.last_links = (s_ok, r_ok, d_ok, np.zeros(s_ok.size))
+        else:
+            delay = self.latency_s + (self.rng.uniform(0.0, self.jitter_s, s_ok.size) if self.jitter_s else 0.0)
+            sent = {"sender": s_ok, "receiver": r_ok, "x_m": x_m[s_ok], "v_mps": v_mps[s_ok], "lane": lane[s_ok],
+                    "a_mps2": a_mps2[s_ok], "t_sent_s": np.full(s_ok.size, now_s),
+                    "t_arrive_s": now_s + np.broadcast_to(delay, s_ok.shape), "distance_m": d_ok}
+            flight = {k: np.concatenate([self._flight[k], sent[k]]) for k in _MESSAGE}
+            due = flight["t_arrive_s"] <= now_s + EPS_S
+            arrived = {k: v[due] for k, v in flight.items()}
+            self._flight = {k: v[~due] for k, v in flight.items()}
+            self.table.deliver(arrived["receiver"], arrived["sender"], np.arange(arrived["sender"].size),
+                               arrived["x_m"], arrived["v_mps"], arrived["lane"], arrived["a_mps2"],
+                               arrived["t_sent_s"])
+            self.last_links = (arrived["sender"], arrived["receiver"], arrived["distance_m"],
+                               now_s - arrived["t_sent_s"])
         self.table.expire(now_s, self.max_age_s, self._gone)
-        self.last_links = (arrived["sender"], arrived["receiver"], arrived["distance_m"],
-                           now_s - arrived["t_sent_s"])
         self.metrics.record(d, ok, self.table, now_s, x_m)
 
 

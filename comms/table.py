@@ -1,8 +1,9 @@
 """Neighbour tables: per receiver, the newest state heard from each sender.
 
-Row r of the (N, capacity) arrays holds receiver r's entries; ``count[r]`` of them are
-in use. Rows grow (capacity doubles) when a receiver hears more senders than fit, so
-nothing is ever dropped for lack of room.
+Entry e of receiver r is the record ``data[r, e]`` = (sender, x, v, lane, a, t_sent), all
+float64 (ids and lanes are exact), so writing one message touches one cache line.
+``count[r]`` entries of row r are in use. Rows grow (capacity doubles) when a receiver
+hears more senders than fit, so nothing is ever dropped for lack of room.
 """
 
 from __future__ import annotations
@@ -10,83 +11,99 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-
-FIELDS = {"sender": (np.int64, -1), "x_m": (np.float64, 0.0), "v_mps": (np.float64, 0.0),
-          "lane": (np.int64, 0), "a_mps2": (np.float64, 0.0), "t_sent_s": (np.float64, 0.0)}
+SENDER, X, V, LANE, A, T_SENT = range(6)
 
 
 class NeighbourTable:
     def __init__(self, n_vehicles: int, capacity: int = 16):
-        self.n, self.capacity = n_vehicles, 0
+        self.n = n_vehicles
         self.count = np.zeros(n_vehicles, dtype=np.int64)
-        self._resize(max(1, min(capacity, n_vehicles)))
+        self._cursor = np.zeros(n_vehicles, dtype=np.int64)  # where each row's last lookup matched
+        self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), 6))
 
-    def _resize(self, capacity: int) -> None:
-        for name, (dtype, fill) in FIELDS.items():
-            arr = np.full((self.n, capacity), fill, dtype=dtype)
-            if self.capacity:
-                arr[:, :self.capacity] = getattr(self, name)
-            setattr(self, name, arr)
-        self.capacity = capacity
+    @property
+    def capacity(self) -> int:
+        return self.data.shape[1]
 
-    def deliver(self, receiver, sender, x_m, v_mps, lane, a_mps2, t_sent_s) -> None:
-        """Store messages; a message older than what the table holds for that pair is ignored."""
+    # Named views of the records, for reading from Python.
+    sender = property(lambda self: self.data[:, :, SENDER].astype(np.int64))
+    x_m = property(lambda self: self.data[:, :, X])
+    v_mps = property(lambda self: self.data[:, :, V])
+    lane = property(lambda self: self.data[:, :, LANE].astype(np.int64))
+    a_mps2 = property(lambda self: self.data[:, :, A])
+    t_sent_s = property(lambda self: self.data[:, :, T_SENT])
+
+    def deliver(self, receiver, sender, source, x_m, v_mps, lane, a_mps2, t_sent_s) -> None:
+        """Store messages: message m, from ``sender[m]`` to ``receiver[m]``, carries entry
+        ``source[m]`` of the state arrays (the sender's own index when it is read straight
+        from the vehicles' state). A message older than what the table holds is ignored."""
         start = 0
         while True:
-            start = _deliver(self.sender, self.x_m, self.v_mps, self.lane, self.a_mps2, self.t_sent_s, self.count,
-                             receiver, sender, x_m, v_mps, lane, a_mps2, t_sent_s, start)
+            start = _deliver(self.data, self.count, self._cursor, receiver, sender, source, x_m, v_mps, lane,
+                             a_mps2, t_sent_s, start)
             if start == receiver.size:
                 return
-            self._resize(2 * self.capacity)
+            grown = np.zeros((self.n, 2 * self.capacity, 6))
+            grown[:, :self.capacity] = self.data
+            self.data = grown
 
     def expire(self, now_s: float, max_age_s: float, gone: np.ndarray) -> None:
         """Drop entries older than ``max_age_s`` and entries from senders marked ``gone``."""
-        _expire(self.sender, self.x_m, self.v_mps, self.lane, self.a_mps2, self.t_sent_s, self.count,
-                now_s, max_age_s, gone)
+        _expire(self.data, self.count, self._cursor, now_s, max_age_s, gone)
 
     def entries(self, receiver: int) -> dict[int, dict[str, float]]:
-        k = self.count[receiver]
-        return {int(s): {"x": float(x), "v": float(v), "lane": int(ln) + 1, "a": float(a), "t_sent": float(t)}
-                for s, x, v, ln, a, t in zip(self.sender[receiver, :k], self.x_m[receiver, :k],
-                                             self.v_mps[receiver, :k], self.lane[receiver, :k],
-                                             self.a_mps2[receiver, :k], self.t_sent_s[receiver, :k])}
+        rows = self.data[receiver, :self.count[receiver]]
+        return {int(e[SENDER]): {"x": float(e[X]), "v": float(e[V]), "lane": int(e[LANE]) + 1, "a": float(e[A]),
+                                 "t_sent": float(e[T_SENT])} for e in rows}
 
 
 @njit(cache=True)
-def _deliver(t_sender, t_x, t_v, t_lane, t_a, t_time, count, receiver, sender, x, v, lane, a, t_sent, start):
-    """Write messages from index ``start``; returns where it stopped (a row was full) or the end."""
-    cap = t_sender.shape[1]
+def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sent, start):
+    """Write messages from index ``start``; returns where it stopped (a row was full) or the end.
+
+    A row is scanned from just after its previous match: messages reach a receiver in
+    nearly the same sender order every step, so a lookup usually takes one comparison.
+    """
+    cap = data.shape[1]
     for m in range(start, receiver.size):
-        r, s = receiver[m], sender[m]
+        r, i = receiver[m], source[m]
+        s = float(sender[m])
+        c = count[r]
         slot = -1
-        for e in range(count[r]):
-            if t_sender[r, e] == s:
+        e = cursor[r]
+        for _ in range(c):
+            if e >= c:
+                e = 0
+            if data[r, e, SENDER] == s:
                 slot = e
                 break
-        if slot >= 0:
-            if t_sent[m] <= t_time[r, slot]:
-                continue  # out of order: never overwrite newer information
-        else:
-            if count[r] == cap:
+            e += 1
+        if slot < 0:
+            if c == cap:
                 return m
-            slot = count[r]
-            count[r] += 1
-            t_sender[r, slot] = s
-        t_x[r, slot], t_v[r, slot], t_lane[r, slot] = x[m], v[m], lane[m]
-        t_a[r, slot], t_time[r, slot] = a[m], t_sent[m]
+            slot = c
+            count[r] = c + 1
+            data[r, slot, T_SENT] = -np.inf
+        cursor[r] = slot + 1
+        if t_sent[i] <= data[r, slot, T_SENT]:
+            continue  # out of order: never overwrite newer information
+        data[r, slot, SENDER] = s
+        data[r, slot, X] = x[i]
+        data[r, slot, V] = v[i]
+        data[r, slot, LANE] = lane[i]
+        data[r, slot, A] = a[i]
+        data[r, slot, T_SENT] = t_sent[i]
     return receiver.size
 
 
 @njit(cache=True)
-def _expire(t_sender, t_x, t_v, t_lane, t_a, t_time, count, now, max_age, gone):
+def _expire(data, count, cursor, now, max_age, gone):
     for r in range(count.size):
         keep = 0
         for e in range(count[r]):
-            if now - t_time[r, e] <= max_age and not gone[t_sender[r, e]]:
+            if now - data[r, e, T_SENT] <= max_age and not gone[int(data[r, e, SENDER])]:
                 if keep != e:
-                    t_sender[r, keep], t_x[r, keep], t_v[r, keep] = t_sender[r, e], t_x[r, e], t_v[r, e]
-                    t_lane[r, keep], t_a[r, keep], t_time[r, keep] = t_lane[r, e], t_a[r, e], t_time[r, e]
+                    data[r, keep] = data[r, e]
                 keep += 1
-        for e in range(keep, count[r]):
-            t_sender[r, e] = -1
         count[r] = keep
+        cursor[r] = 0

@@ -68,15 +68,13 @@ def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor
     A slot holds the nearest believed vehicle of that lane, ahead or behind; a vehicle
     the observer never heard of (and cannot sense) is not there."""
     s = truth_slots(world, observers)
-    _table_slots(table.sender, table.x_m, table.v_mps, table.lane, table.t_sent_s, table.count, now_s, observers,
-                 world.x_m, world.lane, world.inv_v_max, sensor_range_m, dead_reckoning, s.dx_m, s.v_mps,
-                 s.inv_v_max)
+    _table_slots(table.data, table.count, now_s, observers, world.x_m, world.lane, world.inv_v_max, sensor_range_m,
+                 dead_reckoning, s.dx_m, s.v_mps, s.inv_v_max)
     return s
 
 
 @njit(cache=True)
-def _table_slots(t_sender, t_x, t_v, t_lane, t_time, count, now, observers, x, lane, inv_v_max, sensor_range,
-                 dead_reckoning, dx, v, inv):
+def _table_slots(data, count, now, observers, x, lane, inv_v_max, sensor_range, dead_reckoning, dx, v, inv):
     """On entry the slots hold the ground truth; keep what the sensors see, then let the
     table's entries for vehicles beyond sensor range compete for each slot."""
     for r in range(observers.size):
@@ -85,20 +83,20 @@ def _table_slots(t_sender, t_x, t_v, t_lane, t_time, count, now, observers, x, l
             if abs(dx[r, s]) > sensor_range:
                 dx[r, s] = np.inf if s % 2 == 0 else -np.inf  # not sensed: empty until heard
         for e in range(count[i]):
-            j = t_sender[i, e]
+            rec = data[i, e]  # (sender, x, v, lane, a, t_sent): comms.table's record layout
+            j, ln = int(rec[0]), int(rec[3])
             if abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
                 continue  # sensed exactly, already in the slots
-            believed = t_x[i, e] + (t_v[i, e] * (now - t_time[i, e]) if dead_reckoning else 0.0)
+            believed = rec[1] + (rec[2] * (now - rec[5]) if dead_reckoning else 0.0)
             d = believed - x[i]
-            ln = t_lane[i, e]
             if d > 0 or (d == 0 and ln != lane[i]):
                 slot = 2 * ln
                 if d < dx[r, slot]:
-                    dx[r, slot], v[r, slot], inv[r, slot] = d, t_v[i, e], inv_v_max[j]
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, rec[2], inv_v_max[j]
             elif d < 0:
                 slot = 2 * ln + 1
                 if d > dx[r, slot]:
-                    dx[r, slot], v[r, slot], inv[r, slot] = d, t_v[i, e], inv_v_max[j]
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, rec[2], inv_v_max[j]
 
 
 @njit(cache=True)

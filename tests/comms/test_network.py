@@ -1,0 +1,140 @@
+"""Delivery semantics of beacons, latency and tables, on arrays alone (no env)."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from comms import Channel, Network, links_in_range, make_channel
+from comms.table import NeighbourTable
+
+
+def moving(n, dt, steps, seed=0):
+    """Positions of n vehicles at constant random speeds, one row per step."""
+    rng = np.random.default_rng(seed)
+    x0, v = rng.uniform(0, 2000, n), rng.uniform(10, 30, n)
+    t = np.arange(steps) * dt
+    return t, x0 + v * t[:, None], v
+
+
+def run(net, t, x, v, on=None):
+    n = x.shape[1]
+    on = np.ones(n, dtype=bool) if on is None else on
+    for k, now in enumerate(t):
+        net.step(float(now), x[k], v, np.zeros(n, dtype=np.int64), np.zeros(n), on)
+        yield k
+
+
+def test_links_are_exactly_the_pairs_in_range():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 3000, 300)
+    senders = rng.random(300) < 0.7
+    s, r, d = links_in_range(x, senders, np.ones(300, dtype=bool), 250.0)
+    got = set(zip(s.tolist(), r.tolist()))
+    want = {(i, j) for i in range(300) for j in range(300)
+            if i != j and senders[i] and abs(x[i] - x[j]) <= 250.0}
+    assert got == want
+    np.testing.assert_allclose(d, np.abs(x[s] - x[r]))
+
+
+def test_loss_one_delivers_nothing():
+    t, x, v = moving(30, 0.1, 50)
+    net = Network(30, make_channel("bernoulli", loss=1.0), 0.1, np.random.default_rng(0))
+    for _ in run(net, t, x, v):
+        assert net.table.count.sum() == 0
+    assert net.metrics.delivered == 0 and net.metrics.sent > 0
+
+
+def test_range_r_means_no_entry_from_beyond_r_at_send_time():
+    t, x, v = moving(60, 0.1, 40)
+    net = Network(60, make_channel("unit_disk", range_m=200.0), 0.1, np.random.default_rng(0), max_age_s=0.0)
+    for k in run(net, t, x, v):
+        tab = net.table
+        for r in range(60):
+            for s, e in tab.entries(r).items():
+                sent_step = int(round(e["t_sent"] / 0.1))
+                assert abs(x[sent_step, s] - x[sent_step, r]) <= 200.0
+
+
+@pytest.mark.parametrize("latency_steps", [1, 3])
+def test_latency_ages_and_positions(latency_steps):
+    dt = 0.1
+    latency = latency_steps * dt
+    t, x, v = moving(25, dt, 40)
+    net = Network(25, Channel(), dt, np.random.default_rng(0), latency_s=latency)
+    for k in run(net, t, x, v):
+        for r in range(25):
+            for s, e in net.table.entries(r).items():
+                age = t[k] - e["t_sent"]
+                assert age >= latency - 1e-9
+                # what was heard is the sender's true position `age` ago
+                assert e["x"] == pytest.approx(x[k - int(round(age / dt)), s])
+        if k < latency_steps:
+            assert net.table.count.sum() == 0  # nothing has arrived yet
+
+
+def test_out_of_order_arrivals_keep_the_newest():
+    table = NeighbourTable(3)
+    ids = np.array([0])
+    newer = dict(x_m=np.array([50.0]), v_mps=np.array([1.0]), lane=np.array([0]), a_mps2=np.zeros(1))
+    table.deliver(np.array([1]), ids, ids, **newer, t_sent_s=np.array([2.0]))
+    older = dict(x_m=np.array([10.0]), v_mps=np.array([9.0]), lane=np.array([1]), a_mps2=np.zeros(1))
+    table.deliver(np.array([1]), ids, ids, **older, t_sent_s=np.array([1.0]))
+    assert table.entries(1) == {0: {"x": 50.0, "v": 1.0, "lane": 1, "a": 0.0, "t_sent": 2.0}}
+
+
+def test_jitter_can_reorder_messages_and_the_table_keeps_the_newest():
+    dt = 0.1
+    t, x, v = moving(10, dt, 80, seed=5)
+    net = Network(10, Channel(), dt, np.random.default_rng(2), latency_s=0.1, jitter_s=0.5)
+    newest_seen = {}
+    for k in run(net, t, x, v):
+        for r in range(10):
+            for s, e in net.table.entries(r).items():
+                assert e["t_sent"] >= newest_seen.get((r, s), -1.0)
+                newest_seen[(r, s)] = e["t_sent"]
+
+
+def test_tables_grow_instead_of_dropping():
+    t, x, v = moving(80, 0.1, 2)
+    x[:] = np.linspace(0, 100, 80)  # everyone within range of everyone
+    net = Network(80, Channel(), 0.1, np.random.default_rng(0))
+    list(run(net, t, x, v))
+    assert (net.table.count == 79).all() and net.table.capacity >= 79
+
+
+def test_mean_age_of_information_matches_kaul():
+    """Periodic beacons of period T, i.i.d. loss p, latency L: time-average AoI
+    L + T (1 + p) / (2 (1 - p)) (Kaul et al. 2011). Sampling the age at steps of dt
+    right after deliveries reads dt/2 less than the continuous average."""
+    dt, beacon_hz, latency = 0.1, 1.0, 0.2
+    for p in (0.0, 0.5):
+        t = np.arange(3000) * dt
+        x = np.tile([0.0, 10.0], (t.size, 1))
+        net = Network(2, make_channel("bernoulli", loss=p), dt, np.random.default_rng(1), latency_s=latency,
+                      beacon_hz=beacon_hz, track_metrics=True)
+        list(run(net, t, x, np.zeros(2)))
+        period = 1.0 / beacon_hz
+        expected = latency + period * (1 + p) / (2 * (1 - p)) - dt / 2
+        assert net.metrics.summary()["aoi_mean_s"] == pytest.approx(expected, rel=0.06)
+
+
+@given(seed=st.integers(0, 2**31), model=st.sampled_from(["bernoulli", "log_distance", "winner_b1", "nakagami",
+                                                            "gilbert_elliott"]))
+def test_same_seed_same_deliveries(seed, model):
+    def deliveries():
+        t, x, v = moving(20, 0.1, 15, seed=7)
+        channel = make_channel(model, loss=0.3, burst_length=3.0, range_m=600.0)
+        net = Network(20, channel, 0.1, np.random.default_rng(seed), beacon_hz=5.0)
+        out = []
+        for _ in run(net, t, x, v):
+            out.append((net.last_links[0].tolist(), net.last_links[1].tolist()))
+        return out
+    assert deliveries() == deliveries()
+
+
+def test_bad_network_parameters():
+    with pytest.raises(ValueError, match="beacon_hz = 0"):
+        Network(3, Channel(), 0.1, np.random.default_rng(0), beacon_hz=0)
+    with pytest.raises(ValueError, match="latency_s = -1"):
+        Network(3, Channel(), 0.1, np.random.default_rng(0), latency_s=-1)

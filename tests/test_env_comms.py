@@ -1,0 +1,110 @@
+"""The env observes the road through the communication layer."""
+
+import networkx as nx
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+import marl_highway
+import scenarios
+
+ENDLESS = {"road": {"finish_m": 1e6, "length_m": 1e6}, "episode": {"on_collision": "continue", "max_steps": 120}}
+
+
+def rollout(comms, kind="paper", seed=0, scenario="paper-n10"):
+    env = marl_highway.parallel_env(scenario, comms=comms, observation={"kind": kind}, **ENDLESS)
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    frames = [np.stack([obs[a] for a in env.possible_agents])]
+    while env.agents:
+        obs, *_ = env.step({a: int(rng.integers(6)) for a in env.agents})
+        frames.append(np.stack([obs[a] for a in env.possible_agents]))
+    return np.array(frames)
+
+
+@pytest.mark.parametrize("kind", ["paper", "kinematic"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ideal_channel_equals_ground_truth_bit_for_bit(kind, seed):
+    truth = rollout({"model": "ground_truth"}, kind, seed)
+    ideal = rollout({"model": "ideal"}, kind, seed)
+    assert truth.shape[0] == 121 and np.array_equal(truth, ideal)
+
+
+def test_paper_scenarios_use_the_ideal_channel():
+    for name in ("paper-n5", "paper-n10"):
+        assert scenarios.load(name).comms.model == "ideal"
+
+
+@pytest.mark.parametrize("scenario", ["paper-n5-lossy", "paper-n5-bursty", "paper-n5-sensors-only"])
+def test_pettingzoo_api_with_comms_on(scenario):
+    parallel_api_test(marl_highway.parallel_env(scenario), num_cycles=200)
+
+
+def test_lossy_channel_changes_what_agents_see():
+    assert not np.array_equal(rollout({"model": "ground_truth"}), rollout({"model": "bernoulli", "loss": 0.5}))
+
+
+def test_unheard_vehicle_is_an_empty_slot_and_sensors_see_it():
+    state = {"ego_0": {"x": 100.0, "v": 20.0, "lane": 1}, "veh_0": {"x": 130.0, "v": 10.0, "lane": 1}}
+    state.update({f"veh_{k}": {"x": 3000.0 + 40 * k} for k in range(1, 10)})
+    for comms, d1 in [({"model": "bernoulli", "loss": 1.0}, 10), ({"model": "bernoulli", "loss": 1.0,
+                                                                    "sensor_range_m": 40.0}, 3)]:
+        env = marl_highway.parallel_env("paper-n5", comms=comms)
+        obs, _ = env.reset(seed=0, options={"initial_state": state})
+        assert obs["ego_0"][0] == d1
+
+
+def test_latency_shows_an_old_position_and_dead_reckoning_extrapolates():
+    state = {"ego_0": {"x": 100.0, "v": 0.0, "lane": 1}, "veh_0": {"x": 130.0, "v": 10.0, "lane": 1}}
+    state.update({f"veh_{k}": {"x": 3000.0 + 40 * k} for k in range(1, 10)})
+    keep = {a: (1 if a == "ego_0" else 2 if int(a.split("_")[1]) < 5 else 5)
+            for a in marl_highway.parallel_env("paper-n5").possible_agents}
+    seen = {}
+    for dr in (False, True):
+        env = marl_highway.parallel_env("paper-n5", comms={"model": "ideal", "latency_s": 2.0,
+                                                           "dead_reckoning": dr}, observation={"kind": "kinematic"})
+        env.reset(seed=0, options={"initial_state": state})
+        for _ in range(3):
+            obs, *_ = env.step(keep)
+        table = env.neighbour_table("ego_0")
+        assert table["veh_0"]["age"] == pytest.approx(2.0) and table["veh_0"]["x"] == pytest.approx(140.0)
+        seen[dr] = obs["ego_0"][0]  # lane 1 front dx [m]; truth is 160 - 100 = 60
+    assert seen[False] == pytest.approx(40.0) and seen[True] == pytest.approx(60.0)
+
+
+def test_neighbour_table_graph_and_stats():
+    env = marl_highway.parallel_env("paper-n5-lossy", comms={"metrics": True})
+    env.reset(seed=3)
+    for _ in range(5):
+        env.step({a: (2 if env.possible_agents.index(a) <= 5 else 5) for a in env.agents})
+    table = env.neighbour_table("ego_0")
+    assert table and all(e["age"] >= 0.1 - 1e-9 for e in table.values())
+    assert set(table) <= set(env.possible_agents) - {"ego_0"}
+    g = env.comm_graph()
+    assert isinstance(g, nx.DiGraph) and all("distance" in d and "latency" in d for *_, d in g.edges(data=True))
+    stats = env.comm_stats()
+    assert stats["sent"] == stats["delivered"] + stats["dropped"]
+    assert 0.55 < stats["delivery_ratio"] < 0.85 and stats["aoi_mean_s"] >= 1.0
+    with pytest.raises(RuntimeError, match="ground_truth"):
+        marl_highway.parallel_env("paper-n5", comms={"model": "ground_truth"}).neighbour_table("ego_0")
+
+
+@pytest.mark.parametrize("comms, message", [
+    ({"loss": 1.5}, r"comms\.loss = 1\.5: allowed range is \[0\.0, 1\.0\]"),
+    ({"range_m": -1.0}, r"comms\.range_m = -1\.0: allowed range"),
+    ({"latency_s": -0.1}, r"comms\.latency_s = -0\.1: allowed range"),
+    ({"beacon_hz": 0.0}, r"comms\.beacon_hz = 0\.0: allowed range"),
+    ({"model": "smoke-signals"}, r"comms\.model = 'smoke-signals': allowed values are ground_truth, ideal"),
+    ({"model": "unit_disk"}, r"comms\.range_m = inf: the unit_disk model needs a finite range"),
+    ({"model": "gilbert_elliott", "loss": 1.0}, r"comms\.loss = 1\.0: Gilbert-Elliott needs a mean loss below 1"),
+    ({"colour": "blue"}, r"unknown key comms\.colour"),
+])
+def test_bad_comms_config_is_named(comms, message):
+    with pytest.raises(ValueError, match=message):
+        marl_highway.parallel_env("paper-n5", comms=comms)
+
+
+def test_same_seed_same_observations_through_a_lossy_channel():
+    a = rollout({"model": "gilbert_elliott", "loss": 0.4, "burst_length": 3.0}, seed=4)
+    b = rollout({"model": "gilbert_elliott", "loss": 0.4, "burst_length": 3.0}, seed=4)
+    assert np.array_equal(a, b)
