@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from .channel import Channel
 from .links import links_in_range
 from .metrics import Metrics
 from .table import NeighbourTable
@@ -40,7 +41,20 @@ class Network:
         self.metrics = Metrics(track=track_metrics)
         self._flight = {k: np.zeros(0, dtype=d) for k, d in _MESSAGE.items()}
         self._gone = np.zeros(n_vehicles, dtype=bool)
-        self.last_links = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+        # The deterministic channel with no latency writes tables straight from the state.
+        self._direct = type(channel) is Channel and latency_s == 0 and jitter_s == 0 and not track_metrics
+        self._last: tuple | None = None  # the last step's links, or what recomputes them
+
+    @property
+    def last_links(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(sender, receiver, distance [m], latency [s]) of the messages delivered in the last step."""
+        if self._last is None:
+            return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+        if len(self._last) == 3:  # direct step: recompute the links it wrote, only when asked
+            x, senders, on = self._last
+            s, r, d = links_in_range(x, senders, on, self.channel.range_m)
+            self._last = (s, r, d, np.zeros(s.size))
+        return self._last
 
     def forget(self, vehicles: np.ndarray) -> None:
         """Vehicles that left the road: they fall silent and others drop what they heard of them."""
@@ -49,16 +63,27 @@ class Network:
     def step(self, now_s: float, x_m, v_mps, lane, a_mps2, on_road) -> None:
         """Send the beacons due at ``now_s``, deliver what has arrived, expire old entries."""
         on = on_road & ~self._gone
-        senders = on & (self.next_send_s <= now_s + EPS_S)
         if self.period_s > self.dt_s:
+            senders = on & (self.next_send_s <= now_s + EPS_S)
             self.next_send_s[senders] += self.period_s
+        else:
+            senders = on  # a beacon every step
+        if self._direct:
+            links = self.table.deliver_in_range(x_m, v_mps, lane, a_mps2, senders, on, self.channel.range_m, now_s,
+                                                self.max_age_s, self._gone)
+            # References, not copies: the state changes only in the caller's next step,
+            # which calls this again first.
+            self._last = (x_m, senders, on)
+            self.metrics.sent += links
+            self.metrics.delivered += links
+            return
         s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
         ok = self.channel.receive(d, s * self.n + r, self.rng)
         s_ok, r_ok, d_ok = s[ok], r[ok], d[ok]
         if self.latency_s == 0 and self.jitter_s == 0:
             # Nothing is ever in flight: tables read the senders' state directly.
             self.table.deliver(r_ok, s_ok, s_ok, x_m, v_mps, lane, a_mps2, np.full(self.n, now_s))
-            self.last_links = (s_ok, r_ok, d_ok, np.zeros(s_ok.size))
+            self._last = (s_ok, r_ok, d_ok, np.zeros(s_ok.size))
         else:
             delay = self.latency_s + (self.rng.uniform(0.0, self.jitter_s, s_ok.size) if self.jitter_s else 0.0)
             sent = {"sender": s_ok, "receiver": r_ok, "x_m": x_m[s_ok], "v_mps": v_mps[s_ok], "lane": lane[s_ok],
@@ -71,8 +96,8 @@ class Network:
             self.table.deliver(arrived["receiver"], arrived["sender"], np.arange(arrived["sender"].size),
                                arrived["x_m"], arrived["v_mps"], arrived["lane"], arrived["a_mps2"],
                                arrived["t_sent_s"])
-            self.last_links = (arrived["sender"], arrived["receiver"], arrived["distance_m"],
-                               now_s - arrived["t_sent_s"])
+            self._last = (arrived["sender"], arrived["receiver"], arrived["distance_m"],
+                          now_s - arrived["t_sent_s"])
         self.table.expire(now_s, self.max_age_s, self._gone)
         self.metrics.record(d, ok, self.table, now_s, x_m)
 

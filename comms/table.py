@@ -47,6 +47,17 @@ class NeighbourTable:
             grown[:, :self.capacity] = self.data
             self.data = grown
 
+    def deliver_in_range(self, x_m, v_mps, lane, a_mps2, senders, on, range_m, now_s, max_age_s, gone) -> int:
+        """The deterministic channel without latency, fused: see ``deliver_in_range`` below."""
+        while True:
+            links = deliver_in_range(self.data, self.count, self._cursor, x_m, v_mps, lane, a_mps2, senders, on,
+                                     range_m, now_s, max_age_s, gone)
+            if links >= 0:
+                return links
+            grown = np.zeros((self.n, 2 * self.capacity, 6))
+            grown[:, :self.capacity] = self.data
+            self.data = grown
+
     def expire(self, now_s: float, max_age_s: float, gone: np.ndarray) -> None:
         """Drop entries older than ``max_age_s`` and entries from senders marked ``gone``."""
         _expire(self.data, self.count, self._cursor, now_s, max_age_s, gone)
@@ -94,6 +105,72 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
         data[r, slot, A] = a[i]
         data[r, slot, T_SENT] = t_sent[i]
     return receiver.size
+
+
+@njit(cache=True)
+def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone):
+    """Every sender's current state into the table of every receiver within range, then
+    expiry, in one pass: the deterministic channel without latency. Returns the links.
+
+    Receivers are walked in position order and each one's senders are its window, so
+    each table row is written front to back. Returns -1 (nothing written) if a row is
+    too small; the caller grows the table and calls again.
+    """
+    idx = np.flatnonzero(on)
+    order = idx[np.argsort(x[idx], kind="mergesort")]
+    n = order.size
+    cap = data.shape[1]
+    lo = hi = 0
+    links = 0
+    for k in range(n):  # capacity check first, so that a retry starts clean
+        while x[order[k]] - x[order[lo]] > range_m:
+            lo += 1
+        if hi < k:
+            hi = k
+        while hi + 1 < n and x[order[hi + 1]] - x[order[k]] <= range_m:
+            hi += 1
+        need = count[order[k]]  # an upper bound of the row's size after this step
+        for j in range(lo, hi + 1):
+            if j != k and senders[order[j]]:
+                links += 1
+                need += 1
+        if need > cap:
+            return -1
+    lo = hi = 0
+    for k in range(n):
+        r = order[k]
+        while x[r] - x[order[lo]] > range_m:
+            lo += 1
+        if hi < k:
+            hi = k
+        while hi + 1 < n and x[order[hi + 1]] - x[r] <= range_m:
+            hi += 1
+        for j in range(lo, hi + 1):
+            s = order[j]
+            if j == k or not senders[s]:
+                continue
+            c = count[r]
+            slot = -1
+            e = cursor[r]
+            for _ in range(c):
+                if e >= c:
+                    e = 0
+                if data[r, e, SENDER] == s:
+                    slot = e
+                    break
+                e += 1
+            if slot < 0:
+                slot = c
+                count[r] = c + 1
+            cursor[r] = slot + 1
+            data[r, slot, SENDER] = s
+            data[r, slot, X] = x[s]
+            data[r, slot, V] = v[s]
+            data[r, slot, LANE] = lane[s]
+            data[r, slot, A] = a[s]
+            data[r, slot, T_SENT] = now
+    _expire(data, count, cursor, now, max_age, gone)
+    return links
 
 
 @njit(cache=True)

@@ -109,6 +109,16 @@ def _observe_truth_paper(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, 
 
 
 @njit(cache=True)
+def _observe_table_paper(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x, v, lane, inv_v_max, observers,
+                         data, count, now, sensor_range, dead_reckoning, n_d, n_v, x_max, signed, out):
+    n_obs, k = observers.size, out.shape[1] // 2
+    dx, vs, inv = np.empty((n_obs, k)), np.empty((n_obs, k)), np.empty((n_obs, k))
+    _truth_slots(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x[observers], lane[observers], dx, vs, inv)
+    _table_slots(data, count, now, observers, x, lane, inv_v_max, sensor_range, dead_reckoning, dx, vs, inv)
+    _encode_paper(dx, vs, inv, v[observers], n_d, n_v, x_max, signed, out)
+
+
+@njit(cache=True)
 def _round(x):
     """round() half away from zero, as the paper's Matlab does."""
     return math.copysign(math.floor(abs(x) + 0.5), x)
@@ -170,8 +180,16 @@ class ObservationModel:
     def observe_table(self, world: World, observers: np.ndarray, table, now_s: float, sensor_range_m: float,
                       dead_reckoning: bool) -> np.ndarray:
         """Observations from each observer's neighbour table and sensors."""
-        slots = table_slots(world, table, now_s, observers, sensor_range_m, dead_reckoning)
-        return self.encode(world.v_mps[observers], world.lane[observers], slots)
+        cfg = self.cfg
+        if cfg.kind == "kinematic":
+            slots = table_slots(world, table, now_s, observers, sensor_range_m, dead_reckoning)
+            return self.encode(world.v_mps[observers], world.lane[observers], slots)
+        out = np.empty((observers.size, 2 * self.n_slots), dtype=np.int64)
+        _observe_table_paper(world.sorted_u, world.sorted_x_m, world.sorted_lane, world.sorted_v_mps,
+                             world.sorted_inv_v_max, world.x_m, world.v_mps, world.lane, world.inv_v_max, observers,
+                             table.data, table.count, now_s, sensor_range_m, dead_reckoning, cfg.n_d, cfg.n_v,
+                             cfg.x_max_m, self.signed, out)
+        return out
 
     def observe_truth(self, world: World, observers: np.ndarray) -> np.ndarray:
         """Observations from the ground-truth view, slots and encoding in one compiled call."""
