@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from marl_highway.experiments.replicate import _warm_up, replicate
+from marl_highway.experiments.replicate import replicate, warm_up
 from marl_highway.experiments.train import RunSpec, run
 from marl_highway.learners import LEARNERS
 
@@ -33,7 +33,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--skip-replication", action="store_true", help="only the per-learner rates")
     args = parser.parse_args()
-    _warm_up()
+    warm_up()
     for name in LEARNERS:
         print(f"{name:<15} {learner_steps_per_s(name):>10,.0f} env steps/s (one process, paper-n5, 200 episodes)")
     if not args.skip_replication:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import time
 from pathlib import Path
 
 from .io import write_atomic, write_csv
@@ -69,6 +70,27 @@ def _cmd_sensitivity(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import Sweep, execute, parse_grid
+
+    algorithms = tuple(a for a in args.algorithms.split(",") if a)
+    sweep = Sweep(args.scenario, parse_grid(args.set), seeds=args.seeds, episodes=args.episodes,
+                  algorithms=algorithms)
+    t0 = time.perf_counter()
+    counts = execute(sweep, args.db, backend=args.backend, workers=args.workers, ray_address=args.ray_address,
+                     append=args.append, progress=not args.quiet)
+    print(f"{counts['done']} cells done, {counts['failed']} failed, {counts['skipped']} already done "
+          f"in {time.perf_counter() - t0:.1f} s -> {args.db}")
+    return 1 if counts["failed"] else 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .sweep import export_csv
+
+    print(f"{export_csv(args.db, args.csv)} episodes -> {args.csv}")
+    return 0
+
+
 def register(sub) -> None:
     p = sub.add_parser("replicate", help="reproduce the paper's Figures 2-6 and test its claims",
                        description="Train Q-learning, Sarsa (n = 5, 10; three epsilon schedules) and Dyna-Q "
@@ -85,6 +107,28 @@ def register(sub) -> None:
                                    "(one at a time); write sensitivity.md/.csv: which claims hold where.")
     _common(p, "results/sensitivity")
     p.set_defaults(func=_cmd_sensitivity)
+    p = sub.add_parser("sweep", help="a resumable sweep over scenario fields, into SQLite",
+                       description="Train over the cross product of every --set x algorithms x seeds; one "
+                                   "row per episode into an SQLite database. Rerun with the same arguments to "
+                                   "resume: done cells are skipped, unfinished and failed ones rerun.")
+    p.add_argument("--scenario", default="paper-n5", help="built-in name or TOML path (default paper-n5)")
+    p.add_argument("--set", action="append", metavar="SECTION.FIELD=V1,V2",
+                   help="a swept scenario field and its values, e.g. --set comms.loss=0,0.3,0.6 (repeatable)")
+    p.add_argument("--seeds", type=int, default=10, help="seeds per cell (default 10)")
+    p.add_argument("--episodes", type=int, default=200, help="episodes per cell (default 200)")
+    p.add_argument("--algorithms", default="sarsa", help="comma-separated (default sarsa)")
+    p.add_argument("--db", default="results/sweep.sqlite", help="SQLite database (default results/sweep.sqlite)")
+    p.add_argument("--backend", default="local", choices=["local", "ray"], help="local process pool or Ray")
+    p.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start one locally)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--append", action="store_true", help="add these cells to a database of another sweep")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+    p = sub.add_parser("export", help="a sweep database as tidy CSV",
+                       description="Write every episode of a sweep database, with its parameters, as CSV.")
+    p.add_argument("--db", required=True, help="SQLite database written by marl-highway sweep")
+    p.add_argument("--csv", required=True, help="output CSV path")
+    p.set_defaults(func=_cmd_export)
 
 
 def _common(p, out: str) -> None:

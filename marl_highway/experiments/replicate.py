@@ -94,7 +94,7 @@ class Results:
         return out
 
 
-def _warm_up() -> None:
+def warm_up() -> None:
     """Load the compiled kernels once in the parent, so forked workers inherit them."""
     env = parallel_env("paper-n5")
     env.reset(seed=0)
@@ -113,7 +113,7 @@ def run_all(specs: list[RunSpec], seeds: list[int], workers: int | None = None,
             results.append(run(job))
             bar.update()
     else:
-        _warm_up()
+        warm_up()
         ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
         with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
             for res in pool.map(run, jobs, chunksize=1):

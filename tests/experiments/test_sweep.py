@@ -1,0 +1,152 @@
+import csv
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from marl_highway.cli import main
+from marl_highway.experiments import sweep as sweep_mod
+from marl_highway.experiments.sweep import Sweep, execute, export_csv, parse_grid
+
+GRID = ["comms.loss=0,0.5", "comms.latency_s=0,1"]
+
+
+def small(**kw):
+    return Sweep("paper-n5", parse_grid(GRID), seeds=kw.pop("seeds", 2), episodes=kw.pop("episodes", 6),
+                 algorithms=kw.pop("algorithms", ("sarsa", "qlearning")))
+
+
+def rows(db):
+    con = sqlite3.connect(db)
+    try:
+        return con.execute("SELECT e.*, c.cell_key FROM episodes e JOIN cells c USING (cell_id) "
+                           "ORDER BY c.cell_key, e.episode").fetchall()
+    finally:
+        con.close()
+
+
+def cell_table(db):
+    con = sqlite3.connect(db)
+    try:
+        return dict(con.execute("SELECT cell_key, status FROM cells")), con.execute(
+            "SELECT cell_key, error FROM cells WHERE status = 'failed'").fetchall()
+    finally:
+        con.close()
+
+
+def test_grid_parsing_and_bad_input():
+    assert parse_grid(["comms.loss=0,0.3", "traffic.n_per_lane=5,10"]) == {"comms.loss": [0, 0.3],
+                                                                          "traffic.n_per_lane": [5, 10]}
+    with pytest.raises(ValueError, match="unknown key comms.lossiness"):
+        Sweep("paper-n5", {"comms.lossiness": [0.1]})
+    with pytest.raises(ValueError, match=r"comms\.loss = 1\.5: allowed range"):
+        Sweep("paper-n5", {"comms.loss": [0.0, 1.5]})
+    with pytest.raises(ValueError, match=r"traffic\.n_per_lane = 'many': expected int"):
+        Sweep("paper-n5", parse_grid(["traffic.n_per_lane=many"]))
+    with pytest.raises(ValueError, match="empty grid"):
+        Sweep("paper-n5", {})
+    with pytest.raises(ValueError, match="--algorithms 'ppo'"):
+        Sweep("paper-n5", {"comms.loss": [0.1]}, algorithms=("ppo",))
+    with pytest.raises(ValueError, match="expected section.field=v1,v2"):
+        parse_grid(["loss=0.1"])
+
+
+def test_sweep_writes_one_row_per_episode_and_resumes(tmp_path):
+    db = tmp_path / "s.sqlite"
+    counts = execute(small(), db, workers=2, progress=False)
+    assert counts == {"done": 16, "failed": 0, "skipped": 0}
+    first = rows(db)
+    assert len(first) == 16 * 6
+    again = execute(small(), db, workers=2, progress=False)
+    assert again == {"done": 0, "failed": 0, "skipped": 16} and rows(db) == first
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    cols = {r[1] for r in con.execute("PRAGMA table_info(episodes)")}
+    assert {"comms_loss", "comms_latency_s", "collision", "travel_time_s"} <= cols
+    cfg, version = con.execute("SELECT config, package_version FROM cells LIMIT 1").fetchone()
+    assert '"comms"' in cfg and version
+    con.close()
+
+
+def test_a_different_sweep_is_refused_unless_appending(tmp_path):
+    db = tmp_path / "s.sqlite"
+    execute(small(seeds=1, episodes=2), db, workers=1, progress=False)
+    other = Sweep("paper-n5", {"comms.loss": [0.9]}, seeds=1, episodes=2)
+    with pytest.raises(ValueError, match="holds a different sweep"):
+        execute(other, db, workers=1, progress=False)
+    assert execute(other, db, workers=1, progress=False, append=True)["done"] == 1
+
+
+def test_killed_sweep_resumes_to_the_same_rows(tmp_path):
+    reference = tmp_path / "ref.sqlite"
+    execute(small(episodes=40), reference, workers=2, progress=False)
+    db = tmp_path / "killed.sqlite"
+    cmd = [sys.executable, "-m", "marl_highway.cli", "sweep", "--quiet", "--seeds", "2", "--episodes", "40",
+           "--algorithms", "sarsa,qlearning", "--db", str(db), "--workers", "2"]
+    for g in GRID:
+        cmd += ["--set", g]
+    proc = subprocess.Popen(cmd)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.2)
+        if db.exists():
+            try:
+                done = sum(s == "done" for s in cell_table(db)[0].values())
+            except sqlite3.OperationalError:
+                continue
+            if done >= 3:
+                break
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    status, _ = cell_table(db)
+    assert 3 <= sum(s == "done" for s in status.values()) < 16  # really interrupted
+    assert subprocess.run(cmd).returncode == 0
+    assert rows(db) == rows(reference)
+
+
+def test_a_failing_cell_is_recorded_and_retried(tmp_path, monkeypatch):
+    db = tmp_path / "s.sqlite"
+    real = sweep_mod.run
+
+    def flaky(spec):
+        if spec.seed == 1 and spec.algorithm == "qlearning":
+            raise RuntimeError("injected failure")
+        return real(spec)
+    monkeypatch.setattr(sweep_mod, "run", flaky)
+    counts = execute(small(episodes=3), db, workers=1, progress=False)
+    assert counts["failed"] == 4 and counts["done"] == 12
+    status, failed = cell_table(db)
+    assert all("RuntimeError: injected failure" in err and "Traceback" in err for _, err in failed)
+    monkeypatch.setattr(sweep_mod, "run", real)
+    assert execute(small(episodes=3), db, workers=1, progress=False) == {"done": 4, "failed": 0, "skipped": 12}
+
+
+def test_export_csv(tmp_path, capsys):
+    db, out = tmp_path / "s.sqlite", tmp_path / "out.csv"
+    execute(small(seeds=1, episodes=2), db, workers=1, progress=False)
+    assert main(["export", "--db", str(db), "--csv", str(out)]) == 0
+    table = list(csv.DictReader(out.open()))
+    assert len(table) == 8 * 2 and {"comms_loss", "comms_latency_s", "algorithm", "seed"} <= set(table[0])
+    assert main(["export", "--db", str(tmp_path / "none.sqlite"), "--csv", str(out)]) == 2
+
+
+def test_ray_backend_gives_exactly_the_local_rows(tmp_path):
+    ray = pytest.importorskip("ray", reason="Ray is in the test extra; CI installs it")
+    local, remote = tmp_path / "local.sqlite", tmp_path / "ray.sqlite"
+    execute(small(episodes=8), local, workers=2, progress=False)
+    try:
+        execute(small(episodes=8), remote, backend="ray", workers=2, progress=False)
+    finally:
+        ray.shutdown()
+    assert rows(remote) == rows(local)
+
+
+def test_unreachable_ray_address_fails_before_work(tmp_path):
+    pytest.importorskip("ray", reason="Ray is in the test extra; CI installs it")
+    db = tmp_path / "never.sqlite"
+    with pytest.raises(ValueError, match="cannot connect to a Ray cluster"):
+        execute(small(), db, backend="ray", ray_address="127.0.0.1:1", progress=False)
+    assert not db.exists()
