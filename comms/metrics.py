@@ -32,7 +32,8 @@ class Metrics:
     def dropped(self) -> int:
         return self.sent - self.delivered
 
-    def record(self, distance_m, delivered, table, now_s: float, true_x_m) -> None:
+    def record(self, distance_m, delivered, table, now_s: float, true_x_m, listening) -> None:
+        """``listening``: receivers still on the network; tables of the others are left out."""
         self.sent += distance_m.size
         self.delivered += int(np.count_nonzero(delivered))
         if not self.track:
@@ -40,7 +41,7 @@ class Metrics:
         b = np.minimum((distance_m / DISTANCE_BIN_M).astype(np.int64), self.attempts_by_distance.size - 1)
         self.attempts_by_distance += np.bincount(b, minlength=self.attempts_by_distance.size)
         self.deliveries_by_distance += np.bincount(b[delivered], minlength=self.attempts_by_distance.size)
-        used = np.arange(table.capacity) < table.count[:, None]
+        used = (np.arange(table.capacity) < table.count[:, None]) & listening[:, None]
         age = now_s - table.t_sent_s[used]
         error = np.abs(table.x_m[used] - true_x_m[table.sender[used]])
         self.age_sum_s += float(age.sum())

@@ -99,7 +99,7 @@ class Network:
             self._last = (arrived["sender"], arrived["receiver"], arrived["distance_m"],
                           now_s - arrived["t_sent_s"])
         self.table.expire(now_s, self.max_age_s, self._gone)
-        self.metrics.record(d, ok, self.table, now_s, x_m)
+        self.metrics.record(d, ok, self.table, now_s, x_m, on)
 
 
 _MESSAGE = {"sender": np.int64, "receiver": np.int64, "x_m": np.float64, "v_mps": np.float64, "lane": np.int64,

@@ -91,6 +91,15 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .study import run
+
+    path = run(args.name, Path(args.out), quick=args.quick, workers=args.workers, backend=args.backend,
+               progress=not args.quiet, command=_command(args))
+    print(f"-> {path}")
+    return 0
+
+
 def register(sub) -> None:
     p = sub.add_parser("replicate", help="reproduce the paper's Figures 2-6 and test its claims",
                        description="Train Q-learning, Sarsa (n = 5, 10; three epsilon schedules) and Dyna-Q "
@@ -124,6 +133,18 @@ def register(sub) -> None:
     p.add_argument("--append", action="store_true", help="add these cells to a database of another sweep")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
+    from .study import names as study_names
+
+    p = sub.add_parser("study", help="a study defined by a data file, e.g. comm-degradation",
+                       description="Run a study's sweeps and brackets (resumable, one SQLite database per "
+                                   "sweep), then write its figures and report.md.")
+    p.add_argument("name", choices=study_names(), help="the study")
+    p.add_argument("--quick", action="store_true", help="the study's small version (what CI runs)")
+    p.add_argument("--out", default="results/comm", help="output folder (default results/comm)")
+    p.add_argument("--backend", default="local", choices=["local", "ray"], help="local process pool or Ray")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
     p = sub.add_parser("export", help="a sweep database as tidy CSV",
                        description="Write every episode of a sweep database, with its parameters, as CSV.")
     p.add_argument("--db", required=True, help="SQLite database written by marl-highway sweep")

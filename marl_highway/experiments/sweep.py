@@ -48,8 +48,9 @@ class Sweep:
         for key, values in self.grid.items():
             if not values:
                 raise ValueError(f"--set {key}: no values")
-            for v in values:  # every value of every field, validated before any work starts
-                scenarios.load(self.scenario, **{key: v})
+        keys = list(self.grid)
+        for combo in itertools.product(*self.grid.values()):  # what will run, validated before any work
+            scenarios.load(self.scenario, **dict(zip(keys, combo)))
         for a in self.algorithms:
             if a not in LEARNERS:
                 raise ValueError(f"--algorithms {a!r}: allowed values are {', '.join(LEARNERS)}")

@@ -52,12 +52,27 @@ class RunSpec:
 
 EPISODE_COLUMNS = ("label", "algorithm", "scenario", "n", "epsilon_schedule", "seed", "episode", "collision",
                    "reached", "stalled", "distance_m", "travel_time_s", "steps", "return", "epsilon",
-                   "mean_speed_mps")
+                   "mean_speed_mps", "min_ttc_s", "share_ttc_below_3s", "delivery_ratio", "aoi_mean_s",
+                   "position_error_m")
+TTC_THRESHOLD_S = 3.0
+
+
+def time_to_collision_s(world, i: int) -> float:
+    """Gap to the vehicle ahead in the lane over the closing speed; inf when not closing."""
+    j = world.leader[i]
+    if j < 0:
+        return float("inf")
+    closing = world.v_mps[i] - world.v_mps[j]
+    gap = world.x_m[j] - world.length_m[j] - world.x_m[i]
+    return float(max(gap, 0.0) / closing) if closing > 0 else float("inf")
 TRACE_COLUMNS = ("label", "algorithm", "n", "seed", "episode", "step", "t_s", "x_m", "v_mps", "a_mps2", "lane")
 
 
 def run(spec: RunSpec) -> dict[str, list[tuple]]:
-    """Train for ``spec.episodes`` episodes; rows of ``EPISODE_COLUMNS`` and ``TRACE_COLUMNS``."""
+    """Train for ``spec.episodes`` episodes; rows of ``EPISODE_COLUMNS`` and ``TRACE_COLUMNS``.
+
+    Communication measures not taken (no network, or ``comms.metrics`` off) are None.
+    """
     env = parallel_env(spec.scenario, **spec.overrides)
     sc = env.scenario
     # Independent streams for the learner's exploration and the traffic, both from the seed.
@@ -77,12 +92,15 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
         state = obs[EGO]
         action = learner.act(state)
         total, speed_sum, steps, collided, done, stalled = 0.0, 0.0, 0, False, False, False
+        min_ttc, below = float("inf"), 0
         x_start = env.world.x_m[ego]
         while env.agents:
             actions = driver.actions()
             actions[EGO] = action
             obs, rew, term, trunc, info = env.step(actions)
             steps += 1
+            ttc = time_to_collision_s(env.world, ego)
+            min_ttc, below = min(min_ttc, ttc), below + (ttc < TTC_THRESHOLD_S)
             nxt, reward, done = obs[EGO], rew[EGO], term[EGO]
             nxt_action = None if done else learner.act(nxt)
             learner.learn(state, action, reward, nxt, nxt_action, done)
@@ -99,9 +117,11 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
             state, action = nxt, nxt_action
         learner.end_episode()
         distance = float(me["x"] - x_start)
+        comm = env.comm_stats()
         episodes.append((spec.label, spec.algorithm, sc.name, n, learner.schedule.label, spec.seed, episode + 1,
                          int(collided), int(me["x"] >= sc.road.finish_m), int(stalled), distance,
-                         steps * sc.dt_s, steps, total, epsilon, speed_sum / steps))
+                         steps * sc.dt_s, steps, total, epsilon, speed_sum / steps, min_ttc, below / steps,
+                         comm.get("delivery_ratio"), comm.get("aoi_mean_s"), comm.get("position_error_mean_m")))
     return {"episodes": episodes, "traces": traces}
 
 

@@ -20,7 +20,7 @@ NAMES = {"qlearning-n5": "Q-learning, n = 5", "sarsa-n5": "Sarsa, n = 5", "sarsa
          "dyna_q-n5": "Dyna-Q, n = 5"}
 
 
-def _smooth(x: np.ndarray) -> np.ndarray:
+def smooth(x: np.ndarray) -> np.ndarray:
     """Centred moving mean over SMOOTH episodes; at the ends, over the episodes there are."""
     kernel = np.ones(SMOOTH)
     out = []
@@ -34,7 +34,7 @@ def _smooth(x: np.ndarray) -> np.ndarray:
 
 def _band(ax, values: np.ndarray, label: str, bounds: tuple[float, float] | None = None) -> None:
     """Mean over seeds of the smoothed per-episode values, with mean +- 1.96 standard errors."""
-    v = _smooth(values)
+    v = smooth(values)
     n = np.sum(np.isfinite(v), axis=0)
     mean = np.nanmean(v, axis=0)
     half = 1.96 * np.nanstd(v, axis=0, ddof=1) / np.sqrt(n) if v.shape[0] > 1 else np.zeros_like(mean)

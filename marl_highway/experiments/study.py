@@ -1,0 +1,211 @@
+"""Studies defined by data files (scenarios/data/studies/*.toml): sweeps, brackets, a report."""
+
+from __future__ import annotations
+
+import time
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from .claims import ALPHA, convergence_episode, two_sample_test
+from .io import write_atomic, write_json
+from .store import Store
+from .sweep import Sweep, execute
+
+STUDY_KEYS = {"description", "scenarios", "algorithms", "seeds", "episodes", "brackets", "sweeps", "quick"}
+# Per-seed measures: (column, how it is summarised over a run's late episodes, label)
+MEASURES = [
+    ("collision", "mean", "collision rate"),
+    ("min_ttc_s", "median", "min time-to-collision [s]"),
+    ("share_ttc_below_3s", "mean", "share of steps with TTC < 3 s"),
+    ("travel_time_s", "finished", "travel time of finishing episodes [s]"),
+    ("convergence", "", "episodes to convergence"),
+    ("delivery_ratio", "mean", "packet delivery ratio"),
+    ("aoi_mean_s", "mean", "age of information [s]"),
+    ("position_error_m", "mean", "table position error [m]"),
+]
+
+
+def names() -> list[str]:
+    folder = resources.files("scenarios") / "data" / "studies"
+    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load(name: str, quick: bool = False) -> dict[str, Any]:
+    if name not in names():
+        raise ValueError(f"study {name!r}: allowed values are {', '.join(names())}")
+    data = tomllib.loads((resources.files("scenarios") / "data" / "studies" / f"{name}.toml").read_text())
+    unknown = set(data) - STUDY_KEYS
+    if unknown:
+        raise ValueError(f"study {name!r}: unknown keys {sorted(unknown)}; allowed: {', '.join(sorted(STUDY_KEYS))}")
+    if quick:
+        data.update(data.get("quick", {}))
+    return data
+
+
+def _grids(study: dict) -> dict[str, dict[str, list]]:
+    grids = {f"bracket_{k}": {f: [v] for f, v in b.items()} for k, b in study.get("brackets", {}).items()}
+    grids.update(study["sweeps"])
+    return grids
+
+
+def run(name: str, out: Path, quick: bool = False, workers: int | None = None, backend: str = "local",
+        progress: bool = True, command: str = "") -> Path:
+    study = load(name, quick)
+    grids = _grids(study)
+    # Every sweep is validated before any of them runs.
+    sweeps = {(sc, g): Sweep(sc, {"comms.metrics": [True], **grid}, seeds=study["seeds"], episodes=study["episodes"],
+                             algorithms=tuple(study["algorithms"]))
+              for sc in study["scenarios"] for g, grid in grids.items()}
+    t0 = time.perf_counter()
+    data = {}
+    for (sc, g), sweep in sweeps.items():
+        db = out / sc / f"{g}.sqlite"
+        execute(sweep, db, backend=backend, workers=workers, progress=progress)
+        store = Store(db)
+        columns, rows = store.episodes()
+        store.close()
+        data[sc, g] = (columns, rows)
+    wall = time.perf_counter() - t0
+    summary = summarise(data, grids, study)
+    from ..plots.comm import all_figures
+
+    all_figures(summary, data, grids, study, out)
+    meta = {"study": name, "quick": quick, "command": command, "package_version": __version__, "wall_s": round(wall, 1),
+            "scenarios": study["scenarios"], "algorithms": study["algorithms"], "seeds": study["seeds"],
+            "episodes": study["episodes"], "grids": grids}
+    write_json(out / "study.json", meta)
+    write_atomic(out / "report.md", report(summary, grids, study, meta))
+    return out / "report.md"
+
+
+def _late(episodes: int) -> int:
+    return max(1, min(50, episodes // 4))
+
+
+def per_seed(columns: list[str], rows: list[tuple], params: dict, algorithm: str, episodes: int) -> dict[str, np.ndarray]:
+    """Each measure per seed for one level of one sweep and one algorithm."""
+    col = {c: i for i, c in enumerate(columns)}
+    pick = [r for r in rows if r[col["algorithm"]] == algorithm and
+            all(r[col[_column(k)]] == v for k, v in params.items())]
+    seeds = sorted({r[col["seed"]] for r in pick})
+    late = _late(episodes)
+    out = {m: np.full(len(seeds), np.nan) for m, _, _ in MEASURES}
+    for k, seed in enumerate(seeds):
+        mine = sorted((r for r in pick if r[col["seed"]] == seed), key=lambda r: r[col["episode"]])
+        last = mine[-late:]
+        for m, how, _ in MEASURES:
+            if m == "convergence":
+                out[m][k] = convergence_episode(np.array([[r[col["collision"]] for r in mine]]))[0]
+                continue
+            vals = np.array([np.nan if r[col[m]] is None else r[col[m]] for r in last], dtype=float)
+            if how == "finished":
+                vals = vals[np.array([r[col["reached"]] for r in last]) == 1]
+            if how == "median":
+                vals = np.minimum(vals, 60.0)  # "never closing" (inf) counts as 60 s
+            vals = vals[np.isfinite(vals)]
+            if vals.size:
+                out[m][k] = np.median(vals) if how == "median" else vals.mean()
+    return out
+
+
+def _column(param: str) -> str:
+    from .store import column_name
+
+    return column_name(param)
+
+
+def summarise(data, grids, study) -> dict:
+    """(scenario, sweep, algorithm) -> list of (level params, per-seed measures)."""
+    out = {}
+    for (sc, g), (columns, rows) in data.items():
+        grid = grids[g]
+        keys = [k for k, v in grid.items() if len(v) > 1] or list(grid)
+        for algorithm in study["algorithms"]:
+            levels = []
+            for values in _product(grid, keys):
+                levels.append((values, per_seed(columns, rows, values, algorithm, study["episodes"])))
+            out[sc, g, algorithm] = levels
+    return out
+
+
+def _product(grid, keys):
+    import itertools
+
+    for combo in itertools.product(*(grid[k] for k in keys)):
+        yield dict(zip(keys, combo))
+
+
+def _ci(values: np.ndarray) -> tuple[float, float]:
+    v = values[np.isfinite(values)]
+    if v.size == 0:
+        return float("nan"), float("nan")
+    half = 1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else float("nan")
+    return float(v.mean()), float(half)
+
+
+def _fmt(mean: float, half: float) -> str:
+    if not np.isfinite(mean):
+        return "n/a"
+    return f"{mean:.2f}" + (f" +- {half:.2f}" if np.isfinite(half) else "")
+
+
+def report(summary, grids, study, meta) -> str:
+    lines = [f"# Study: {meta['study']}{' (quick)' if meta['quick'] else ''}", "",
+             f"- command: `{meta['command']}`", f"- package version: {meta['package_version']}",
+             f"- scenarios {meta['scenarios']}, algorithms {meta['algorithms']}, {meta['seeds']} seeds x "
+             f"{meta['episodes']} episodes per cell; wall time {meta['wall_s']} s",
+             f"- every measure is per seed over the last {_late(study['episodes'])} episodes, then mean +- 95 % "
+             "interval over seeds (1.96 standard errors); TTC is to the vehicle ahead in the ego's lane; age of "
+             "information and position error are over the table entries present (entries older than "
+             "comms.max_age_s expire), delivery ratio over all links in range", ""]
+    lines += ["## Findings", ""]
+    for sc in study["scenarios"]:
+        for algorithm in study["algorithms"]:
+            perfect = summary.get((sc, "bracket_perfect", algorithm))
+            sensors = summary.get((sc, "bracket_sensors_only", algorithm))
+            loss = summary.get((sc, "loss", algorithm))
+            if perfect and sensors:
+                d, p, _ = two_sample_test(sensors[0][1]["collision"], perfect[0][1]["collision"])
+                lines.append(f"- **{sc}, {algorithm}**: late collision rate with sensors only "
+                             f"{_fmt(*_ci(sensors[0][1]['collision']))} vs perfect communication "
+                             f"{_fmt(*_ci(perfect[0][1]['collision']))} (difference {d:+.2f}, p = {p:.3f}).")
+            if perfect and loss:
+                broken = None
+                for params, seeds in loss:
+                    d, p, _ = two_sample_test(seeds["collision"], perfect[0][1]["collision"])
+                    if d > 0 and p < ALPHA:
+                        broken = (params, d, p)
+                        break
+                lines.append("  - decisions break down (late collision rate above perfect communication, "
+                             f"p < {ALPHA}) " + (f"from {broken[0]} on (+{broken[1]:.2f}, p = {broken[2]:.3f})"
+                                                 if broken else "nowhere within the swept loss range"))
+            spreads = []
+            for g in grids:
+                if g.startswith("bracket_") or (sc, g, algorithm) not in summary:
+                    continue
+                means = [_ci(s["collision"])[0] for _, s in summary[sc, g, algorithm]]
+                means = [m for m in means if np.isfinite(m)]
+                if means:
+                    spreads.append((max(means) - min(means), g))
+            if spreads:
+                spreads.sort(reverse=True)
+                ranked = ", ".join(f"{g} ({s:.2f})" for s, g in spreads)
+                lines.append(f"  - spread of the late collision rate across each sweep's levels, largest first: {ranked}")
+    for g, grid in grids.items():
+        lines += ["", f"## {g}", "", f"Grid: `{grid}`", ""]
+        header = "| scenario | algorithm | level | " + " | ".join(label for _, _, label in MEASURES) + " |"
+        lines += [header, "|" + "---|" * (3 + len(MEASURES))]
+        for sc in study["scenarios"]:
+            for algorithm in study["algorithms"]:
+                for params, seeds in summary.get((sc, g, algorithm), []):
+                    cells = " | ".join(_fmt(*_ci(seeds[m])) for m, _, _ in MEASURES)
+                    lines.append(f"| {sc} | {algorithm} | {params} | {cells} |")
+    lines += ["", "## Figures", "", "![metrics against loss](metrics_vs_loss.png)",
+              "![loss x latency](heatmap_loss_latency.png)", "![delivery vs distance](pdr_vs_distance.png)",
+              "![age of information](aoi_cdf.png)", "![learning curves](learning_curves_loss.png)", ""]
+    return "\n".join(lines)

@@ -1,0 +1,178 @@
+"""Figures of a communication-degradation study; each takes data and returns a figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import comms  # noqa: E402
+
+from ..experiments.io import save_figure  # noqa: E402
+from .paper import smooth  # noqa: E402
+
+LINESTYLES = ["-", "--", "-.", ":"]
+
+
+def _mean_ci(v):
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return np.nan, np.nan
+    return v.mean(), (1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else 0.0)
+
+
+def metrics_vs_loss(summary, study):
+    from ..experiments.study import MEASURES
+
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7))
+    k = 0
+    for sc in study["scenarios"]:
+        for algorithm in study["algorithms"]:
+            levels = summary.get((sc, "loss", algorithm))
+            if not levels:
+                continue
+            x = np.array([p["comms.loss"] for p, _ in levels])
+            colour = f"C{k}"
+            for ax, (m, _, label) in zip(axes.flat, MEASURES):
+                stats = np.array([_mean_ci(s[m]) for _, s in levels])
+                ax.plot(x, stats[:, 0], color=colour, label=f"{sc}, {algorithm}")
+                ax.fill_between(x, stats[:, 0] - stats[:, 1], stats[:, 0] + stats[:, 1], color=colour, alpha=0.2)
+                for bracket, style in (("bracket_perfect", ":"), ("bracket_sensors_only", "--")):
+                    b = summary.get((sc, bracket, algorithm))
+                    if b:
+                        mean, _ = _mean_ci(b[0][1][m])
+                        if np.isfinite(mean):
+                            ax.axhline(mean, color=colour, ls=style, lw=0.9)
+                ax.set_title(label, fontsize=9)
+                ax.set_xlabel("i.i.d. loss")
+                ax.grid(alpha=0.3)
+            k += 1
+    axes.flat[0].legend(fontsize=7, frameon=False, title="dotted: perfect; dashed: sensors only", title_fontsize=7)
+    fig.suptitle("Measures against packet loss (mean and 95 % band over seeds)")
+    fig.tight_layout()
+    return fig
+
+
+def heatmap_loss_latency(summary, study):
+    scs, algs = study["scenarios"], study["algorithms"]
+    fig, axes = plt.subplots(len(scs), len(algs), figsize=(4.5 * len(algs), 3.6 * len(scs)), squeeze=False)
+    for i, sc in enumerate(scs):
+        for j, algorithm in enumerate(algs):
+            ax = axes[i, j]
+            levels = summary.get((sc, "loss_x_latency", algorithm), [])
+            losses = sorted({p["comms.loss"] for p, _ in levels})
+            lats = sorted({p["comms.latency_s"] for p, _ in levels})
+            grid = np.full((len(lats), len(losses)), np.nan)
+            for p, s in levels:
+                grid[lats.index(p["comms.latency_s"]), losses.index(p["comms.loss"])] = _mean_ci(s["collision"])[0]
+            im = ax.imshow(grid, origin="lower", cmap="magma_r", vmin=0, vmax=1, aspect="auto")
+            ax.set_xticks(range(len(losses)), [f"{v:g}" for v in losses])
+            ax.set_yticks(range(len(lats)), [f"{v:g}" for v in lats])
+            ax.set_xlabel("loss")
+            ax.set_ylabel("latency [s]")
+            ax.set_title(f"{sc}, {algorithm}", fontsize=9)
+            for (r, c), v in np.ndenumerate(grid):
+                if np.isfinite(v):
+                    ax.text(c, r, f"{v:.2f}", ha="center", va="center", fontsize=8,
+                            color="white" if v > 0.5 else "black")
+            fig.colorbar(im, ax=ax, label="late collision rate")
+    fig.suptitle("Collision rate over loss x latency")
+    fig.tight_layout()
+    return fig
+
+
+def pdr_vs_distance(measured: dict):
+    """Delivery ratio by distance from simulation (points) over each model's analytic curve."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    d = np.linspace(1, 800, 400)
+    for k, (name, (channel, centres, attempts, ratio)) in enumerate(measured.items()):
+        ok = attempts >= 50
+        ax.plot(d, channel.reception_probability(d), color=f"C{k}", lw=1.2, label=f"{name}: analytic")
+        ax.plot(centres[ok], ratio[ok], "o", ms=2.5, color=f"C{k}", label=f"{name}: simulated")
+    ax.set_xlim(0, 800)
+    ax.set_xlabel("sender-receiver distance [m]")
+    ax.set_ylabel("packet delivery ratio")
+    ax.legend(fontsize=7, frameon=False, ncol=2)
+    ax.grid(alpha=0.3)
+    ax.set_title("Delivery ratio against distance")
+    return fig
+
+
+def aoi_cdf(hists: dict):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, hist in hists.items():
+        cdf = np.cumsum(hist) / max(hist.sum(), 1)
+        ax.step(np.arange(hist.size) * comms.metrics.AGE_BIN_S, cdf, where="post", label=label)
+    ax.set_xlim(0, 12)
+    ax.set_xlabel("age of information [s]")
+    ax.set_ylabel("CDF over table entries and steps")
+    ax.legend(frameon=False)
+    ax.grid(alpha=0.3)
+    ax.set_title("Age of information")
+    return fig
+
+
+def learning_curves(data, study, grids):
+    sc, algorithm = study["scenarios"][0], study["algorithms"][0]
+    columns, rows = data[sc, "loss"]
+    col = {c: i for i, c in enumerate(columns)}
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, loss in enumerate(grids["loss"]["comms.loss"]):
+        pick = [r for r in rows if r[col["algorithm"]] == algorithm and r[col["comms_loss"]] == loss]
+        seeds = sorted({r[col["seed"]] for r in pick})
+        curve = np.full((len(seeds), study["episodes"]), np.nan)
+        for r in pick:
+            curve[seeds.index(r[col["seed"]]), r[col["episode"]] - 1] = r[col["collision"]]
+        ax.plot(np.arange(1, study["episodes"] + 1), np.nanmean(smooth(curve), axis=0), color=f"C{k}",
+                label=f"loss {loss:g}")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("collision rate (5-episode mean)")
+    ax.set_title(f"Learning curves per loss level: {sc}, {algorithm}")
+    ax.legend(frameon=False, fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def measure_channels(steps: int = 60) -> dict:
+    """Simulated delivery by distance of each radio model on scale-100 (no range cut-off)."""
+    from .. import parallel_env
+    from ..runner import run_episode
+
+    out = {}
+    for name, kw in {"winner_b1": {}, "log_distance": {}, "nakagami": {}, "bernoulli 0.3": {"loss": 0.3}}.items():
+        model = name.split()[0]
+        env = parallel_env("scale-100", comms={"model": model, "range_m": float("inf"), "metrics": True,
+                                              "beacon_hz": float("inf"), **kw}, episode={"max_steps": steps})
+        run_episode(env, {}, seed=0)
+        centres, attempts, ratio = env.network.metrics.delivery_by_distance()
+        out[name] = (env.network.channel, centres, attempts, ratio)
+    return out
+
+
+def measure_aoi(steps: int = 300) -> dict:
+    from .. import parallel_env
+    from ..runner import run_episode
+
+    out = {}
+    for loss in (0.0, 0.3, 0.6, 0.9):
+        env = parallel_env("paper-n5", comms={"model": "bernoulli", "loss": loss, "metrics": True, "max_age_s": 60.0},
+                           road={"finish_m": 1e6, "length_m": 1e6}, episode={"max_steps": steps})
+        run_episode(env, {}, seed=0)
+        out[f"loss {loss:g}"] = env.network.metrics.age_hist
+    return out
+
+
+def all_figures(summary, data, grids, study, out: Path) -> None:
+    figures = {"metrics_vs_loss.png": lambda: metrics_vs_loss(summary, study),
+               "heatmap_loss_latency.png": lambda: heatmap_loss_latency(summary, study),
+               "pdr_vs_distance.png": lambda: pdr_vs_distance(measure_channels()),
+               "aoi_cdf.png": lambda: aoi_cdf(measure_aoi()),
+               "learning_curves_loss.png": lambda: learning_curves(data, study, grids)}
+    for name, make in figures.items():
+        fig = make()
+        save_figure(fig, out / name)
+        plt.close(fig)

@@ -1,0 +1,35 @@
+import json
+
+import pytest
+
+from marl_highway.cli import main
+from marl_highway.experiments import study
+
+
+def test_quick_comm_degradation_study_end_to_end(tmp_path, capsys):
+    out = tmp_path / "comm"
+    assert main(["study", "comm-degradation", "--quick", "--out", str(out), "--quiet"]) == 0
+    for name in ("report.md", "study.json", "metrics_vs_loss.png", "heatmap_loss_latency.png",
+                 "pdr_vs_distance.png", "aoi_cdf.png", "learning_curves_loss.png"):
+        assert (out / name).is_file(), name
+    meta = json.loads((out / "study.json").read_text())
+    assert meta["quick"] and meta["package_version"] and "loss" in meta["grids"]
+    report = (out / "report.md").read_text()
+    assert "marl-highway study comm-degradation --quick" in report
+    assert "late collision rate with sensors only" in report and "decisions break down" in report
+    # rerunning resumes: every cell is already in its database
+    assert main(["study", "comm-degradation", "--quick", "--out", str(out), "--quiet"]) == 0
+
+
+def test_study_measures_follow_the_channel():
+    columns = ["algorithm", "seed", "episode", "collision", "reached", "min_ttc_s", "share_ttc_below_3s",
+               "travel_time_s", "delivery_ratio", "aoi_mean_s", "position_error_m", "comms_loss"]
+    rows = [("sarsa", s, e, int(e < 3), 1, 2.0, 0.1, 40.0, 0.7, 0.5, 3.0, 0.3) for s in range(2) for e in range(8)]
+    m = study.per_seed(columns, rows, {"comms.loss": 0.3}, "sarsa", episodes=8)
+    assert m["collision"].tolist() == [0.0, 0.0] and m["delivery_ratio"].tolist() == [0.7, 0.7]
+    assert m["convergence"].tolist() == [9.0, 9.0]  # 10 collision-free in a row never happen in 8 episodes
+
+
+def test_unknown_study_and_keys():
+    with pytest.raises(ValueError, match="study 'nope'"):
+        study.load("nope")
