@@ -69,36 +69,41 @@ class NeighbourTable:
 
 
 @njit(cache=True)
-def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sent, start):
-    """Write messages from index ``start``; returns where it stopped (a row was full) or the end.
+def _slot(data, count, cursor, r, sender):
+    """Row r's entry for ``sender``, appended (t_sent -inf) if new; -1 if the row is full.
 
-    A row is scanned from just after its previous match: messages reach a receiver in
+    The scan starts just after the row's previous match: messages reach a receiver in
     nearly the same sender order every step, so a lookup usually takes one comparison.
     """
-    cap = data.shape[1]
+    s = float(sender)
+    c = count[r]
+    e = cursor[r]
+    for _ in range(c):
+        if e >= c:
+            e = 0
+        if data[r, e, SENDER] == s:
+            cursor[r] = e + 1
+            return e
+        e += 1
+    if c == data.shape[1]:
+        return -1
+    count[r] = c + 1
+    data[r, c, SENDER] = s
+    data[r, c, T_SENT] = -np.inf
+    cursor[r] = c + 1
+    return c
+
+
+@njit(cache=True)
+def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sent, start):
+    """Write messages from index ``start``; returns where it stopped (a row was full) or the end."""
     for m in range(start, receiver.size):
         r, i = receiver[m], source[m]
-        s = float(sender[m])
-        c = count[r]
-        slot = -1
-        e = cursor[r]
-        for _ in range(c):
-            if e >= c:
-                e = 0
-            if data[r, e, SENDER] == s:
-                slot = e
-                break
-            e += 1
+        slot = _slot(data, count, cursor, r, sender[m])
         if slot < 0:
-            if c == cap:
-                return m
-            slot = c
-            count[r] = c + 1
-            data[r, slot, T_SENT] = -np.inf
-        cursor[r] = slot + 1
+            return m
         if t_sent[i] <= data[r, slot, T_SENT]:
             continue  # out of order: never overwrite newer information
-        data[r, slot, SENDER] = s
         data[r, slot, X] = x[i]
         data[r, slot, V] = v[i]
         data[r, slot, LANE] = lane[i]
@@ -149,21 +154,7 @@ def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, n
             s = order[j]
             if j == k or not senders[s]:
                 continue
-            c = count[r]
-            slot = -1
-            e = cursor[r]
-            for _ in range(c):
-                if e >= c:
-                    e = 0
-                if data[r, e, SENDER] == s:
-                    slot = e
-                    break
-                e += 1
-            if slot < 0:
-                slot = c
-                count[r] = c + 1
-            cursor[r] = slot + 1
-            data[r, slot, SENDER] = s
+            slot = _slot(data, count, cursor, r, s)  # the capacity was checked above
             data[r, slot, X] = x[s]
             data[r, slot, V] = v[s]
             data[r, slot, LANE] = lane[s]
