@@ -156,19 +156,24 @@ def _local(todo: list[dict], record, workers: int | None) -> None:
     ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
     queue = list(todo)
     while queue:
-        running: dict = {}
-        try:
-            with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_die_with_parent) as pool:
-                while queue or running:
-                    while queue and len(running) < 2 * workers:
-                        cell = queue.pop(0)
-                        running[pool.submit(_run_cell, cell["spec"])] = cell
-                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
-                    for fut in finished:
-                        record(running.pop(fut), fut.result())
-        except BrokenProcessPool:
-            # A worker died outright (killed, out of memory): its cells fail, the rest go on.
-            for fut, cell in running.items():
+        # A worker that dies outright (killed, out of memory) breaks the pool: the cells it
+        # was running fail with a note, and a new pool takes the rest of the queue.
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_die_with_parent) as pool:
+            running: dict = {}
+            broken = False
+            while (queue or running) and not broken:
+                while queue and len(running) < 2 * workers:
+                    cell = queue.pop(0)
+                    running[pool.submit(_run_cell, cell["spec"])] = cell
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    cell = running.pop(fut)
+                    try:
+                        outcome = fut.result()
+                    except BrokenProcessPool:
+                        outcome, broken = ("failed", "worker process died (BrokenProcessPool)", 0.0), True
+                    record(cell, outcome)
+            for cell in running.values():
                 record(cell, ("failed", "worker process died (BrokenProcessPool)", 0.0))
 
 

@@ -150,3 +150,24 @@ def test_unreachable_ray_address_fails_before_work(tmp_path):
     with pytest.raises(ValueError, match="cannot connect to a Ray cluster"):
         execute(small(), db, backend="ray", ray_address="127.0.0.1:1", progress=False)
     assert not db.exists()
+
+
+def test_a_worker_that_dies_fails_its_cell_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    import os
+
+    db = tmp_path / "s.sqlite"
+    real = sweep_mod.run
+
+    def dies(spec):
+        if spec.seed == 1 and spec.algorithm == "qlearning" and spec.overrides["comms.loss"] == 0.5:
+            os._exit(3)  # the worker process itself dies
+        return real(spec)
+    monkeypatch.setattr(sweep_mod, "run", dies)  # forked workers inherit the patch
+    counts = execute(small(episodes=3), db, workers=2, progress=False)
+    status, failed = cell_table(db)
+    assert counts["failed"] >= 1 and counts["done"] + counts["failed"] == 16
+    assert all("worker process died" in err for _, err in failed)
+    monkeypatch.setattr(sweep_mod, "run", real)
+    again = execute(small(episodes=3), db, workers=2, progress=False)
+    assert again["failed"] == 0 and again["done"] == counts["failed"]
+    assert set(cell_table(db)[0].values()) == {"done"}
