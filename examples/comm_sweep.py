@@ -1,0 +1,21 @@
+"""A small resumable sweep over packet loss into SQLite, exported as CSV, summarised.
+
+    python examples/comm_sweep.py    # run it twice: the second run finds every cell done
+"""
+
+import csv
+from collections import defaultdict
+
+from marl_highway.experiments.sweep import Sweep, execute, export_csv, parse_grid
+
+sweep = Sweep("paper-n5", parse_grid(["comms.model=bernoulli", "comms.loss=0,0.5,0.9"]), seeds=2, episodes=30,
+              algorithms=("sarsa",))
+print(execute(sweep, "comm-sweep.sqlite", progress=False))
+export_csv("comm-sweep.sqlite", "comm-sweep.csv")
+
+late = defaultdict(list)
+for row in csv.DictReader(open("comm-sweep.csv")):
+    if int(row["episode"]) > 20:
+        late[row["comms_loss"]].append(int(row["collision"]))
+for loss, collisions in sorted(late.items()):
+    print(f"loss {loss}: collision rate in episodes 21-30 = {sum(collisions) / len(collisions):.2f}")
