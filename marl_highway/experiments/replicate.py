@@ -21,8 +21,6 @@ from ..learners import Epsilon
 from .io import write_csv, write_json
 from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, run
 
-# The paper's settings (Section III.B): alpha 0.9, discount 0.2, epsilon 0.1*0.99^t, 200 episodes.
-PAPER_EPSILON = Epsilon(0.1, 0.99)
 
 
 def configurations(episodes: int, epsilon_per: str = "episode") -> list[RunSpec]:

@@ -60,7 +60,7 @@ def render(results) -> str:
     for c in checks:
         lines.append(f"| {c['label']} | {_f(c['collision_first'])} | {_f(c['collision_last'])} | {_f(c['p'], 3)} | "
                      f"{'yes' if c['improved'] else 'no'} | {_f(c['travel_time_s'], 1)} | {_f(c['vs_minimum'])} |")
-    lines += ["", f"## Convergence per seed", "",
+    lines += ["", "## Convergence per seed", "",
               f"Convergence episode: the first of {WINDOW} collision-free episodes in a row.", ""]
     for lab in dict.fromkeys(r[0] for r in results.episodes):
         rows = per_seed(results, lab)

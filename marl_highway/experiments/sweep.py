@@ -29,7 +29,7 @@ import scenarios
 
 from .. import __version__
 from ..learners import LEARNERS
-from .replicate import PAPER_EPSILON, warm_up
+from .replicate import warm_up
 from .store import Store
 from .train import RunSpec, run
 
@@ -69,7 +69,7 @@ class Sweep:
             params = dict(zip(keys, values))
             for algorithm in self.algorithms:
                 for seed in range(self.seeds):
-                    spec = RunSpec(algorithm, algorithm, self.scenario, overrides=params, epsilon=PAPER_EPSILON,
+                    spec = RunSpec(algorithm, algorithm, self.scenario, overrides=params,
                                    seed=seed, episodes=self.episodes)
                     key = json.dumps({"params": params, "algorithm": algorithm, "seed": seed,
                                       "scenario": self.scenario, "episodes": self.episodes}, sort_keys=True)

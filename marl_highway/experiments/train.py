@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from .. import parallel_env
-from ..learners import Epsilon, make
+from ..learners import PAPER_EPSILON, Epsilon, make
 from ..runner import ScriptedDriver
 
 EGO = "ego_0"
@@ -28,7 +28,7 @@ class RunSpec:
     algorithm: str = "sarsa"
     scenario: str = "paper-n5"
     overrides: dict[str, Any] = field(default_factory=dict)
-    epsilon: Epsilon = Epsilon(0.1, 0.99, "episode")
+    epsilon: Epsilon = PAPER_EPSILON
     alpha: float = 0.9
     discount: float = 0.2
     planning_steps: int = 5

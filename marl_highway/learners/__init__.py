@@ -8,7 +8,7 @@ from .dyna_q import DynaQ
 from .expected_sarsa import ExpectedSarsa
 from .q_learning import QLearning
 from .sarsa import Sarsa
-from .schedules import Epsilon
+from .schedules import PAPER_EPSILON, Epsilon
 
 LEARNERS: dict[str, type[TabularLearner]] = {
     cls.name: cls for cls in (QLearning, Sarsa, DynaQ, ExpectedSarsa, DoubleQLearning)}
@@ -21,5 +21,5 @@ def make(name: str, n_actions: int, **kwargs) -> TabularLearner:
     return LEARNERS[name](n_actions, **kwargs)
 
 
-__all__ = ["LEARNERS", "DoubleQLearning", "DynaQ", "Epsilon", "ExpectedSarsa", "QLearning", "Sarsa",
+__all__ = ["LEARNERS", "PAPER_EPSILON", "DoubleQLearning", "DynaQ", "Epsilon", "ExpectedSarsa", "QLearning", "Sarsa",
            "TabularLearner", "make"]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .schedules import Epsilon
+from .schedules import PAPER_EPSILON, Epsilon
 
 _BLOCK = 4096  # uniforms drawn from the Generator at a time; the stream stays seeded
 
@@ -29,7 +29,7 @@ class TabularLearner(ABC):
     name = "tabular"
 
     def __init__(self, n_actions: int, alpha: float = 0.9, discount: float = 0.2,
-                 epsilon: float | str | Epsilon = Epsilon(), seed: int | None = None):
+                 epsilon: float | str | Epsilon = PAPER_EPSILON, seed: int | None = None):
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha = {alpha!r}: allowed range is [0, 1]")
         if not 0.0 <= discount <= 1.0:

@@ -49,3 +49,6 @@ class Epsilon:
         except ValueError:
             raise ValueError(f"epsilon = {value!r}: expected a number or START*DECAY^t, "
                              "e.g. 0.1*0.99^t") from None
+
+
+PAPER_EPSILON = Epsilon(0.1, 0.99)  # Section III.B: epsilon = 0.1 * 0.99^t

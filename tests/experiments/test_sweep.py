@@ -9,7 +9,7 @@ import pytest
 
 from marl_highway.cli import main
 from marl_highway.experiments import sweep as sweep_mod
-from marl_highway.experiments.sweep import Sweep, execute, export_csv, parse_grid
+from marl_highway.experiments.sweep import Sweep, execute, parse_grid
 
 GRID = ["comms.loss=0,0.5", "comms.latency_s=0,1"]
 
