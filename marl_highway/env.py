@@ -32,7 +32,7 @@ from scenarios import Scenario
 
 from . import render as rendering
 from .observations import ObservationModel
-from .rewards import outcomes
+from .rewards import COLLIDED, OUT_LANE, OUT_V, OUT_X, R, TERMINATED, step_and_score
 from .world import OFF_ROAD, World
 
 MAINTAIN = 2
@@ -87,13 +87,15 @@ class HighwayEnv(ParallelEnv):
             self._place(options["initial_state"])
         self.agents = self.possible_agents[:]
         self._live = np.arange(len(self.agents))
+        self._action = np.full(self.world.n, MAINTAIN, dtype=np.int64)  # vehicles off the road keep this
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
         self._communicate()
         obs = self._observe(self._live)
-        infos = self._infos(self.agents, self._live, np.zeros(self._live.size, dtype=bool),
-                            self.world.lane[self._live])
+        w, live = self.world, self._live
+        infos = self._infos(self.agents, w.x_m[live].tolist(), w.v_mps[live].tolist(), (w.lane[live] + 1).tolist(),
+                            [False] * live.size)
         return dict(zip(self.agents, obs)), infos
 
     def step(self, actions: dict[str, Any]):
@@ -101,41 +103,43 @@ class HighwayEnv(ParallelEnv):
             raise RuntimeError("step() called after the episode ended: call reset() first")
         w, sc = self.world, self.scenario
         agents, live = self.agents, self._live
-        act = np.full(w.n, MAINTAIN, dtype=np.int64)
-        act[live] = self._action_array(actions)
-        w.step(act)
+        out = np.empty((6, live.size))
+        egos_left = step_and_score(w.f, w.i, w.sorted, w.is_ego, self._action, live, self._action_array(actions),
+                                   w.dt_s, sc.road.finish_m, self._terminate_on_collision,
+                                   sc.reward.collision_reward, sc.reward.speed_weight, self._normalised_reward, out)
+        w.t_s += w.dt_s
         self.steps += 1
-
-        n = live.size
-        r, terminated, collision = np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool)
-        egos_left = outcomes(live, w.is_ego, w.x_m, w.v_mps, w.v_max_mps, w.collision, sc.road.finish_m,
-                             self._terminate_on_collision, sc.reward.collision_reward,
-                             sc.reward.speed_weight, self._normalised_reward, r, terminated, collision)
-        infos = self._infos(agents, live, collision, w.lane[live])
+        infos = self._infos(agents, out[OUT_X].tolist(), out[OUT_V].tolist(), out[OUT_LANE].tolist(),
+                            (out[COLLIDED] != 0).tolist())
+        terminated = out[TERMINATED] != 0
         over = self.steps >= sc.episode.max_steps or egos_left == 0
-        truncated = ~terminated if over else np.zeros(n, dtype=bool)
+        truncated = (~terminated).tolist() if over else [False] * live.size
+        done_now = np.count_nonzero(terminated)
 
         # A finisher's last observation is what it saw on the road; then it leaves, and
         # the others communicate and observe without it.
-        obs: dict[str, np.ndarray] = {}
-        if np.count_nonzero(terminated):
+        if done_now:
             gone = live[terminated]
-            obs.update(zip([a for a, t in zip(agents, terminated.tolist()) if t], self._observe(gone)))
+            obs = dict(zip([a for a, t in zip(agents, terminated.tolist()) if t], self._observe(gone)))
             w.remove(gone)
             if self.network is not None:
                 self.network.forget(gone)
             keep = ~terminated
             self.agents = [a for a, k in zip(agents, keep.tolist()) if k]
             self._live = live[keep]
-        self._communicate()
-        obs.update(zip(self.agents, self._observe(self._live)))
+            self._communicate()
+            obs.update(zip(self.agents, self._observe(self._live)))
+            obs = {a: obs[a] for a in agents}
+        else:
+            self._communicate()
+            obs = dict(zip(agents, self._observe(live)))
         if over:
             self.agents, self._live = [], live[:0]
-        out = ({a: obs[a] for a in agents}, dict(zip(agents, r.tolist())),
-               dict(zip(agents, terminated.tolist())), dict(zip(agents, truncated.tolist())), infos)
+        out_dicts = (obs, dict(zip(agents, out[R].tolist())), dict(zip(agents, terminated.tolist())),
+                     dict(zip(agents, truncated)), infos)
         if self.render_mode == "human":
             self.render()
-        return out
+        return out_dicts
 
     # -- helpers ---------------------------------------------------------------------------
     def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
@@ -205,13 +209,11 @@ class HighwayEnv(ParallelEnv):
         error too with ``comms.metrics = true``)."""
         return {} if self.network is None else self.network.metrics.summary()
 
-    def _infos(self, agents: list[str], idx: np.ndarray, collision: np.ndarray,
-               lane: np.ndarray) -> dict[str, dict]:
-        """Per-agent x [m], v [m/s], lane (1-based) and collision; arrays aligned with ``agents``."""
-        w = self.world
-        return {a: {"x": x, "v": v, "lane": ln + 1, "collision": c}
-                for a, x, v, ln, c in zip(agents, w.x_m[idx].tolist(), w.v_mps[idx].tolist(),
-                                          lane.tolist(), collision.tolist())}
+    @staticmethod
+    def _infos(agents: list[str], x_m: list, v_mps: list, lane: list, collided: list) -> dict[str, dict]:
+        """Per-agent x [m], v [m/s], lane (1-based) and collision, fresh dicts every call."""
+        return {a: {"x": x, "v": v, "lane": int(ln), "collision": c}
+                for a, x, v, ln, c in zip(agents, x_m, v_mps, lane, collided)}
 
     def _place(self, initial_state: dict[str, dict[str, float]]) -> None:
         """Apply ``reset(options={"initial_state": {agent: {"x", "v", "lane"}}})``."""

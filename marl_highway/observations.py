@@ -19,6 +19,7 @@ from numba import njit
 from scenarios import Scenario
 
 from .world import LANE_STRIDE_M, World
+from .world.world import INV_V_MAX, LANE, S_INV_V_MAX, S_LANE, S_U, S_V, S_X, V, X
 
 
 class Slots(NamedTuple):
@@ -33,13 +34,12 @@ def truth_slots(world: World, observers: np.ndarray) -> Slots:
     """The ground-truth view: every vehicle on the road is known exactly."""
     shape = (observers.size, 2 * world.n_lanes)
     s = Slots(np.empty(shape), np.empty(shape), np.empty(shape))
-    _truth_slots(world.sorted_u, world.sorted_x_m, world.sorted_lane, world.sorted_v_mps, world.sorted_inv_v_max,
-                 world.x_m[observers], world.lane[observers], s.dx_m, s.v_mps, s.inv_v_max)
+    _truth_slots(world.sorted, world.x_m[observers], world.lane[observers], s.dx_m, s.v_mps, s.inv_v_max)
     return s
 
 
 @njit(cache=True)
-def _truth_slots(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, obs_x, obs_lane, dx, v, inv):
+def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
     """Slot vehicles are the sorted neighbours of the observer's x shifted into each lane.
 
     In the observer's own lane the key equal to its own is itself and is skipped; a
@@ -48,6 +48,8 @@ def _truth_slots(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, obs_x, o
     the slot is empty: +inf ahead, -inf behind. Offsets are taken from x, not u, so they
     are exact.
     """
+    sorted_u, sorted_x, sorted_lane = sorted_[S_U], sorted_[S_X], sorted_[S_LANE]
+    sorted_v, sorted_inv = sorted_[S_V], sorted_[S_INV_V_MAX]
     for r in range(obs_x.size):
         for lane in range(dx.shape[1] // 2):
             left = np.searchsorted(sorted_u, lane * LANE_STRIDE_M + obs_x[r])
@@ -68,15 +70,16 @@ def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor
     A slot holds the nearest believed vehicle of that lane, ahead or behind; a vehicle
     the observer never heard of (and cannot sense) is not there."""
     s = truth_slots(world, observers)
-    _table_slots(table.data, table.count, now_s, observers, world.x_m, world.lane, world.inv_v_max, sensor_range_m,
-                 dead_reckoning, s.dx_m, s.v_mps, s.inv_v_max)
+    _table_slots(table.data, table.count, now_s, observers, world.f, world.i, sensor_range_m, dead_reckoning,
+                 s.dx_m, s.v_mps, s.inv_v_max)
     return s
 
 
 @njit(cache=True)
-def _table_slots(data, count, now, observers, x, lane, inv_v_max, sensor_range, dead_reckoning, dx, v, inv):
+def _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, v, inv):
     """On entry the slots hold the ground truth; keep what the sensors see, then let the
     table's entries for vehicles beyond sensor range compete for each slot."""
+    x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
     for r in range(observers.size):
         i = observers[r]
         for s in range(dx.shape[1]):
@@ -100,22 +103,21 @@ def _table_slots(data, count, now, observers, x, lane, inv_v_max, sensor_range, 
 
 
 @njit(cache=True)
-def _observe_truth_paper(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x, v, lane, observers, n_d, n_v,
-                         x_max, signed, out):
+def observe_truth_paper(sorted_, f, ints, observers, n_d, n_v, x_max, signed, out):
     n_obs, k = observers.size, out.shape[1] // 2
     dx, vs, inv = np.empty((n_obs, k)), np.empty((n_obs, k)), np.empty((n_obs, k))
-    _truth_slots(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x[observers], lane[observers], dx, vs, inv)
-    _encode_paper(dx, vs, inv, v[observers], n_d, n_v, x_max, signed, out)
+    _truth_slots(sorted_, f[X][observers], ints[LANE][observers], dx, vs, inv)
+    _encode_paper(dx, vs, inv, f[V][observers], n_d, n_v, x_max, signed, out)
 
 
 @njit(cache=True)
-def _observe_table_paper(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x, v, lane, inv_v_max, observers,
-                         data, count, now, sensor_range, dead_reckoning, n_d, n_v, x_max, signed, out):
+def _observe_table_paper(sorted_, f, ints, observers, data, count, now, sensor_range, dead_reckoning, n_d, n_v,
+                         x_max, signed, out):
     n_obs, k = observers.size, out.shape[1] // 2
     dx, vs, inv = np.empty((n_obs, k)), np.empty((n_obs, k)), np.empty((n_obs, k))
-    _truth_slots(sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, x[observers], lane[observers], dx, vs, inv)
-    _table_slots(data, count, now, observers, x, lane, inv_v_max, sensor_range, dead_reckoning, dx, vs, inv)
-    _encode_paper(dx, vs, inv, v[observers], n_d, n_v, x_max, signed, out)
+    _truth_slots(sorted_, f[X][observers], ints[LANE][observers], dx, vs, inv)
+    _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, vs, inv)
+    _encode_paper(dx, vs, inv, f[V][observers], n_d, n_v, x_max, signed, out)
 
 
 @njit(cache=True)
@@ -185,10 +187,8 @@ class ObservationModel:
             slots = table_slots(world, table, now_s, observers, sensor_range_m, dead_reckoning)
             return self.encode(world.v_mps[observers], world.lane[observers], slots)
         out = np.empty((observers.size, 2 * self.n_slots), dtype=np.int64)
-        _observe_table_paper(world.sorted_u, world.sorted_x_m, world.sorted_lane, world.sorted_v_mps,
-                             world.sorted_inv_v_max, world.x_m, world.v_mps, world.lane, world.inv_v_max, observers,
-                             table.data, table.count, now_s, sensor_range_m, dead_reckoning, cfg.n_d, cfg.n_v,
-                             cfg.x_max_m, self.signed, out)
+        _observe_table_paper(world.sorted, world.f, world.i, observers, table.data, table.count, now_s,
+                             sensor_range_m, dead_reckoning, cfg.n_d, cfg.n_v, cfg.x_max_m, self.signed, out)
         return out
 
     def observe_truth(self, world: World, observers: np.ndarray) -> np.ndarray:
@@ -197,10 +197,7 @@ class ObservationModel:
         if cfg.kind == "kinematic":
             return self.encode(world.v_mps[observers], world.lane[observers], truth_slots(world, observers))
         out = np.empty((observers.size, 2 * self.n_slots), dtype=np.int64)
-        _observe_truth_paper(world.sorted_u, world.sorted_x_m, world.sorted_lane, world.sorted_v_mps,
-                             world.sorted_inv_v_max, world.x_m,
-                             world.v_mps, world.lane, observers, cfg.n_d, cfg.n_v, cfg.x_max_m,
-                             self.signed, out)
+        observe_truth_paper(world.sorted, world.f, world.i, observers, cfg.n_d, cfg.n_v, cfg.x_max_m, self.signed, out)
         return out
 
     def encode(self, own_v_mps: np.ndarray, own_lane: np.ndarray, s: Slots) -> np.ndarray:

@@ -9,6 +9,7 @@ from scenarios import Scenario
 
 from ..world import World
 from ..world.kinematics import displacement_m, speed_update, stopping_distance_m
+from ..world.world import ACCEL, LANE, LEADER, LENGTH, V, V_MAX, X
 
 # Table I offsets within a lane's three actions.
 ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
@@ -54,8 +55,7 @@ class RandomSpeedPolicy:
         drawn = self.rng.uniform(self.speed_min_mps, self.speed_max_mps, n)
         self.target_mps[vehicles[redraw]] = drawn[redraw]
         out = np.empty(n, dtype=np.int64)
-        _choose(vehicles, self.target_mps, world.x_m, world.v_mps, world.lane, world.length_m,
-                world.accel_mps2, world.v_max_mps, world.leader, world.dt_s, self.min_gap_m, out)
+        _choose(vehicles, self.target_mps, world.f, world.i, world.dt_s, self.min_gap_m, out)
         return out
 
 
@@ -67,7 +67,9 @@ def _stop_point(x, v, a_mps2, dt, v_max, sign):
 
 
 @njit(cache=True)
-def _choose(vehicles, target, x, v, lane, length, accel, v_max, leader, dt, min_gap, out):
+def _choose(vehicles, target, f, ints, dt, min_gap, out):
+    x, v, length, accel, v_max = f[X], f[V], f[LENGTH], f[ACCEL], f[V_MAX]
+    lane, leader = ints[LANE], ints[LEADER]
     for r in range(vehicles.size):
         i = vehicles[r]
         a = accel[i]

@@ -18,42 +18,44 @@ OFF_ROAD = -1  # lane index of a vehicle that left the road (finished or crashed
 LANE_STRIDE_M = 1e9
 ACCEL_SIGN = np.array([1.0, -1.0, 0.0])  # Table I: accelerate, decelerate, maintain speed
 
+# Rows of the packed state. Compiled code takes these few 2D arrays rather than a dozen
+# 1D ones: every array argument costs a fraction of a microsecond to pass in.
+X, X_PREV, V, A, LENGTH, V_MAX, INV_V_MAX, ACCEL, U, U_PREV = range(10)   # floats, (10, n)
+LANE, ORDER, LEADER, COLLISION = range(4)                                 # ints, (4, n)
+S_U, S_X, S_LANE, S_V, S_INV_V_MAX = range(5)                             # sorted, (5, n + 1)
+
 
 class World:
     """Vehicle state (0-based lanes inside; user-facing lanes are 1-based as in the paper).
 
     ``x_m`` is the front bumper; a vehicle spans [x - length, x]. ``order`` sorts the
     road coordinate ``u``: the one sort each step that collisions, observations and
-    car-following all read. ``sorted_*`` hold the sorted u, x, lane, v and 1/v_max with a
-    sentinel at the end (u = x = +inf, in no lane), which index -1 and n both reach.
+    car-following all read. Row ``S_*`` of ``sorted`` holds the sorted u, x, lane, v and
+    1/v_max with a sentinel at the end (u = x = +inf, in no lane), which index -1 and n
+    both reach. The named attributes are views of the packed rows.
     """
 
     def __init__(self, scenario: Scenario, x_m, v_mps, lane, length_m, v_max_mps, accel_mps2, is_ego):
         self.dt_s = scenario.dt_s
         self.n_lanes = scenario.road.lanes
-        self.x_m = np.array(x_m, dtype=np.float64)
-        self.v_mps = np.array(v_mps, dtype=np.float64)
-        self.lane = np.array(lane, dtype=np.int64)
-        self.length_m = np.array(length_m, dtype=np.float64)
-        self.v_max_mps = np.array(v_max_mps, dtype=np.float64)
-        self.accel_mps2 = np.array(accel_mps2, dtype=np.float64)
+        n = len(x_m)
+        self.f = np.zeros((10, n))
+        self.i = np.zeros((4, n), dtype=np.int64)
+        self.sorted = np.zeros((5, n + 1))
+        self.sorted[[S_U, S_X], n] = np.inf
+        self.sorted[S_LANE, n] = -2  # the sentinel is in no lane
+        self.sorted[S_INV_V_MAX, n] = 1.0
+        f, i = self.f, self.i
+        self.x_m, self.v_mps, self.a_mps2, self.length_m = f[X], f[V], f[A], f[LENGTH]
+        self.v_max_mps, self.inv_v_max, self.accel_mps2, self.u = f[V_MAX], f[INV_V_MAX], f[ACCEL], f[U]
+        self.lane, self.order, self.leader, self.collision = i[LANE], i[ORDER], i[LEADER], i[COLLISION]
+        self.sorted_u, self.sorted_x_m, self.sorted_v_mps = self.sorted[S_U], self.sorted[S_X], self.sorted[S_V]
+        self.sorted_lane, self.sorted_inv_v_max = self.sorted[S_LANE], self.sorted[S_INV_V_MAX]
+        self.x_m[:], self.v_mps[:], self.lane[:] = x_m, v_mps, lane
+        self.length_m[:], self.v_max_mps[:], self.accel_mps2[:] = length_m, v_max_mps, accel_mps2
+        self.inv_v_max[:] = 1.0 / self.v_max_mps
         self.is_ego = np.array(is_ego, dtype=bool)
-        n = self.n
-        self.inv_v_max = 1.0 / self.v_max_mps
-        self.a_mps2 = np.zeros(n)
         self.t_s = 0.0
-        self.lane_offset_m = np.arange(self.n_lanes) * LANE_STRIDE_M
-        self.u = np.zeros(n)
-        self._u_prev = np.zeros(n)
-        self._x_prev = np.zeros(n)
-        self.order = np.arange(n)
-        self.leader = np.full(n, -1)
-        self.collision = np.zeros(n, dtype=bool)
-        self.sorted_u = np.full(n + 1, np.inf)
-        self.sorted_x_m = np.full(n + 1, np.inf)
-        self.sorted_lane = np.full(n + 1, -2)  # the sentinel is in no lane
-        self.sorted_v_mps = np.zeros(n + 1)
-        self.sorted_inv_v_max = np.ones(n + 1)
         self.sort()
 
     @classmethod
@@ -78,15 +80,12 @@ class World:
         return self.lane != OFF_ROAD
 
     def sort(self) -> None:
-        _sort(self.x_m, self.x_m, self.lane, self.v_mps, self.inv_v_max, self.u, self._u_prev, self.order,
-              self.leader, self.sorted_u, self.sorted_x_m, self.sorted_lane, self.sorted_v_mps, self.sorted_inv_v_max)
+        self.f[X_PREV] = self.f[X]
+        _sort(self.f, self.i, self.sorted)
 
     def step(self, action: np.ndarray) -> np.ndarray:
-        """Apply one Table I action per vehicle for ``dt_s``; return who collided."""
-        _step(self.x_m, self._x_prev, self.v_mps, self.a_mps2, self.lane, self.accel_mps2, self.v_max_mps,
-              self.inv_v_max, self.length_m, action, self.dt_s, self.u, self._u_prev, self.order, self.leader,
-              self.sorted_u, self.sorted_x_m, self.sorted_lane, self.sorted_v_mps, self.sorted_inv_v_max,
-              self.collision)
+        """Apply one Table I action per vehicle for ``dt_s``; return who collided (0/1)."""
+        step_world(self.f, self.i, self.sorted, action, self.dt_s)
         self.t_s += self.dt_s
         return self.collision
 
@@ -106,50 +105,50 @@ class World:
 
 
 @njit(cache=True)
-def _step(x, x_prev, v, a_out, lane, accel, v_max, inv_v_max, length, action, dt, u, u_prev, order,
-          leader, sorted_u, sorted_x, sorted_lane, sorted_v, sorted_inv, collision):
+def step_world(f, i, sorted_, action, dt):
     """The whole physical step in one compiled call: move, sort, detect collisions."""
-    x_prev[:] = x
-    _advance(x, v, a_out, lane, accel, v_max, action, dt)
-    _sort(x_prev, x, lane, v, inv_v_max, u, u_prev, order, leader, sorted_u, sorted_x, sorted_lane, sorted_v,
-          sorted_inv)
-    collided(order, u_prev, u, length, collision)
+    f[X_PREV] = f[X]
+    _advance(f, i, action, dt)
+    _sort(f, i, sorted_)
+    collided(i[ORDER], f[U_PREV], f[U], f[LENGTH], i[COLLISION])
 
 
 @njit(cache=True)
-def _advance(x, v, a_out, lane, accel, v_max, action, dt):
+def _advance(f, i, action, dt):
     """One step of every vehicle on the road under its Table I action."""
-    for i in range(x.size):
-        if lane[i] == OFF_ROAD:
-            a_out[i] = 0.0
+    x, v, a_out, lane = f[X], f[V], f[A], i[LANE]
+    for k in range(x.size):
+        if lane[k] == OFF_ROAD:
+            a_out[k] = 0.0
             continue
-        target = action[i] // 3  # one lane per step towards the chosen lane
-        if target > lane[i]:
-            lane[i] += 1
-        elif target < lane[i]:
-            lane[i] -= 1
-        v_prev = v[i]
-        v[i] = speed_update(v_prev, ACCEL_SIGN[action[i] % 3] * accel[i], dt, v_max[i])  # eq. (3)
-        a_out[i] = (v[i] - v_prev) / dt  # eq. (2): the acceleration realised
-        x[i] += displacement_m(v_prev, v[i], dt)  # eq. (2)
+        target = action[k] // 3  # one lane per step towards the chosen lane
+        if target > lane[k]:
+            lane[k] += 1
+        elif target < lane[k]:
+            lane[k] -= 1
+        v_prev = v[k]
+        v[k] = speed_update(v_prev, ACCEL_SIGN[action[k] % 3] * f[ACCEL, k], dt, f[V_MAX, k])  # eq. (3)
+        a_out[k] = (v[k] - v_prev) / dt  # eq. (2): the acceleration realised
+        x[k] += displacement_m(v_prev, v[k], dt)  # eq. (2)
 
 
 @njit(cache=True)
-def _sort(x_prev, x, lane, v, inv_v_max, u, u_prev, order, leader, sorted_u, sorted_x, sorted_lane, sorted_v,
-          sorted_inv):
-    """Road coordinates, the sort of u, sorted copies, and each vehicle's leader."""
-    n = x.size
-    for i in range(n):
-        if lane[i] == OFF_ROAD:
-            u[i] = u_prev[i] = -np.inf
+def _sort(f, i, sorted_):
+    """Road coordinates (with the lane after the step and the previous x), the sort of
+    u, the sorted copies, and each vehicle's leader."""
+    lane, order, leader = i[LANE], i[ORDER], i[LEADER]
+    n = lane.size
+    for k in range(n):
+        if lane[k] == OFF_ROAD:
+            f[U, k] = f[U_PREV, k] = -np.inf
         else:
-            u[i] = lane[i] * LANE_STRIDE_M + x[i]
-            u_prev[i] = lane[i] * LANE_STRIDE_M + x_prev[i]
-    order[:] = np.argsort(u, kind="mergesort")
+            f[U, k] = lane[k] * LANE_STRIDE_M + f[X, k]
+            f[U_PREV, k] = lane[k] * LANE_STRIDE_M + f[X_PREV, k]
+    order[:] = np.argsort(f[U], kind="mergesort")
     for k in range(n):
         j = order[k]
-        sorted_u[k], sorted_x[k], sorted_lane[k] = u[j], x[j], lane[j]
-        sorted_v[k], sorted_inv[k] = v[j], inv_v_max[j]
+        sorted_[S_U, k], sorted_[S_X, k], sorted_[S_LANE, k] = f[U, j], f[X, j], lane[j]
+        sorted_[S_V, k], sorted_[S_INV_V_MAX, k] = f[V, j], f[INV_V_MAX, j]
         leader[j] = -1
         if k + 1 < n and lane[j] != OFF_ROAD and lane[order[k + 1]] == lane[j]:
             leader[j] = order[k + 1]
