@@ -12,9 +12,10 @@
 | Version | v0: initial release |
 
 A lane action names the lane to drive in; a vehicle moves one lane per step towards it
-(on two lanes, a direct switch). Vehicles that are done leave the road. Observations are
-built from each agent's view of the others (`observations.truth_slots`: ground truth);
-collisions and rewards always use the truth.
+(on two lanes, a direct switch). Vehicles that are done leave the road. Each agent
+observes the others through its own neighbour table (`comms`, the scenario's `[comms]`
+table) plus its own exact state; `comms.model = "ground_truth"` observes the truth
+directly. Collisions and rewards always use the truth.
 """
 
 from __future__ import annotations
@@ -60,8 +61,8 @@ class HighwayEnv(ParallelEnv):
         self.observation_model = ObservationModel(sc, v_cap)
         # Spaces built once; each agent gets its own objects so seeding one samples independently.
         self.observation_spaces = {a: _copy_space(self.observation_model.space) for a in self.possible_agents}
-        self.action_spaces = {a: spaces.Discrete(3 * sc.road.lanes) for a in self.possible_agents}
-        self.n_actions = 3 * sc.road.lanes
+        self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
+        self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
         self._terminate_on_collision = sc.episode.on_collision == "terminate"
         self._normalised_reward = sc.reward.speed_units == "normalised"
         self.world: World | None = None
