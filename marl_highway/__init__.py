@@ -28,10 +28,18 @@ def parallel_env(scenario: Any = "paper-n5", render_mode: str | None = None, **o
     return HighwayEnv(scenario, render_mode=render_mode, **overrides)
 
 
+def single_agent_env(scenario: Any = "paper-n5", agent: str = "ego_0", render_mode: str | None = None,
+                     **overrides: Any):
+    """A Gymnasium ``Env`` of one vehicle, the others scripted (for single-agent libraries)."""
+    from .single_agent import SingleAgentEnv
+
+    return SingleAgentEnv(scenario, agent=agent, render_mode=render_mode, **overrides)
+
+
 def env(scenario: Any = "paper-n5", render_mode: str | None = None, **overrides: Any):
     """The AEC form: ``parallel_to_aec`` with PettingZoo's usual bound and order checks."""
     aec = parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))
     return wrappers.OrderEnforcingWrapper(wrappers.AssertOutOfBoundsWrapper(aec))
 
 
-__all__ = ["HighwayEnv", "__version__", "env", "parallel_env", "raw_env"]
+__all__ = ["HighwayEnv", "__version__", "env", "parallel_env", "raw_env", "single_agent_env"]

@@ -28,7 +28,12 @@ class ScriptedDriver:
         self.policy.reset(self.env.world, self.index, self.env.np_random.spawn(1)[0])
 
     def actions(self) -> dict[str, int]:
-        return dict(zip(self.agents, self.policy.act(self.env.world, self.index).tolist()))
+        """Actions of the scripted agents still live (another ego may have finished)."""
+        acts = dict(zip(self.agents, self.policy.act(self.env.world, self.index).tolist()))
+        if len(self.env.agents) < len(self.env.possible_agents):
+            live = set(self.env.agents)
+            acts = {a: v for a, v in acts.items() if a in live}
+        return acts
 
 
 @dataclass
