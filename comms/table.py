@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .links import links_in_range
+
 SENDER, X, V, LANE, A, T_SENT = range(6)
 
 
@@ -25,12 +27,9 @@ class NeighbourTable:
     def capacity(self) -> int:
         return self.data.shape[1]
 
-    # Named views of the records, for reading from Python.
+    # Named views of the records that the metrics read.
     sender = property(lambda self: self.data[:, :, SENDER].astype(np.int64))
     x_m = property(lambda self: self.data[:, :, X])
-    v_mps = property(lambda self: self.data[:, :, V])
-    lane = property(lambda self: self.data[:, :, LANE].astype(np.int64))
-    a_mps2 = property(lambda self: self.data[:, :, A])
     t_sent_s = property(lambda self: self.data[:, :, T_SENT])
 
     def deliver(self, receiver, sender, source, x_m, v_mps, lane, a_mps2, t_sent_s) -> None:
@@ -49,11 +48,13 @@ class NeighbourTable:
 
     def deliver_in_range(self, x_m, v_mps, lane, a_mps2, senders, on, range_m, now_s, max_age_s, gone) -> int:
         """The deterministic channel without latency, fused: see ``deliver_in_range`` below."""
+        start = 0
         while True:
             links = deliver_in_range(self.data, self.count, self._cursor, x_m, v_mps, lane, a_mps2, senders, on,
-                                     range_m, now_s, max_age_s, gone)
+                                     range_m, now_s, max_age_s, gone, start)
             if links >= 0:
                 return links
+            start = -1 - links
             grown = np.zeros((self.n, 2 * self.capacity, 6))
             grown[:, :self.capacity] = self.data
             self.data = grown
@@ -113,55 +114,17 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
 
 
 @njit(cache=True)
-def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone):
-    """Every sender's current state into the table of every receiver within range, then
-    expiry, in one pass: the deterministic channel without latency. Returns the links.
-
-    Receivers are walked in position order and each one's senders are its window, so
-    each table row is written front to back. Returns -1 (nothing written) if a row is
-    too small; the caller grows the table and calls again.
-    """
-    idx = np.flatnonzero(on)
-    order = idx[np.argsort(x[idx], kind="mergesort")]
-    n = order.size
-    cap = data.shape[1]
-    lo = hi = 0
-    links = 0
-    for k in range(n):  # capacity check first, so that a retry starts clean
-        while x[order[k]] - x[order[lo]] > range_m:
-            lo += 1
-        if hi < k:
-            hi = k
-        while hi + 1 < n and x[order[hi + 1]] - x[order[k]] <= range_m:
-            hi += 1
-        need = count[order[k]]  # an upper bound of the row's size after this step
-        for j in range(lo, hi + 1):
-            if j != k and senders[order[j]]:
-                links += 1
-                need += 1
-        if need > cap:
-            return -1
-    lo = hi = 0
-    for k in range(n):
-        r = order[k]
-        while x[r] - x[order[lo]] > range_m:
-            lo += 1
-        if hi < k:
-            hi = k
-        while hi + 1 < n and x[order[hi + 1]] - x[r] <= range_m:
-            hi += 1
-        for j in range(lo, hi + 1):
-            s = order[j]
-            if j == k or not senders[s]:
-                continue
-            slot = _slot(data, count, cursor, r, s)  # the capacity was checked above
-            data[r, slot, X] = x[s]
-            data[r, slot, V] = v[s]
-            data[r, slot, LANE] = lane[s]
-            data[r, slot, A] = a[s]
-            data[r, slot, T_SENT] = now
+def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, start):
+    """The deterministic channel without latency, in one compiled call: every sender's
+    current state into the table of every receiver in range, then expiry. Returns the
+    number of links, or -1 - m if a row filled at link m (grow the table, call again
+    with ``start = m``: the links come out the same)."""
+    s, r, _ = links_in_range(x, senders, on, range_m)
+    stop = _deliver(data, count, cursor, r, s, s, x, v, lane, a, np.full(x.size, now), start)
+    if stop < r.size:
+        return -1 - stop
     _expire(data, count, cursor, now, max_age, gone)
-    return links
+    return r.size
 
 
 @njit(cache=True)

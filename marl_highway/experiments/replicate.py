@@ -74,11 +74,6 @@ class Results:
     traces: list[tuple]
     meta: dict[str, Any]
 
-    def column(self, name: str, **where: Any) -> np.ndarray:
-        idx = EPISODE_COLUMNS.index(name)
-        keys = [(EPISODE_COLUMNS.index(k), v) for k, v in where.items()]
-        return np.array([r[idx] for r in self.episodes if all(r[k] == v for k, v in keys)])
-
     def matrix(self, name: str, label: str) -> np.ndarray:
         """(seeds, episodes) array of one column for one configuration, seeds ascending."""
         rows = [r for r in self.episodes if r[0] == label]

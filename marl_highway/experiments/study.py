@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 import tomllib
 from importlib import resources
@@ -13,7 +14,7 @@ import numpy as np
 from .. import __version__
 from .claims import ALPHA, convergence_episode, two_sample_test
 from .io import write_atomic, write_json
-from .store import Store
+from .store import Store, column_name
 from .sweep import Sweep, execute
 
 STUDY_KEYS = {"description", "scenarios", "algorithms", "seeds", "episodes", "brackets", "sweeps", "quick"}
@@ -91,7 +92,7 @@ def per_seed(columns: list[str], rows: list[tuple], params: dict, algorithm: str
     """Each measure per seed for one level of one sweep and one algorithm."""
     col = {c: i for i, c in enumerate(columns)}
     pick = [r for r in rows if r[col["algorithm"]] == algorithm and
-            all(r[col[_column(k)]] == v for k, v in params.items())]
+            all(r[col[column_name(k)]] == v for k, v in params.items())]
     seeds = sorted({r[col["seed"]] for r in pick})
     late = _late(episodes)
     out = {m: np.full(len(seeds), np.nan) for m, _, _ in MEASURES}
@@ -113,12 +114,6 @@ def per_seed(columns: list[str], rows: list[tuple], params: dict, algorithm: str
     return out
 
 
-def _column(param: str) -> str:
-    from .store import column_name
-
-    return column_name(param)
-
-
 def summarise(data, grids, study) -> dict:
     """(scenario, sweep, algorithm) -> list of (level params, per-seed measures)."""
     out = {}
@@ -127,17 +122,11 @@ def summarise(data, grids, study) -> dict:
         keys = [k for k, v in grid.items() if len(v) > 1] or list(grid)
         for algorithm in study["algorithms"]:
             levels = []
-            for values in _product(grid, keys):
+            for combo in itertools.product(*(grid[k] for k in keys)):
+                values = dict(zip(keys, combo))
                 levels.append((values, per_seed(columns, rows, values, algorithm, study["episodes"])))
             out[sc, g, algorithm] = levels
     return out
-
-
-def _product(grid, keys):
-    import itertools
-
-    for combo in itertools.product(*(grid[k] for k in keys)):
-        yield dict(zip(keys, combo))
 
 
 def _ci(values: np.ndarray) -> tuple[float, float]:

@@ -10,6 +10,7 @@ import numpy as np
 from .. import parallel_env
 from ..learners import PAPER_EPSILON, Epsilon, make
 from ..runner import ScriptedDriver
+from ..world.kinematics import displacement_m, speed_update
 
 EGO = "ego_0"
 
@@ -127,8 +128,6 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
 
 def kinematic_minimum_s(scenario) -> float:
     """Time to the finish line accelerating whenever possible on an empty road (eq. (2)-(3))."""
-    from ..world.kinematics import displacement_m, speed_update
-
     e, dt = scenario.ego, scenario.dt_s
     x, v, t = e.start_x_m, e.start_speed_mps, 0.0
     while x < scenario.road.finish_m:

@@ -75,10 +75,6 @@ class World:
     def n(self) -> int:
         return self.x_m.size
 
-    @property
-    def on_road(self) -> np.ndarray:
-        return self.lane != OFF_ROAD
-
     def sort(self) -> None:
         self.f[X_PREV] = self.f[X]
         _sort(self.f, self.i, self.sorted)
