@@ -74,9 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="List the built-in scenarios with their size and description.")
     p.set_defaults(func=_cmd_scenarios)
 
-    p = sub.add_parser("run", help="drive every vehicle with the scripted policy and print a summary",
+    p = sub.add_parser("run", help="drive every vehicle with the traffic policy and print a summary",
                        description="Run one episode with every vehicle (egos included) driven by the "
-                                   "scripted random-speed policy; print distance, collisions and speed.")
+                                   "scenario's traffic policy (traffic.policy); print distance, collisions and speed.")
     p.add_argument("--scenario", default="paper-n5", help="built-in name or TOML path (default: paper-n5)")
     p.add_argument("--steps", type=int, default=1000, help="step limit (default: 1000)")
     p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")

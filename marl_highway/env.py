@@ -33,7 +33,7 @@ from scenarios import Scenario
 
 from . import render as rendering
 from .observations import ObservationModel
-from .rewards import COLLIDED, OUT_LANE, OUT_V, OUT_X, R, TERMINATED, step_and_score
+from .rewards import COLLIDED, OUT_LANE, OUT_V, OUT_X, TERMINATED, R, step_and_score
 from .world import OFF_ROAD, World
 
 MAINTAIN = 2

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit, vectorize
 
-from .world.world import COLLISION, LANE, V, V_MAX, X, step_world
+from .world.world import COLLISION, LANE, V_MAX, V, X, step_world
 
 
 @vectorize(["float64(float64, float64, boolean, float64, float64, boolean)"], cache=True)

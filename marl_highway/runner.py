@@ -8,18 +8,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .env import HighwayEnv
-from .policies import RandomSpeedPolicy
+from .policies import traffic_policy
 
 
 class ScriptedDriver:
-    """Drives every agent not in ``learners`` with one ``RandomSpeedPolicy`` call per step."""
+    """Drives every agent not in ``learners`` with one call per step of the scenario's traffic policy."""
 
     def __init__(self, env: HighwayEnv, learners: set[str]):
         unknown = set(learners) - set(env.possible_agents)
         if unknown:
             raise ValueError(f"policies given for unknown agents {sorted(unknown)}; "
                              f"agents are {env.possible_agents[0]} .. {env.possible_agents[-1]}")
-        self.env, self.policy = env, RandomSpeedPolicy(env.scenario)
+        self.env, self.policy = env, traffic_policy(env.scenario)
         self.agents = [a for a in env.possible_agents if a not in learners]
         self.index = np.array([env.agent_index[a] for a in self.agents], dtype=np.int64)
 

@@ -7,10 +7,23 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .config import SECTIONS, Comms, Ego, Episode, Observation, Reward, Road, Scenario, Traffic, merge_overrides
+from .config import (
+    SECTIONS,
+    Comms,
+    Ego,
+    Episode,
+    Idm,
+    Mobil,
+    Observation,
+    Reward,
+    Road,
+    Scenario,
+    Traffic,
+    merge_overrides,
+)
 
-__all__ = ["SECTIONS", "Comms", "Ego", "Episode", "Observation", "Reward", "Road", "Scenario", "Traffic",
-           "describe", "load", "names"]
+__all__ = ["SECTIONS", "Comms", "Ego", "Episode", "Idm", "Mobil", "Observation", "Reward", "Road", "Scenario",
+           "Traffic", "describe", "load", "names"]
 
 _DATA = resources.files(__package__) / "data"
 

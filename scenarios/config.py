@@ -89,6 +89,9 @@ class Traffic(_Section):
     min_gap_m: float = between(2.0, 0.0, 100.0)
     # Rate of redrawing a vehicle's target speed (a Poisson process per vehicle).
     speed_change_hz: float = between(0.0, 0.0, 100.0)
+    # Who drives the vehicles that do not learn: the paper's random predefined speeds in
+    # their lane, or IDM car-following with MOBIL lane changes ([idm], [mobil]).
+    policy: str = one_of("random_speed", "idm_mobil")
 
     def _check(self) -> None:
         if self.speed_min_mps > self.speed_max_mps:
@@ -186,6 +189,37 @@ class Comms(_Section):
             self._fail("loss", self.loss, "Gilbert-Elliott needs a mean loss below 1")
 
 
+@dataclass(frozen=True)
+class Idm(_Section):
+    """Intelligent Driver Model (Treiber, Hennecke & Helbing 2000), for ``traffic.policy = "idm_mobil"``:
+    a = a_max [1 - (v / v0)^delta - (s* / s)^2], s* = s0 + max(0, v T + v dv / (2 sqrt(a_max b))).
+
+    The desired speed v0 of each vehicle is its random predefined speed. Defaults are
+    Treiber & Kesting's highway values (Traffic Flow Dynamics, 2013); ``max_brake_mps2``
+    caps the emergency braking IDM may ask for (about 0.9 g).
+    """
+
+    section: ClassVar[str] = "idm"
+    max_accel_mps2: float = between(1.0, 0.01, 20.0)
+    comfort_brake_mps2: float = between(1.5, 0.01, 20.0)
+    time_headway_s: float = between(1.5, 0.0, 10.0)
+    min_gap_m: float = between(2.0, 0.0, 100.0)
+    delta: float = between(4.0, 0.1, 20.0)
+    max_brake_mps2: float = between(9.0, 0.01, 30.0)
+
+
+@dataclass(frozen=True)
+class Mobil(_Section):
+    """MOBIL lane changes (Kesting, Treiber & Helbing 2007), symmetric rule: change to an
+    adjacent lane when the new follower need not brake harder than ``safe_brake_mps2`` and
+    own gain + politeness * (followers' gains) exceeds ``threshold_mps2``."""
+
+    section: ClassVar[str] = "mobil"
+    politeness: float = between(0.5, 0.0, 10.0)
+    safe_brake_mps2: float = between(4.0, 0.0, 30.0)
+    threshold_mps2: float = between(0.1, 0.0, 20.0)
+
+
 SECTIONS: dict[str, type[_Section]] = {
     "road": Road,
     "traffic": Traffic,
@@ -194,6 +228,8 @@ SECTIONS: dict[str, type[_Section]] = {
     "reward": Reward,
     "episode": Episode,
     "comms": Comms,
+    "idm": Idm,
+    "mobil": Mobil,
 }
 
 
@@ -211,6 +247,8 @@ class Scenario(_Section):
     reward: Reward = field(default_factory=Reward)
     episode: Episode = field(default_factory=Episode)
     comms: Comms = field(default_factory=Comms)
+    idm: Idm = field(default_factory=Idm)
+    mobil: Mobil = field(default_factory=Mobil)
 
     def _check(self) -> None:
         for key, cls in SECTIONS.items():

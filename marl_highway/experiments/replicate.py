@@ -22,7 +22,6 @@ from .io import write_csv, write_json
 from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, run
 
 
-
 def configurations(episodes: int, epsilon_per: str = "episode") -> list[RunSpec]:
     """Figures 2-6 and Dyna-Q beside them; the last episode of each run is traced (Fig. 5)."""
     decay = Epsilon(0.1, 0.99, epsilon_per)

@@ -7,13 +7,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-import comms  # noqa: E402
+import comms
 
-from ..experiments.io import save_figure  # noqa: E402
-from .paper import smooth  # noqa: E402
+from ..experiments.io import save_figure
+from .paper import smooth
 
 LINESTYLES = ["-", "--", "-.", ":"]
 

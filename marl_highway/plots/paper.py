@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ..experiments.io import save_figure  # noqa: E402
+from ..experiments.io import save_figure
 
 SMOOTH = 5  # episodes in the moving average drawn
 COLOURS = {"qlearning-n5": "tab:blue", "sarsa-n5": "tab:orange", "sarsa-n10": "tab:red",

@@ -1,5 +1,20 @@
-"""Scripted drivers for the vehicles that do not learn."""
+"""Scripted drivers for the vehicles that do not learn.
 
+A policy has ``reset(world, vehicles, rng)`` and ``act(world, vehicles) -> actions``
+(Table I, one per vehicle, in one call for all of them).
+"""
+
+from scenarios import Scenario
+
+from .idm_mobil import IdmMobilPolicy
 from .random_speed import RandomSpeedPolicy
 
-__all__ = ["RandomSpeedPolicy"]
+POLICIES = {"random_speed": RandomSpeedPolicy, "idm_mobil": IdmMobilPolicy}
+
+
+def traffic_policy(scenario: Scenario):
+    """The scripted driver that ``traffic.policy`` names."""
+    return POLICIES[scenario.traffic.policy](scenario)
+
+
+__all__ = ["POLICIES", "IdmMobilPolicy", "RandomSpeedPolicy", "traffic_policy"]

@@ -9,53 +9,39 @@ from scenarios import Scenario
 
 from ..world import World
 from ..world.kinematics import displacement_m, speed_update, stopping_distance_m
-from ..world.world import ACCEL, LANE, LEADER, LENGTH, V, V_MAX, X
+from ..world.world import ACCEL, LANE, LEADER, LENGTH, V_MAX, V, X
+from .targets import TargetSpeeds
 
 # Table I offsets within a lane's three actions.
 ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
 
 
 class RandomSpeedPolicy:
-    """Drives any set of vehicles at random target speeds, all in one call.
+    """Drives any set of vehicles at random target speeds (``TargetSpeeds``), all in one call.
 
-    Speed profile: each vehicle starts at its initial speed as target; targets are
-    redrawn from U[speed_min, speed_max] by a Poisson process of rate
-    ``traffic.speed_change_hz``. A vehicle accelerates or decelerates (Table I) towards
-    its target, keeps its lane, and never runs into the vehicle ahead: it takes the
-    fastest of its wanted action or slower ones whose stopping point stays
-    ``min_gap_m`` behind the leader's stopping point if the leader brakes at once. That
-    invariant survives every step (braking keeps one's own stopping point, a leader
-    can only push its own forward), so scripted vehicles fall in behind slower ones and
-    every collision involves a vehicle that left the invariant: a learner.
-
-    The random draws per step do not depend on the traffic state, so a seed gives every
-    algorithm the same speed schedule.
+    A vehicle accelerates or decelerates (Table I) towards its target, keeps its lane,
+    and never runs into the vehicle ahead: it takes the fastest of its wanted action or
+    slower ones whose stopping point stays ``min_gap_m`` behind the leader's stopping
+    point if the leader brakes at once. That invariant survives every step (braking
+    keeps one's own stopping point, a leader can only push its own forward), so scripted
+    vehicles fall in behind slower ones and every collision involves a vehicle that left
+    the invariant: a learner.
     """
 
     def __init__(self, scenario: Scenario):
-        t = scenario.traffic
         self.dt_s = scenario.dt_s
-        self.speed_min_mps, self.speed_max_mps = t.speed_min_mps, t.speed_max_mps
-        self.p_change = -np.expm1(-t.speed_change_hz * scenario.dt_s)
-        self.min_gap_m = t.min_gap_m
-        self.target_mps = np.zeros(0)
-        self.rng: np.random.Generator | None = None
+        self.min_gap_m = scenario.traffic.min_gap_m
+        self.targets = TargetSpeeds(scenario)
 
     def reset(self, world: World, vehicles: np.ndarray, rng: np.random.Generator) -> None:
         """Start an episode: targets are the vehicles' initial speeds."""
-        self.rng = rng
-        self.target_mps = world.v_mps.copy()
+        self.targets.reset(world, rng)
 
     def act(self, world: World, vehicles: np.ndarray) -> np.ndarray:
         """Table I actions for ``vehicles`` (world indices)."""
-        if self.rng is None:
-            raise RuntimeError("RandomSpeedPolicy.act called before reset")
-        n = vehicles.size
-        redraw = self.rng.random(n) < self.p_change
-        drawn = self.rng.uniform(self.speed_min_mps, self.speed_max_mps, n)
-        self.target_mps[vehicles[redraw]] = drawn[redraw]
-        out = np.empty(n, dtype=np.int64)
-        _choose(vehicles, self.target_mps, world.f, world.i, world.dt_s, self.min_gap_m, out)
+        target = self.targets.update(vehicles)
+        out = np.empty(vehicles.size, dtype=np.int64)
+        _choose(vehicles, target, world.f, world.i, world.dt_s, self.min_gap_m, out)
         return out
 
 
