@@ -23,7 +23,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from . import parallel_env
     from .runner import run_episode
 
-    overrides = _parse_sets(args.set)
+    overrides = parse_sets(args.set)
     overrides.setdefault("episode.max_steps", args.steps)
     env = parallel_env(args.scenario, **overrides)
     scripted_egos = {}  # every vehicle, egos included, drives by the scripted policy
@@ -54,7 +54,7 @@ def parse_value(raw: str) -> object:
         return raw
 
 
-def _parse_sets(pairs: list[str]) -> dict[str, object]:
+def parse_sets(pairs: list[str]) -> dict[str, object]:
     """``section.field=value`` pairs."""
     out: dict[str, object] = {}
     for pair in pairs or []:

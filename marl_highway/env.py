@@ -9,6 +9,7 @@
 | Reward | eq. (6) for every agent: `collision_reward` on collision, else `-w (v - v_max)^2` |
 | Termination | an ego that reaches `road.finish_m`, or collides (`episode.on_collision = "terminate"`) |
 | Truncation | every agent after `episode.max_steps` steps, and every remaining agent once all egos are done |
+| Infos | `x` [m], `v` [m/s], `lane` (1-based), `collision`; with a collision, `collided_with` (agent names) |
 | Version | v0: initial release |
 
 A lane action names the lane to drive in; a vehicle moves one lane per step towards it
@@ -35,6 +36,8 @@ from . import render as rendering
 from .observations import ObservationModel
 from .rewards import COLLIDED, OUT_LANE, OUT_V, OUT_X, TERMINATED, R, step_and_score
 from .world import OFF_ROAD, World
+from .world.collisions import collision_partners
+from .world.world import X_PREV
 
 MAINTAIN = 2
 
@@ -53,9 +56,7 @@ class HighwayEnv(ParallelEnv):
         self.scenario = scenarios.load(scenario, **overrides)
         self.render_mode = render_mode
         sc = self.scenario
-        n_traffic = sc.traffic.n_per_lane * sc.road.lanes
-        self.possible_agents = ([f"ego_{k}" for k in range(sc.ego.count)]
-                                + [f"veh_{k}" for k in range(n_traffic)])
+        self.possible_agents = self.agent_names(sc)
         self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         v_cap = max(sc.ego.v_max_mps, sc.traffic.speed_max_mps)
         self.observation_model = ObservationModel(sc, v_cap)
@@ -72,6 +73,12 @@ class HighwayEnv(ParallelEnv):
         self.steps = 0
         self._live = np.zeros(0, dtype=np.int64)
         self._viewer = None
+
+    @staticmethod
+    def agent_names(scenario: Scenario) -> list[str]:
+        """``ego_0`` .. ``ego_{k-1}``, then ``veh_0`` .. ``veh_{nL-1}``."""
+        n_traffic = scenario.traffic.n_per_lane * scenario.road.lanes
+        return [f"ego_{k}" for k in range(scenario.ego.count)] + [f"veh_{k}" for k in range(n_traffic)]
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[agent]
@@ -110,8 +117,11 @@ class HighwayEnv(ParallelEnv):
                                    sc.reward.collision_reward, sc.reward.speed_weight, self._normalised_reward, out)
         w.t_s += w.dt_s
         self.steps += 1
+        collided = out[COLLIDED] != 0
         infos = self._infos(agents, out[OUT_X].tolist(), out[OUT_V].tolist(), out[OUT_LANE].tolist(),
-                            (out[COLLIDED] != 0).tolist())
+                            collided.tolist())
+        if collided.any():
+            self._name_partners(infos, live[collided])
         terminated = out[TERMINATED] != 0
         over = self.steps >= sc.episode.max_steps or egos_left == 0
         truncated = (~terminated).tolist() if over else [False] * live.size
@@ -209,6 +219,12 @@ class HighwayEnv(ParallelEnv):
         """Counters since reset (sent, delivered, dropped, delivery ratio; AoI and position
         error too with ``comms.metrics = true``)."""
         return {} if self.network is None else self.network.metrics.summary()
+
+    def _name_partners(self, infos: dict[str, dict], hit: np.ndarray) -> None:
+        """``infos[a]["collided_with"]``: the agents ``a`` collided with in this step."""
+        w, names = self.world, self.possible_agents
+        for i, partners in zip(hit.tolist(), collision_partners(w.lane, w.f[X_PREV], w.x_m, w.length_m, hit)):
+            infos[names[i]]["collided_with"] = [names[j] for j in partners.tolist()]
 
     @staticmethod
     def _infos(agents: list[str], x_m: list, v_mps: list, lane: list, collided: list) -> dict[str, dict]:

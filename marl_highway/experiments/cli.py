@@ -100,7 +100,69 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    import scenarios
+
+    from ..cli import parse_sets
+    from ..env import HighwayEnv
+    from ..learners import Epsilon
+    from .multi import LearnerSettings, MultiRun, Trainer, parse_learners
+
+    overrides = parse_sets(args.set)
+    agents = HighwayEnv.agent_names(scenarios.load(args.scenario, **overrides))
+    mapping = parse_learners(args.learner, args.everyone, agents)
+    settings = LearnerSettings(alpha=args.alpha, discount=args.discount, epsilon=Epsilon.parse(args.epsilon),
+                               planning_steps=args.planning_steps)
+    run = MultiRun(scenario=args.scenario, overrides=overrides, learners=mapping, share=args.share,
+                   settings=settings, seed=args.seed, episodes=args.episodes, traffic=args.traffic,
+                   checkpoint_every=args.checkpoint_every)
+    trainer = Trainer(run, args.out)
+    if args.resume:
+        trainer.resume()
+    rows = trainer.train(progress=not args.quiet)
+    late = max(1, min(50, args.episodes // 4))
+    print(f"{len(trainer.roster.learners)} learners, {trainer.done} episodes -> {args.out}/ "
+          "(agents.csv, run.json, learning_curves.png, checkpoints/)")
+    for agent in trainer.roster.learners:
+        mine = [r for r in rows if r[2] == agent]
+        first, last = mine[:late], mine[-late:]
+        print(f"  {agent:<8} {mine[0][4]:<14} collisions: first {late} episodes {sum(r[5] for r in first)}, "
+              f"last {late} {sum(r[5] for r in last)}; mean return last {late}: "
+              f"{sum(r[11] for r in last) / len(last):.1f}")
+    return 0
+
+
 def register(sub) -> None:
+    p = sub.add_parser("train", help="train any set of vehicles at once (multi-learner), resumable",
+                       description="Train tabular learners on any vehicles of a scenario together; every other "
+                                   "vehicle follows the scenario's traffic policy. Writes agents.csv (one row per "
+                                   "learner per episode, with whom it collided), run.json, learning_curves.png "
+                                   "and checkpoints/ (NPZ tables + manifest; --resume continues from them).")
+    p.add_argument("--scenario", default="multi-ego-3", help="built-in name or TOML path (default multi-ego-3)")
+    p.add_argument("--learner", action="append", metavar="AGENT=ALGORITHM",
+                   help="a learning vehicle, e.g. --learner ego_0=sarsa --learner veh_3=qlearning (repeatable; "
+                        "default: every ego learns sarsa)")
+    p.add_argument("--everyone", metavar="ALGORITHM", default=None,
+                   help="every vehicle learns with ALGORITHM (independent learners; --learner entries override)")
+    p.add_argument("--share", action="store_true",
+                   help="parameter sharing: agents with the same algorithm share one table")
+    p.add_argument("--episodes", type=int, default=200, help="episodes (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--traffic", default="fixed", choices=["fixed", "redraw"],
+                   help="the seed's one scenario every episode (fixed), or a new one per episode (redraw)")
+    p.add_argument("--alpha", type=float, default=0.9, help="learning rate (default 0.9, the paper's)")
+    p.add_argument("--discount", type=float, default=0.2, help="discount (default 0.2, the paper's)")
+    p.add_argument("--epsilon", default="0.1*0.99^t", help="exploration: a number or START*DECAY^t, t in episodes "
+                                                          "(default 0.1*0.99^t, the paper's)")
+    p.add_argument("--planning-steps", type=int, default=5, help="Dyna-Q planning updates per step (default 5)")
+    p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
+                   help="override a scenario field, e.g. --set traffic.policy=idm_mobil (repeatable)")
+    p.add_argument("--out", default="results/train", help="output folder (default results/train)")
+    p.add_argument("--checkpoint-every", type=int, default=50, help="episodes between checkpoints (default 50)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
+
     p = sub.add_parser("replicate", help="reproduce the paper's Figures 2-6 and test its claims",
                        description="Train Q-learning, Sarsa (n = 5, 10; three epsilon schedules) and Dyna-Q "
                                    "over seeds in parallel; write episodes.csv, traces.csv, run.json, "

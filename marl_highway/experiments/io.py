@@ -31,6 +31,12 @@ def write_csv(path: Path, columns: Sequence[str], rows: Iterable[Sequence]) -> N
     write_atomic(path, buf.getvalue())
 
 
+def read_csv_rows(path: Path) -> list[list[str]]:
+    """The data rows of a CSV written by ``write_csv`` (header dropped), as strings."""
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.reader(f))[1:]
+
+
 def write_json(path: Path, obj) -> None:
     write_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
 

@@ -40,6 +40,7 @@ class TabularLearner(ABC):
         self.schedule = Epsilon.parse(epsilon)
         self.rng = np.random.default_rng(seed)
         self.table: dict[bytes, list[float]] = {}
+        self.state_size: int | None = None  # observation length, when known: checked on load
         self.episode = 0  # t of an episode-counted schedule
         self.steps = 0    # t of a step-counted schedule
         self._uniforms: list[float] = []
@@ -110,13 +111,15 @@ class TabularLearner(ABC):
     def _meta(self) -> dict:
         return {"algorithm": self.name, "n_actions": self.n_actions, "alpha": self.alpha,
                 "discount": self.discount, "episode": self.episode, "steps": self.steps,
-                "epsilon": [self.schedule.start, self.schedule.decay, self.schedule.per]}
+                "epsilon": [self.schedule.start, self.schedule.decay, self.schedule.per],
+                "rng": self.rng.bit_generator.state}
 
     def save(self, path: str | Path) -> None:
         """Write the table as NPZ (atomically: a temporary file, then a rename)."""
         path = Path(path)
         arrays = self._arrays()
         arrays["meta"] = np.array(json.dumps(self._meta()))
+        arrays["uniforms"] = np.array(self._uniforms, dtype=np.float64)  # drawn but not yet used
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
         try:
             with os.fdopen(fd, "wb") as f:
@@ -140,9 +143,17 @@ class TabularLearner(ABC):
                              f"{self.n_actions} actions")
         self.episode, self.steps = int(meta["episode"]), int(meta["steps"])
         self._restore(arrays)
+        # The exploration stream too, so that training resumed from a checkpoint is the
+        # run that was never interrupted.
+        if "rng" in meta and "uniforms" in arrays:
+            self.rng.bit_generator.state = meta["rng"]
+            self._uniforms = arrays["uniforms"].tolist()
 
     def _restore(self, arrays: dict[str, np.ndarray]) -> None:
         states, q = arrays["states"], arrays["q"]
+        if states.size and self.state_size is not None and states.shape[1] != self.state_size:
+            raise ValueError(f"table states have {states.shape[1]} features; this learner's observations "
+                             f"have {self.state_size}")
         if q.shape != (len(states), self.n_actions):
             raise ValueError(f"table shape {q.shape} does not match {len(states)} states x {self.n_actions} actions")
         self.table = {s.astype(np.int64).tobytes(): row.tolist() for s, row in zip(states, q)}

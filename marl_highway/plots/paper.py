@@ -22,7 +22,7 @@ NAMES = {"qlearning-n5": "Q-learning, n = 5", "sarsa-n5": "Sarsa, n = 5", "sarsa
 
 def smooth(x: np.ndarray) -> np.ndarray:
     """Centred moving mean over SMOOTH episodes; at the ends, over the episodes there are."""
-    kernel = np.ones(SMOOTH)
+    kernel = np.ones(min(SMOOTH, x.shape[-1]))  # "same" convolution keeps the length only if the kernel fits
     out = []
     for row in x:
         ok = np.isfinite(row)

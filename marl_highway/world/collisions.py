@@ -39,3 +39,18 @@ def collided(order, u_prev, u, length_m, hit):
         if best < u_prev[j]:
             hit[j] = True
         best = min(best, u_prev[j])
+
+
+def collision_partners(lane: np.ndarray, x_prev_m: np.ndarray, x_m: np.ndarray, length_m: np.ndarray,
+                       hit: np.ndarray) -> list[np.ndarray]:
+    """For each vehicle in ``hit`` (indices of vehicles that collided this step), the
+    indices of the vehicles it collided with: same lane, and overlapping bodies or
+    swapped order, the two rules of ``collided``. Pairs are only sought among the few
+    vehicles that collided, so this is cheap next to the step."""
+    ln, xp, x, length = lane[hit], x_prev_m[hit], x_m[hit], length_m[hit]
+    same = ln[:, None] == ln[None, :]
+    overlap = (x[None, :] - length[None, :] < x[:, None]) & (x[:, None] - length[:, None] < x[None, :])
+    swapped = (xp[:, None] - xp[None, :]) * (x[:, None] - x[None, :]) < 0
+    pair = same & (overlap | swapped)
+    np.fill_diagonal(pair, False)
+    return [hit[row] for row in pair]

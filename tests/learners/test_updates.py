@@ -107,6 +107,9 @@ def test_save_load_round_trip(name, tmp_path):
         assert again.table_b == agent.table_b
     if name == "dyna_q":
         assert again.model == agent.model
+    # The exploration stream resumes where it was: a loaded learner acts as the original would.
+    state = rng.integers(0, 4, 8)
+    assert [again.act(state) for _ in range(300)] == [agent.act(state) for _ in range(300)]
 
 
 def test_corrupt_or_mismatched_table_is_a_clear_error(tmp_path):
@@ -118,6 +121,13 @@ def test_corrupt_or_mismatched_table_is_a_clear_error(tmp_path):
     learner("qlearning").save(good)
     with pytest.raises(ValueError, match="holds a qlearning table with 6 actions; this learner is sarsa"):
         learner("sarsa").load(good)
+    wide = learner("qlearning")
+    wide.state_size = 9
+    with pytest.raises(ValueError, match="table states have 8 features; this learner's observations have 9"):
+        agent = learner("qlearning")
+        agent.learn(np.zeros(8, dtype=np.int64), 0, 1.0, np.zeros(8, dtype=np.int64), None, True)
+        agent.save(good)
+        wide.load(good)
     with pytest.raises(ValueError, match="algorithm = 'ppo'"):
         make("ppo", 6)
     with pytest.raises(ValueError, match="alpha = 1.5"):

@@ -1,0 +1,338 @@
+"""Several learners on the road at once: any vehicle driven by a tabular learner or a policy.
+
+``train(scenario, {"ego_0": "sarsa", "veh_3": "qlearning"}, episodes=...)`` maps agents to
+learners (an algorithm name, a ``TabularLearner`` instance, or a callable ``obs -> action``
+that acts without learning); every other vehicle follows the scenario's traffic policy.
+One learner instance mapped to several agents is parameter sharing: one table, updated
+from every agent's experience. Per-agent rows per episode, who collided with whom,
+learning curves and resumable checkpoints (NPZ tables plus a JSON manifest) come out.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .. import __version__, parallel_env
+from ..env import HighwayEnv
+from ..learners import LEARNERS, PAPER_EPSILON, Epsilon, TabularLearner, make
+from ..runner import ScriptedDriver
+from .io import read_csv_rows, write_csv, write_json
+
+AGENT_COLUMNS = ("seed", "episode", "agent", "learner", "algorithm", "collision", "collided_with", "reached",
+                 "distance_m", "travel_time_s", "steps", "return", "epsilon", "mean_speed_mps")
+MANIFEST = "state.json"
+
+
+@dataclass(frozen=True)
+class LearnerSettings:
+    """Hyper-parameters of the learners built from algorithm names (the paper's by default)."""
+
+    alpha: float = 0.9
+    discount: float = 0.2
+    epsilon: Epsilon = PAPER_EPSILON
+    planning_steps: int = 5
+
+    def kwargs(self, algorithm: str) -> dict[str, Any]:
+        kw: dict[str, Any] = {"alpha": self.alpha, "discount": self.discount, "epsilon": self.epsilon}
+        if algorithm == "dyna_q":
+            kw["planning_steps"] = self.planning_steps
+        return kw
+
+
+@dataclass
+class Roster:
+    """Who learns with what. ``tables`` maps a table name to its learner and agents."""
+
+    learners: dict[str, TabularLearner] = field(default_factory=dict)   # agent -> learner
+    policies: dict[str, Callable] = field(default_factory=dict)         # agent -> obs -> action
+    tables: dict[str, tuple[TabularLearner, list[str]]] = field(default_factory=dict)
+
+    def table_of(self, agent: str) -> str:
+        return next(name for name, (_, agents) in self.tables.items() if agent in agents)
+
+
+def parse_learners(pairs: list[str] | None, everyone: str | None, possible_agents: list[str]) -> dict[str, str]:
+    """``["ego_0=sarsa", ...]`` and ``--everyone ALG`` as {agent: algorithm}, checked:
+    unknown agents and unknown algorithms are errors that list what is allowed."""
+    out: dict[str, str] = {}
+    if everyone is not None:
+        out.update(dict.fromkeys(possible_agents, everyone))
+    for pair in pairs or []:
+        agent, eq, algorithm = pair.partition("=")
+        if not eq or not agent or not algorithm:
+            raise ValueError(f"--learner {pair!r}: expected AGENT=ALGORITHM, e.g. ego_0=sarsa")
+        out[agent] = algorithm
+    if not out:
+        out = {a: "sarsa" for a in possible_agents if a.startswith("ego_")}
+    _check_names(out, possible_agents)
+    return out
+
+
+def _check_names(mapping: Mapping[str, Any], possible_agents: list[str]) -> None:
+    unknown = [a for a in mapping if a not in possible_agents]
+    if unknown:
+        raise ValueError(f"learner mapped to {unknown[0]!r}, which is no vehicle of this scenario: agents are "
+                         f"{possible_agents[0]} .. {possible_agents[-1]} ({len(possible_agents)} vehicles)")
+    for agent, what in mapping.items():
+        if isinstance(what, str) and what not in LEARNERS:
+            raise ValueError(f"learner for {agent!r} = {what!r}: allowed values are {', '.join(LEARNERS)}")
+        if not isinstance(what, (str, TabularLearner)) and not callable(what):
+            raise ValueError(f"learner for {agent!r} = {what!r}: expected an algorithm name, a TabularLearner "
+                             "or a callable obs -> action")
+
+
+def build_roster(env: HighwayEnv, mapping: Mapping[str, str | TabularLearner | Callable], seed: int,
+                 share: bool = False, settings: LearnerSettings = LearnerSettings()) -> Roster:
+    """Learners for ``mapping``, seeded from ``seed`` in table order. With ``share``,
+    agents given the same algorithm name share one table."""
+    _check_names(mapping, env.possible_agents)
+    space = env.observation_space(env.possible_agents[0])
+    if not isinstance(space, spaces.MultiDiscrete) and not all(_is_policy(w) for w in mapping.values()):
+        raise ValueError(f"observation.kind = {env.scenario.observation.kind!r}: tabular learners need the "
+                         "discrete 'paper' observation")
+    roster = Roster()
+    ordered = [a for a in env.possible_agents if a in mapping]
+    by_name: dict[str, TabularLearner] = {}
+    seeds = iter(np.random.SeedSequence(seed).spawn(len(ordered)))
+    for agent in ordered:
+        what = mapping[agent]
+        if _is_policy(what):
+            roster.policies[agent] = what
+            continue
+        if isinstance(what, str):
+            if share and what in by_name:
+                learner = by_name[what]
+            else:
+                learner = make(what, env.n_actions, seed=next(seeds), **settings.kwargs(what))
+                by_name[what] = learner
+        else:
+            learner = what
+            if learner.n_actions != env.n_actions:
+                raise ValueError(f"learner for {agent!r} has {learner.n_actions} actions; this scenario's "
+                                 f"agents have {env.n_actions}")
+        learner.state_size = int(space.shape[0])
+        roster.learners[agent] = learner
+    for agent, learner in roster.learners.items():
+        users = [a for a, other in roster.learners.items() if other is learner]
+        name = agent if len(users) == 1 else f"shared-{learner.name}-{users[0]}"
+        if users[0] == agent:
+            roster.tables[name] = (learner, users)
+    return roster
+
+
+def _is_policy(what: Any) -> bool:
+    return not isinstance(what, (str, TabularLearner)) and callable(what)
+
+
+def episode_seed(traffic_seed: int, episode: int) -> int:
+    """The traffic of episode k ("redraw"): a function of the seed and k alone, so a run
+    resumed at episode k meets the traffic it would have met."""
+    return int(np.random.SeedSequence([traffic_seed, episode]).generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class MultiRun:
+    """A multi-learner run as data (what ``run.json`` and the checkpoint manifest record)."""
+
+    scenario: str = "multi-ego-3"
+    overrides: dict[str, Any] = field(default_factory=dict)
+    learners: dict[str, str] = field(default_factory=dict)
+    share: bool = False
+    settings: LearnerSettings = LearnerSettings()
+    seed: int = 0
+    episodes: int = 200
+    traffic: str = "fixed"
+    checkpoint_every: int = 50
+
+    def __post_init__(self) -> None:
+        if self.traffic not in ("fixed", "redraw"):
+            raise ValueError(f"traffic = {self.traffic!r}: allowed values are fixed, redraw")
+        if self.episodes < 1:
+            raise ValueError(f"episodes = {self.episodes!r}: must be at least 1")
+        if self.checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every = {self.checkpoint_every!r}: must be at least 1")
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["settings"]["epsilon"] = asdict(self.settings.epsilon)
+        return d
+
+
+class Trainer:
+    """Runs episodes of a ``MultiRun``; ``out`` (optional) receives rows, plots and checkpoints."""
+
+    def __init__(self, run: MultiRun, out: str | Path | None = None,
+                 mapping: Mapping[str, Any] | None = None):
+        self.out = None if out is None else Path(out)
+        self.env = parallel_env(run.scenario, **run.overrides)
+        mapping = dict(mapping or run.learners) or parse_learners(None, None, self.env.possible_agents)
+        self.roster = build_roster(self.env, mapping, run.seed, run.share, run.settings)
+        names = {a: (w if isinstance(w, str) else w.name if isinstance(w, TabularLearner) else "policy")
+                 for a, w in mapping.items()}
+        self.run = replace(run, learners=names)
+        self.driver = ScriptedDriver(self.env, set(mapping))
+        self.traffic_seed = int(np.random.SeedSequence(run.seed).spawn(2)[1].generate_state(1)[0])
+        self.rows: list[tuple] = []
+        self.done = 0  # episodes finished
+
+    # -- checkpoints -------------------------------------------------------------------
+    def _manifest(self) -> dict[str, Any]:
+        space = self.env.observation_space(self.env.possible_agents[0])
+        return {"package_version": __version__, "run": self.run.to_json(), "episodes_done": self.done,
+                "scenario": self.env.scenario.to_dict(), "n_actions": self.env.n_actions,
+                "observation_nvec": np.asarray(space.nvec).tolist(),
+                "tables": {name: {"algorithm": ln.name, "agents": agents}
+                           for name, (ln, agents) in self.roster.tables.items()}}
+
+    def save_checkpoint(self) -> Path:
+        """Every table as NPZ, then the manifest: a manifest only names tables already written."""
+        folder = self.out / "checkpoints"
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, (learner, _) in self.roster.tables.items():
+            learner.save(folder / f"{name}.npz")
+        write_csv(self.out / "agents.csv", AGENT_COLUMNS, self.rows)
+        write_json(folder / MANIFEST, self._manifest())
+        return folder
+
+    def resume(self) -> None:
+        """Continue from ``out/checkpoints``: the same run, as if never interrupted."""
+        path = self.out / "checkpoints" / MANIFEST
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ValueError(f"{path}: no checkpoint to resume from (run without --resume first)") from None
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{path}: not a marl-highway checkpoint manifest ({err})") from None
+        mine = self._manifest()
+        for key, what in (("observation_nvec", "observation space"), ("n_actions", "action space"),
+                          ("tables", "learners (agents and algorithms)"), ("scenario", "scenario")):
+            if saved.get(key) != mine[key]:
+                raise ValueError(f"{path}: the checkpoint was made with other {what}: saved "
+                                 f"{_short(saved.get(key))}, now {_short(mine[key])}")
+        for name, (learner, _) in self.roster.tables.items():
+            learner.load(path.parent / f"{name}.npz")
+        self.done = int(saved["episodes_done"])
+        self.rows = [tuple(_typed(r)) for r in read_csv_rows(self.out / "agents.csv")][: self._rows_for(self.done)]
+
+    def _rows_for(self, episodes: int) -> int:
+        return episodes * len(self.roster.learners)
+
+    # -- training ----------------------------------------------------------------------
+    def train(self, progress: bool = False) -> list[tuple]:
+        from tqdm import tqdm
+
+        t0 = time.perf_counter()
+        bar = tqdm(total=self.run.episodes, initial=self.done, desc="episodes", disable=not progress, leave=False)
+        while self.done < self.run.episodes:
+            self.rows.extend(self.episode(self.done))
+            self.done += 1
+            bar.update(1)
+            if self.out is not None and (self.done % self.run.checkpoint_every == 0 or self.done == self.run.episodes):
+                self.save_checkpoint()
+        bar.close()
+        if self.out is not None:
+            self.write_outputs(time.perf_counter() - t0)
+        return self.rows
+
+    def episode(self, k: int) -> list[tuple]:
+        env, roster = self.env, self.roster
+        seed = self.traffic_seed if self.run.traffic == "fixed" else episode_seed(self.traffic_seed, k)
+        obs, _ = env.reset(seed=seed)
+        self.driver.reset()
+        learners = roster.learners
+        eps = {a: ln.epsilon for a, ln in learners.items()}
+        state = {a: obs[a] for a in learners}
+        action = {a: ln.act(obs[a]) for a, ln in learners.items()}
+        stats = {a: [0.0, 0.0, 0, False, set(), None] for a in learners}  # return, speed sum, steps, hit, with, info
+        x0 = dict(zip(env.possible_agents, env.world.x_m.tolist()))
+        while env.agents:
+            live = env.agents
+            actions = self.driver.actions()
+            for a in live:
+                if a in action:
+                    actions[a] = action[a]
+                elif a in roster.policies:
+                    actions[a] = roster.policies[a](obs[a])
+            obs, rew, term, trunc, info = env.step(actions)
+            for a in [a for a in live if a in action]:
+                ln, me, s = learners[a], info[a], stats[a]
+                done, over = term[a], trunc[a]
+                nxt = obs[a]
+                nxt_action = None if done else ln.act(nxt)
+                ln.learn(state[a], action[a], rew[a], nxt, nxt_action, done)
+                s[0] += rew[a]
+                s[1] += me["v"]
+                s[2] += 1
+                s[3] |= me["collision"]
+                s[4].update(me.get("collided_with", ()))
+                s[5] = me
+                if done or over:
+                    del action[a]
+                else:
+                    state[a], action[a] = nxt, nxt_action
+        for ln, _ in roster.tables.values():
+            ln.end_episode()
+        finish, dt = env.scenario.road.finish_m, env.scenario.dt_s
+        rows = []
+        for a in learners:
+            ret, speed, steps, hit, partners, me = stats[a]
+            rows.append((self.run.seed, k + 1, a, roster.table_of(a), learners[a].name, int(hit),
+                         ";".join(sorted(partners)), int(me["x"] >= finish), me["x"] - x0[a], steps * dt, steps,
+                         ret, eps[a], speed / steps))
+        return rows
+
+    def write_outputs(self, wall_s: float) -> None:
+        from ..plots.agents import learning_curves
+
+        write_csv(self.out / "agents.csv", AGENT_COLUMNS, self.rows)
+        meta = {**self._manifest(), "wall_s": round(wall_s, 2), "files": ["agents.csv", "learning_curves.png",
+                                                                          "checkpoints/"]}
+        write_json(self.out / "run.json", meta)
+        learning_curves(self.rows, self.out / "learning_curves.png")
+
+
+def train(scenario: str = "multi-ego-3", learners: Mapping[str, Any] | None = None, *, episodes: int = 200,
+          seed: int = 0, share: bool = False, settings: LearnerSettings = LearnerSettings(), traffic: str = "fixed",
+          out: str | Path | None = None, resume: bool = False, checkpoint_every: int = 50, progress: bool = False,
+          **overrides: Any) -> Trainer:
+    """Train the mapped learners together; returns the ``Trainer`` (its ``rows``, ``roster``).
+
+    ``learners`` maps agent -> algorithm name | TabularLearner | callable; by default every
+    ego learns Sarsa. With ``out``, rows, plots and checkpoints are written there and
+    ``resume=True`` continues from its last checkpoint.
+    """
+    run = MultiRun(scenario=scenario, overrides=overrides, share=share, settings=settings, seed=seed,
+                   episodes=episodes, traffic=traffic, checkpoint_every=checkpoint_every)
+    trainer = Trainer(run, out, learners)
+    if resume:
+        if out is None:
+            raise ValueError("resume = True needs out, the folder holding the checkpoint")
+        trainer.resume()
+    trainer.train(progress=progress)
+    return trainer
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value, sort_keys=True, default=str)
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+def _typed(row: list[str]) -> list[Any]:
+    """A row of ``agents.csv`` read back with the types it was written with."""
+    out: list[Any] = []
+    for col, v in zip(AGENT_COLUMNS, row):
+        if col in ("seed", "episode", "collision", "reached", "steps"):
+            out.append(int(v))
+        elif col in ("distance_m", "travel_time_s", "return", "epsilon", "mean_speed_mps"):
+            out.append(float(v))
+        else:
+            out.append(v)
+    return out

@@ -1,0 +1,129 @@
+import numpy as np
+import pytest
+
+import marl_highway
+from marl_highway.cli import main
+from marl_highway.experiments.multi import AGENT_COLUMNS, LearnerSettings, train
+from marl_highway.learners import make
+
+C = {c: k for k, c in enumerate(AGENT_COLUMNS)}
+
+
+def rows_of(rows, agent):
+    return [r for r in rows if r[C["agent"]] == agent]
+
+
+def test_three_learning_egos_give_a_row_each_per_episode_and_name_collision_partners():
+    tr = train("multi-ego-3", {"ego_0": "sarsa", "ego_1": "qlearning", "ego_2": "dyna_q"}, episodes=8, seed=3)
+    assert len(tr.rows) == 24
+    assert {r[C["algorithm"]] for r in tr.rows} == {"sarsa", "qlearning", "dyna_q"}
+    agents = set(tr.env.possible_agents)
+    by_episode = {(r[C["episode"]], r[C["agent"]]): r for r in tr.rows}
+    named = 0
+    for r in tr.rows:
+        partners = [p for p in r[C["collided_with"]].split(";") if p]
+        assert bool(partners) == bool(r[C["collision"]])
+        assert set(partners) <= agents - {r[C["agent"]]}
+        for p in partners:  # a learner it hit names it back
+            if (r[C["episode"]], p) in by_episode:
+                assert r[C["agent"]] in by_episode[r[C["episode"]], p][C["collided_with"]].split(";")
+        named += len(partners)
+    assert named > 0
+    assert [r[C["episode"]] for r in rows_of(tr.rows, "ego_0")] == list(range(1, 9))
+
+
+def test_env_infos_name_who_collided_with_whom():
+    env = marl_highway.parallel_env("paper-n5", traffic={"n_per_lane": 1})
+    env.reset(seed=0, options={"initial_state": {"ego_0": {"x": 0.0, "v": 30.0, "lane": 1},
+                                                 "veh_0": {"x": 20.0, "v": 10.0, "lane": 1},
+                                                 "veh_1": {"x": 300.0, "v": 20.0, "lane": 2}}})
+    *_, infos = env.step({"ego_0": 2, "veh_0": 2, "veh_1": 5})  # the ego keeps 30 m/s into a 10 m/s car
+    assert infos["ego_0"]["collided_with"] == ["veh_0"] and infos["veh_0"]["collided_with"] == ["ego_0"]
+    assert "collided_with" not in infos["veh_1"]
+
+
+def test_parameter_sharing_is_one_table_fed_by_every_agent():
+    shared = train("multi-ego-3", {"ego_0": "qlearning", "ego_1": "qlearning", "ego_2": "qlearning"}, episodes=4,
+                   seed=1, share=True)
+    assert len(shared.roster.tables) == 1
+    (learner, users), = shared.roster.tables.values()
+    assert users == ["ego_0", "ego_1", "ego_2"]
+    assert learner.steps == sum(r[C["steps"]] for r in shared.rows) and learner.episode == 4
+    assert {r[C["learner"]] for r in shared.rows} == {"shared-qlearning-ego_0"}
+    alone = train("multi-ego-3", {"ego_0": "qlearning", "ego_1": "qlearning", "ego_2": "qlearning"}, episodes=4,
+                  seed=1)
+    assert len(alone.roster.tables) == 3
+    # The same instance given to several agents in Python is sharing too.
+    one = make("sarsa", 6, seed=0)
+    tr = train("multi-ego-3", {"ego_0": one, "ego_2": one}, episodes=2, seed=0)
+    assert len(tr.roster.tables) == 1 and tr.roster.learners["ego_0"] is one
+
+
+def test_everyone_learns_and_policies_act_without_learning():
+    everyone = {a: "sarsa" for a in marl_highway.parallel_env("paper-n5").possible_agents}
+    tr = train("paper-n5", everyone, episodes=2, seed=0)
+    assert len(tr.roster.tables) == 11 and len(tr.rows) == 22
+    seen = []
+
+    def brake(obs):
+        seen.append(obs)
+        return 1  # lane 1, decelerate
+
+    tr = train("paper-n5", {"ego_0": brake}, episodes=1, seed=0, episode={"max_steps": 20})
+    assert tr.rows == [] and len(seen) == 20 and tr.env.world.v_mps[0] == 0.0
+
+
+def test_same_seed_same_rows_and_resume_is_the_uninterrupted_run(tmp_path):
+    mapping = {"ego_0": "sarsa", "ego_1": "dyna_q", "veh_2": "double_q"}
+    kw = dict(seed=5, traffic="redraw", checkpoint_every=2)
+    straight = train("multi-ego-3", mapping, episodes=6, out=tmp_path / "a", **kw)
+    assert straight.rows == train("multi-ego-3", mapping, episodes=6, **kw).rows
+    train("multi-ego-3", mapping, episodes=3, out=tmp_path / "b", **kw)
+    resumed = train("multi-ego-3", mapping, episodes=6, out=tmp_path / "b", resume=True, **kw)
+    assert resumed.rows == straight.rows
+    for name in straight.roster.tables:
+        a, b = (np.load(tmp_path / d / "checkpoints" / f"{name}.npz") for d in ("a", "b"))
+        assert sorted(a.files) == sorted(b.files)
+        for k in a.files:
+            np.testing.assert_array_equal(a[k], b[k])
+    assert (tmp_path / "b" / "agents.csv").read_text() == (tmp_path / "a" / "agents.csv").read_text()
+    assert (tmp_path / "a" / "learning_curves.png").stat().st_size > 10_000
+
+
+def test_bad_input_is_refused_before_training(tmp_path):
+    with pytest.raises(ValueError, match="'veh_99', which is no vehicle of this scenario"):
+        train("multi-ego-3", {"veh_99": "sarsa"}, episodes=1)
+    with pytest.raises(ValueError, match="learner for 'ego_0' = 'ppo': allowed values are qlearning"):
+        train("multi-ego-3", {"ego_0": "ppo"}, episodes=1)
+    with pytest.raises(ValueError, match="tabular learners need the discrete 'paper' observation"):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=1, observation={"kind": "kinematic"})
+    with pytest.raises(ValueError, match="no checkpoint to resume from"):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=1, out=tmp_path / "none", resume=True)
+    train("multi-ego-3", {"ego_0": "sarsa"}, episodes=1, out=tmp_path / "c")
+    with pytest.raises(ValueError, match="checkpoint was made with other observation space"):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=2, out=tmp_path / "c", resume=True,
+              observation={"n_d": 20})
+    with pytest.raises(ValueError, match="checkpoint was made with other learners"):
+        train("multi-ego-3", {"ego_0": "qlearning"}, episodes=2, out=tmp_path / "c", resume=True)
+    with pytest.raises(ValueError, match="learner for 'ego_0' has 9 actions"):
+        train("multi-ego-3", {"ego_0": make("sarsa", 9)}, episodes=1)
+
+
+def test_train_cli_runs_resumes_and_refuses_bad_names(tmp_path, capsys):
+    out = str(tmp_path / "t")
+    args = ["train", "--scenario", "multi-ego-3-idm", "--learner", "ego_0=sarsa", "--learner", "veh_4=qlearning",
+            "--episodes", "3", "--out", out, "--quiet"]
+    assert main(args) == 0
+    assert "ego_0" in capsys.readouterr().out
+    assert main(args[:-5] + ["--episodes", "5", "--out", out, "--quiet", "--resume"]) == 0
+    assert (tmp_path / "t" / "agents.csv").read_text().count("\n") == 1 + 2 * 5
+    assert main(["train", "--learner", "ego_7=sarsa", "--episodes", "1", "--out", out]) == 2
+    assert "no vehicle of this scenario" in capsys.readouterr().err
+    assert main(["train", "--learner", "ego_0=sarsa", "--everyone", "tabu", "--out", out]) == 2
+
+
+def test_learner_settings_reach_the_learners():
+    tr = train("multi-ego-3", {"ego_0": "dyna_q"}, episodes=1, settings=LearnerSettings(alpha=0.5, discount=0.9,
+                                                                                        planning_steps=2))
+    ln = tr.roster.learners["ego_0"]
+    assert (ln.alpha, ln.discount, ln.planning_steps) == (0.5, 0.9, 2)
