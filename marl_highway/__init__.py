@@ -10,7 +10,7 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-from pettingzoo.utils import wrappers
+from pettingzoo.utils import wrappers as pz_wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from .env import HighwayEnv
@@ -39,7 +39,7 @@ def single_agent_env(scenario: Any = "paper-n5", agent: str = "ego_0", render_mo
 def env(scenario: Any = "paper-n5", render_mode: str | None = None, **overrides: Any):
     """The AEC form: ``parallel_to_aec`` with PettingZoo's usual bound and order checks."""
     aec = parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))
-    return wrappers.OrderEnforcingWrapper(wrappers.AssertOutOfBoundsWrapper(aec))
+    return pz_wrappers.OrderEnforcingWrapper(pz_wrappers.AssertOutOfBoundsWrapper(aec))
 
 
 __all__ = ["HighwayEnv", "__version__", "env", "parallel_env", "raw_env", "single_agent_env"]

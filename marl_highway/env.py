@@ -8,7 +8,7 @@
 | Observations | `paper`: `MultiDiscrete` D_1..D_2L, V_1..V_2L (eq. (1), (4), (5)); `kinematic`: float32 Box |
 | Reward | eq. (6) for every agent: `collision_reward` on collision, else `-w (v - v_max)^2` |
 | Termination | an ego that reaches `road.finish_m`, or collides (`episode.on_collision = "terminate"`) |
-| Truncation | every agent after `episode.max_steps` steps, and every remaining agent once all egos are done |
+| Truncation | every agent after `episode.max_steps` steps, and every agent once all egos are done (in that last step a finisher is terminated and truncated) |
 | Infos | `x` [m], `v` [m/s], `lane` (1-based), `collision`; with a collision, `collided_with` (agent names) |
 | Version | v0: initial release |
 
@@ -124,7 +124,9 @@ class HighwayEnv(ParallelEnv):
             self._name_partners(infos, live[collided])
         terminated = out[TERMINATED] != 0
         over = self.steps >= sc.episode.max_steps or egos_left == 0
-        truncated = (~terminated).tolist() if over else [False] * live.size
+        # The step that ends the episode truncates everyone in it, finishers too: wrappers
+        # that test all(truncations), as RLlib's ParallelPettingZooEnv does, see the end.
+        truncated = [over] * live.size
         done_now = np.count_nonzero(terminated)
 
         # A finisher's last observation is what it saw on the road; then it leaves, and

@@ -97,8 +97,8 @@ def test_finish_line_terminates_the_ego_and_ends_the_episode():
     env = marl_highway.parallel_env("paper-n5", road={"finish_m": 100.0})
     env.reset(seed=0, options={"initial_state": {"ego_0": {"x": 90.0, "v": 20.0, "lane": 2}}})
     obs, rew, term, trunc, info = env.step({a: KEEP_L2 if a == "ego_0" else KEEP_L1 for a in env.agents})
-    assert term["ego_0"] and not trunc["ego_0"]
-    assert all(trunc[a] and not term[a] for a in term if a != "ego_0")
+    assert term["ego_0"] and all(trunc.values())  # the last ego's finish ends the episode for everyone
+    assert not any(term[a] for a in term if a != "ego_0")
     assert info["ego_0"]["x"] == pytest.approx(110.0) and env.agents == []
 
 
