@@ -1,4 +1,8 @@
-"""Fixed-population view of the env, for libraries that need every agent in every step.
+"""Views of the env that other libraries need.
+
+``scripted_others(env, learners)``: a ParallelEnv of just the ``learners``; every other
+vehicle is driven by the scenario's traffic policy inside it. For RLlib (map only the
+learning vehicles to policies) and any library that should not see scripted traffic.
 
 ``black_death(env)``: agents that finished stay in the dicts with a zero observation,
 reward 0 and no done flag until the episode ends, when every agent is done (the step
@@ -12,8 +16,76 @@ after that release).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
+from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+from .env import HighwayEnv
+from .runner import ScriptedDriver
+
+
+class scripted_others(ParallelEnv):  # noqa: N801 (PettingZoo's wrapper naming)
+    """``env`` seen by ``learners`` only; the other vehicles drive themselves (see module doc).
+
+    Its episode ends when no learner is left on the road.
+    """
+
+    def __init__(self, env: HighwayEnv, learners: Iterable[str]):
+        learners = set(learners)
+        unknown = sorted(learners - set(env.possible_agents))
+        if unknown or not learners:
+            raise ValueError(f"learners = {sorted(learners)!r}: expected names among {env.possible_agents[0]} .. "
+                             f"{env.possible_agents[-1]}" + (f"; unknown: {unknown}" if unknown else ""))
+        self.env = env
+        self.possible_agents = [a for a in env.possible_agents if a in learners]
+        self.observation_spaces = {a: env.observation_space(a) for a in self.possible_agents}
+        self.action_spaces = {a: env.action_space(a) for a in self.possible_agents}
+        self.metadata, self.render_mode = env.metadata, env.render_mode
+        self.driver = ScriptedDriver(env, learners)
+        self.agents: list[str] = []
+
+    @property
+    def unwrapped(self) -> HighwayEnv:
+        return self.env
+
+    def observation_space(self, agent):
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent):
+        return self.action_spaces[agent]
+
+    def reset(self, seed=None, options=None):
+        obs, infos = self.env.reset(seed=seed, options=options)
+        self.driver.reset()
+        self.agents = self.possible_agents[:]
+        return {a: obs[a] for a in self.agents}, {a: infos[a] for a in self.agents}
+
+    def step(self, actions):
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended: call reset() first")
+        if self.env.agents:
+            mine = set(self.possible_agents)
+            for a in actions:
+                if a not in mine:
+                    what = "which is scripted here" if a in self.env.agent_index else "an unknown agent"
+                    raise ValueError(f"action given for {a!r}, {what}; learners: {self.agents}")
+        acts = self.driver.actions()
+        acts.update(actions)
+        out = self.env.step(acts)
+        here = self.agents
+        self.agents = [a for a in here if a in self.env.agents]
+        return tuple({a: d[a] for a in here} for d in out)
+
+    def render(self):
+        return self.env.render()
+
+    def close(self):
+        self.env.close()
+
+    def state(self):
+        return self.env.state()
 
 
 class black_death(BaseParallelWrapper):  # noqa: N801 (PettingZoo's wrapper naming)

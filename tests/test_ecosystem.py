@@ -5,7 +5,7 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 import marl_highway
-from marl_highway.wrappers import black_death
+from marl_highway.wrappers import black_death, scripted_others
 
 ss = pytest.importorskip("supersuit")  # both are in the test extra; importorskip keeps the reason clear
 
@@ -73,3 +73,16 @@ def test_rllib_parallel_pettingzoo_env_contract():
         previous = obs
     assert trunc["__all__"] and raw.agents == []  # the end is seen through the wrapper's all()
     assert seen_removal  # some ego left before the others
+
+
+def test_scripted_others_is_a_parallel_env_of_the_learners_only():
+    raw = marl_highway.parallel_env("multi-ego-3-idm")
+    env = scripted_others(raw, ["ego_2", "ego_0", "veh_4"])
+    assert env.possible_agents == ["ego_0", "ego_2", "veh_4"]
+    parallel_api_test(env, num_cycles=300)
+    obs, _ = env.reset(seed=1)
+    assert set(obs) == {"ego_0", "ego_2", "veh_4"}
+    with pytest.raises(ValueError, match="'veh_1', which is scripted here"):
+        env.step({"ego_0": 0, "ego_2": 0, "veh_4": 0, "veh_1": 0})
+    with pytest.raises(ValueError, match="unknown: \\['veh_99'\\]"):
+        scripted_others(raw, ["veh_99"])

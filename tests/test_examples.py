@@ -7,9 +7,18 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
+# Examples that train neural networks say so in their docstring and need torch (an optional
+# extra that CI does not install): CI compiles them; the rest run in full.
+NEEDS_EXTRA = "Needs the optional extra:"
+CHEAP = [p for p in EXAMPLES if NEEDS_EXTRA not in p.read_text()]
 
 
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)
+def test_example_compiles(script):
+    compile(script.read_text(), str(script), "exec")
+
+
+@pytest.mark.parametrize("script", CHEAP, ids=lambda p: p.name)
 def test_example_runs(script, tmp_path):
     done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -17,4 +26,4 @@ def test_example_runs(script, tmp_path):
 
 
 def test_there_are_examples():
-    assert len(EXAMPLES) >= 4
+    assert len(CHEAP) >= 6 and len(EXAMPLES) - len(CHEAP) == 2

@@ -1,0 +1,21 @@
+"""Three egos learn at once among scripted traffic, each with its own algorithm.
+
+    python examples/three_learning_egos.py      # then open three-egos/learning_curves.png
+
+The same from the command line:
+    marl-highway train --scenario multi-ego-3 --learner ego_0=sarsa --learner ego_1=qlearning \\
+        --learner ego_2=dyna_q --episodes 60 --out three-egos
+"""
+
+from marl_highway.experiments.multi import AGENT_COLUMNS, train
+
+trainer = train("multi-ego-3", {"ego_0": "sarsa", "ego_1": "qlearning", "ego_2": "dyna_q"}, episodes=60, seed=0,
+                out="three-egos")
+col = {c: k for k, c in enumerate(AGENT_COLUMNS)}
+for agent in ("ego_0", "ego_1", "ego_2"):
+    rows = [r for r in trainer.rows if r[col["agent"]] == agent]
+    early, late = rows[:20], rows[-20:]
+    partners = {p for r in rows for p in r[col["collided_with"]].split(";") if p}
+    print(f"{agent} ({rows[0][col['algorithm']]}): collisions in episodes 1-20: {sum(r[col['collision']] for r in early)},"
+          f" 41-60: {sum(r[col['collision']] for r in late)}; collided with {', '.join(sorted(partners)) or 'nobody'}")
+print("rows, plots and checkpoints in three-egos/ (resume with train(..., out='three-egos', resume=True))")
