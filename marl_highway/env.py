@@ -34,12 +34,12 @@ from scenarios import Scenario
 
 from . import render as rendering
 from .observations import ObservationModel
-from .rewards import COLLIDED, OUT_LANE, OUT_V, OUT_X, TERMINATED, R, step_and_score
+from .rewards import (COLLIDED, P_COLLISION_REWARD, P_DT, P_FINISH, P_N_ACTIONS, P_N_D, P_N_V, P_NORMALISED,
+                      P_SIGNED, P_SPEED_WEIGHT, P_TERMINATE_ON_COLLISION, P_X_MAX, TERMINATED, step_and_score)
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
 
-MAINTAIN = 2
 
 
 class HighwayEnv(ParallelEnv):
@@ -64,8 +64,18 @@ class HighwayEnv(ParallelEnv):
         self.observation_spaces = {a: _copy_space(self.observation_model.space) for a in self.possible_agents}
         self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
         self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
-        self._terminate_on_collision = sc.episode.on_collision == "terminate"
-        self._normalised_reward = sc.reward.speed_units == "normalised"
+        o = sc.observation
+        self._params = np.zeros(11)
+        self._params[[P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED,
+                      P_N_ACTIONS, P_N_D, P_N_V, P_X_MAX, P_SIGNED]] = [
+            sc.dt_s, sc.road.finish_m, sc.episode.on_collision == "terminate", sc.reward.collision_reward,
+            sc.reward.speed_weight, sc.reward.speed_units == "normalised", self.n_actions, o.n_d, o.n_v,
+            o.x_max_m, o.relative_speed == "signed"]
+        # Observations computed inside the step's compiled call: the paper encoding of the truth.
+        self._fused_width = 2 * self.observation_model.n_slots if (
+            o.kind == "paper" and sc.comms.model == "ground_truth") else 0
+        self._no_obs = np.empty((0, 0), dtype=np.int64)
+        self._scratch: tuple = (None,)
         self.world: World | None = None
         self.network: comms.Network | None = None
         self.agents: list[str] = []
@@ -95,7 +105,6 @@ class HighwayEnv(ParallelEnv):
             self._place(options["initial_state"])
         self.agents = self.possible_agents[:]
         self._live = np.arange(len(self.agents))
-        self._action = np.full(self.world.n, MAINTAIN, dtype=np.int64)  # vehicles off the road keep this
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
@@ -111,51 +120,64 @@ class HighwayEnv(ParallelEnv):
             raise RuntimeError("step() called after the episode ended: call reset() first")
         w, sc = self.world, self.scenario
         agents, live = self.agents, self._live
-        out = np.empty((6, live.size))
-        egos_left = step_and_score(w.f, w.i, w.sorted, w.is_ego, self._action, live, self._action_array(actions),
-                                   w.dt_s, sc.road.finish_m, self._terminate_on_collision,
-                                   sc.reward.collision_reward, sc.reward.speed_weight, self._normalised_reward, out)
+        n = live.size
+        if self._scratch[0] is not agents:  # per-agent-list buffers, kept while nobody leaves
+            self._scratch = (agents, np.empty((3, n)), np.empty((3, n), dtype=np.int64), dict.fromkeys(agents, False),
+                             dict.fromkeys(agents, True))
+        _, fout, iout, all_false, all_true = self._scratch
+        obs_buf = np.empty((n, self._fused_width), dtype=np.int64) if self._fused_width else self._no_obs
+        egos_left, n_done, n_hit, bad = step_and_score(w.f, w.i, w.sorted, live, self._action_array(actions),
+                                                       self._params, fout, iout, obs_buf)
+        if bad >= 0:
+            raise ValueError(f"action for {agents[bad]!r} = {actions[agents[bad]]!r}: allowed values are "
+                             f"integers 0 .. {self.n_actions - 1} (Table I)")
         w.t_s += w.dt_s
         self.steps += 1
-        collided = out[COLLIDED] != 0
-        infos = self._infos(agents, out[OUT_X].tolist(), out[OUT_V].tolist(), out[OUT_LANE].tolist(),
-                            collided.tolist())
-        if collided.any():
-            self._name_partners(infos, live[collided])
-        terminated = out[TERMINATED] != 0
+        # Plain Python values for the dicts, read out in one call; counts from the kernel
+        # spare a numpy call per flag in the common step where nothing happened.
+        rew, x, v = fout.tolist()
+        term, hit, lane = iout.tolist()
+        collided = [c != 0 for c in hit] if n_hit else [False] * n
+        infos = {a: {"x": x_, "v": v_, "lane": ln, "collision": c}
+                 for a, x_, v_, ln, c in zip(agents, x, v, lane, collided)}
+        if n_hit:
+            self._name_partners(infos, live[iout[COLLIDED] != 0])
         over = self.steps >= sc.episode.max_steps or egos_left == 0
         # The step that ends the episode truncates everyone in it, finishers too: wrappers
         # that test all(truncations), as RLlib's ParallelPettingZooEnv does, see the end.
-        truncated = [over] * live.size
-        done_now = np.count_nonzero(terminated)
+        truncations = (all_true if over else all_false).copy()  # copying is faster than building
 
         # A finisher's last observation is what it saw on the road; then it leaves, and
         # the others communicate and observe without it.
-        if done_now:
+        if n_done:
+            terminated = iout[TERMINATED] != 0
+            terminations = dict(zip(agents, terminated.tolist()))
             gone = live[terminated]
-            obs = dict(zip([a for a, t in zip(agents, terminated.tolist()) if t], self._observe(gone)))
+            obs = dict(zip([a for a in agents if terminations[a]], self._observe(gone)))
             w.remove(gone)
             if self.network is not None:
                 self.network.forget(gone)
-            keep = ~terminated
-            self.agents = [a for a, k in zip(agents, keep.tolist()) if k]
-            self._live = live[keep]
+            self.agents = [a for a in agents if not terminations[a]]
+            self._live = live[~terminated]
             self._communicate()
             obs.update(zip(self.agents, self._observe(self._live)))
             obs = {a: obs[a] for a in agents}
         else:
-            self._communicate()
-            obs = dict(zip(agents, self._observe(live)))
+            terminations = all_false.copy()
+            if self._fused_width:
+                obs = dict(zip(agents, obs_buf))
+            else:
+                self._communicate()
+                obs = dict(zip(agents, self._observe(live)))
         if over:
             self.agents, self._live = [], live[:0]
-        out_dicts = (obs, dict(zip(agents, out[R].tolist())), dict(zip(agents, terminated.tolist())),
-                     dict(zip(agents, truncated)), infos)
         if self.render_mode == "human":
             self.render()
-        return out_dicts
+        return obs, dict(zip(agents, rew)), terminations, truncations, infos
 
     # -- helpers ---------------------------------------------------------------------------
     def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
+        """The live agents' actions as int64, in order; their range is checked in the kernel."""
         agents = self.agents
         try:
             values = [actions[a] for a in agents]
@@ -169,12 +191,12 @@ class HighwayEnv(ParallelEnv):
                     raise ValueError(f"action given for {state} agent {a!r}; live agents: "
                                      f"{len(agents)} (e.g. {agents[:3]})")
         arr = np.array(values)
-        # Negative integers wrap to huge unsigned ones: one max() checks both bounds.
-        if arr.dtype != np.int64 or arr.ndim != 1 or (arr.size and arr.view(np.uint64).max() >= self.n_actions):
+        if arr.dtype != np.int64 or arr.ndim != 1:
             for a, v in zip(agents, values):
                 if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v < self.n_actions:
                     raise ValueError(f"action for {a!r} = {v!r}: allowed values are integers "
                                      f"0 .. {self.n_actions - 1} (Table I)")
+            arr = arr.astype(np.int64)
         return arr
 
     def _observe(self, observers: np.ndarray) -> np.ndarray:

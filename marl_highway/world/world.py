@@ -21,7 +21,7 @@ ACCEL_SIGN = np.array([1.0, -1.0, 0.0])  # Table I: accelerate, decelerate, main
 # Rows of the packed state. Compiled code takes these few 2D arrays rather than a dozen
 # 1D ones: every array argument costs a fraction of a microsecond to pass in.
 X, X_PREV, V, A, LENGTH, V_MAX, INV_V_MAX, ACCEL, U, U_PREV = range(10)   # floats, (10, n)
-LANE, ORDER, LEADER, COLLISION = range(4)                                 # ints, (4, n)
+LANE, ORDER, LEADER, COLLISION, IS_EGO, ACTION = range(6)                 # ints, (6, n)
 S_U, S_X, S_LANE, S_V, S_INV_V_MAX = range(5)                             # sorted, (5, n + 1)
 
 
@@ -40,7 +40,7 @@ class World:
         self.n_lanes = scenario.road.lanes
         n = len(x_m)
         self.f = np.zeros((10, n))
-        self.i = np.zeros((4, n), dtype=np.int64)
+        self.i = np.zeros((6, n), dtype=np.int64)
         self.sorted = np.zeros((5, n + 1))
         self.sorted[[S_U, S_X], n] = np.inf
         self.sorted[S_LANE, n] = -2  # the sentinel is in no lane
@@ -55,6 +55,8 @@ class World:
         self.length_m[:], self.v_max_mps[:], self.accel_mps2[:] = length_m, v_max_mps, accel_mps2
         self.inv_v_max[:] = 1.0 / self.v_max_mps
         self.is_ego = np.array(is_ego, dtype=bool)
+        i[IS_EGO] = self.is_ego
+        i[ACTION] = 2  # Table I "maintain" in lane 1, until a first action; vehicles off the road keep theirs
         self.t_s = 0.0
         self.sort()
 
