@@ -52,9 +52,31 @@ class Network:
             return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
         if len(self._last) == 3:  # direct step: recompute the links it wrote, only when asked
             x, senders, on = self._last
-            s, r, d = links_in_range(x, senders, on, self.channel.range_m)
+            on = on() & ~self._gone if callable(on) else on
+            s, r, d = links_in_range(x, on if senders is None else senders, on, self.channel.range_m)
             self._last = (s, r, d, np.zeros(s.size))
         return self._last
+
+    @property
+    def every_step_direct(self) -> bool:
+        """Deterministic channel, no latency, every vehicle beaconing every step, no metrics:
+        then a step is one call of ``comms.table.deliver_in_range`` (senders = on the road,
+        not forgotten), which a caller's compiled code may make itself, then ``record_direct``."""
+        return self._direct and self.period_s <= self.dt_s
+
+    @property
+    def direct_arrays(self) -> tuple[np.ndarray, ...]:
+        """(table data, count, cursor, forgotten): the arrays a fused ``deliver_in_range`` call takes."""
+        t = self.table
+        return t.data, t.count, t._cursor, self._gone
+
+    def record_direct(self, links: int, x_m: np.ndarray, on_road) -> None:
+        """Book a step delivered by the caller (see ``every_step_direct``): ``links`` written,
+        ``x_m`` the positions it used and ``on_road()`` who was on the road, evaluated only
+        if ``last_links`` is asked for before the next step."""
+        self.metrics.sent += links
+        self.metrics.delivered += links
+        self._last = (x_m, None, on_road)
 
     def forget(self, vehicles: np.ndarray) -> None:
         """Vehicles that left the road: they fall silent and others drop what they heard of them."""

@@ -34,8 +34,10 @@ from scenarios import Scenario
 
 from . import render as rendering
 from .observations import ObservationModel
-from .rewards import (COLLIDED, P_COLLISION_REWARD, P_DT, P_FINISH, P_N_ACTIONS, P_N_D, P_N_V, P_NORMALISED,
-                      P_SIGNED, P_SPEED_WEIGHT, P_TERMINATE_ON_COLLISION, P_X_MAX, TERMINATED, step_and_score)
+from .stepping import (COLLIDED, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, N_PARAMS, P_COLLISION_REWARD,
+                       P_DEAD_RECKONING, P_DT, P_FINISH, P_MAX_AGE, P_MODE, P_N_ACTIONS, P_N_D, P_N_V, P_NORMALISED,
+                       P_NOW, P_RANGE, P_SENSOR_RANGE, P_SIGNED, P_SPEED_WEIGHT, P_TERMINATE_ON_COLLISION, P_X_MAX,
+                       TABLE_FULL, TERMINATED, step_kernel)
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
@@ -64,17 +66,16 @@ class HighwayEnv(ParallelEnv):
         self.observation_spaces = {a: _copy_space(self.observation_model.space) for a in self.possible_agents}
         self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
         self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
-        o = sc.observation
-        self._params = np.zeros(11)
-        self._params[[P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED,
-                      P_N_ACTIONS, P_N_D, P_N_V, P_X_MAX, P_SIGNED]] = [
+        o, c = sc.observation, sc.comms
+        self._params = p = np.zeros(N_PARAMS)
+        p[[P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED, P_N_ACTIONS,
+           P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING]] = [
             sc.dt_s, sc.road.finish_m, sc.episode.on_collision == "terminate", sc.reward.collision_reward,
             sc.reward.speed_weight, sc.reward.speed_units == "normalised", self.n_actions, o.n_d, o.n_v,
-            o.x_max_m, o.relative_speed == "signed"]
-        # Observations computed inside the step's compiled call: the paper encoding of the truth.
-        self._fused_width = 2 * self.observation_model.n_slots if (
-            o.kind == "paper" and sc.comms.model == "ground_truth") else 0
+            o.x_max_m, o.relative_speed == "signed", c.range_m, c.max_age_s, c.sensor_range_m, c.dead_reckoning]
+        self._obs_width = 2 * self.observation_model.n_slots
         self._no_obs = np.empty((0, 0), dtype=np.int64)
+        self._no_table = (np.zeros((0, 0, 6)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool))
         self._scratch: tuple = (None,)
         self.world: World | None = None
         self.network: comms.Network | None = None
@@ -108,6 +109,10 @@ class HighwayEnv(ParallelEnv):
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
+        # What the step's compiled call does besides scoring (paper observations only).
+        paper = self.scenario.observation.kind == "paper"
+        self._params[P_MODE] = MODE_SCORE if not paper else MODE_TRUTH if self.network is None else \
+            MODE_DIRECT if self.network.every_step_direct else MODE_SCORE
         self._communicate()
         obs = self._observe(self._live)
         w, live = self.world, self._live
@@ -125,9 +130,13 @@ class HighwayEnv(ParallelEnv):
             self._scratch = (agents, np.empty((3, n)), np.empty((3, n), dtype=np.int64), dict.fromkeys(agents, False),
                              dict.fromkeys(agents, True))
         _, fout, iout, all_false, all_true = self._scratch
-        obs_buf = np.empty((n, self._fused_width), dtype=np.int64) if self._fused_width else self._no_obs
-        egos_left, n_done, n_hit, bad = step_and_score(w.f, w.i, w.sorted, live, self._action_array(actions),
-                                                       self._params, fout, iout, obs_buf)
+        mode = self._params[P_MODE]
+        obs_buf = np.empty((n, self._obs_width), dtype=np.int64) if mode != MODE_SCORE else self._no_obs
+        net = self.network
+        table = net.direct_arrays if net is not None else self._no_table
+        self._params[P_NOW] = w.t_s + w.dt_s
+        egos_left, n_done, n_hit, bad, links = step_kernel(w.f, w.i, w.sorted, live, self._action_array(actions),
+                                                           self._params, fout, iout, obs_buf, *table)
         if bad >= 0:
             raise ValueError(f"action for {agents[bad]!r} = {actions[agents[bad]]!r}: allowed values are "
                              f"integers 0 .. {self.n_actions - 1} (Table I)")
@@ -164,11 +173,12 @@ class HighwayEnv(ParallelEnv):
             obs = {a: obs[a] for a in agents}
         else:
             terminations = all_false.copy()
-            if self._fused_width:
-                obs = dict(zip(agents, obs_buf))
-            else:
+            if mode == MODE_SCORE or links == TABLE_FULL:
                 self._communicate()
-                obs = dict(zip(agents, self._observe(live)))
+                obs_buf = self._observe(live)
+            elif links >= 0:
+                net.record_direct(links, w.x_m, self._on_road)
+            obs = dict(zip(agents, obs_buf))
         if over:
             self.agents, self._live = [], live[:0]
         if self.render_mode == "human":
@@ -219,6 +229,9 @@ class HighwayEnv(ParallelEnv):
         return comms.Network(self.world.n, channel, self.scenario.dt_s, self.np_random.spawn(1)[0],
                              latency_s=c.latency_s, jitter_s=c.jitter_s, beacon_hz=c.beacon_hz,
                              max_age_s=c.max_age_s, track_metrics=c.metrics)
+
+    def _on_road(self) -> np.ndarray:
+        return self.world.lane != OFF_ROAD
 
     def _communicate(self) -> None:
         if self.network is not None:

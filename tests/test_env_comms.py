@@ -108,3 +108,32 @@ def test_same_seed_same_observations_through_a_lossy_channel():
     a = rollout({"model": "gilbert_elliott", "loss": 0.4, "burst_length": 3.0}, seed=4)
     b = rollout({"model": "gilbert_elliott", "loss": 0.4, "burst_length": 3.0}, seed=4)
     assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("scenario, overrides", [
+    ("paper-n5", {}), ("paper-n10", {"comms": {"model": "ground_truth"}}), ("multi-ego-3", {}),
+    ("paper-n5", {"comms": {"model": "unit_disk", "range_m": 60.0, "sensor_range_m": 20.0}}),
+    ("scale-100", {})])
+def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
+    """The compiled step that also delivers beacons and observes gives what the separate
+    network step and observation give, also when a table row fills mid-episode."""
+    from marl_highway.stepping import MODE_SCORE, P_MODE
+
+    def run(fused):
+        env = marl_highway.parallel_env(scenario, episode={"on_collision": "continue", "max_steps": 60}, **overrides)
+        env.reset(seed=2)
+        if env.network is not None:  # a table with room for one sender: rows fill and grow while driving
+            t = env.network.table
+            t.data, t.count[:] = np.zeros((env.world.n, 1, 6)), 0
+        if not fused:
+            env._params[P_MODE] = MODE_SCORE
+        rng = np.random.default_rng(0)
+        out = []
+        while env.agents:
+            obs, rew, term, trunc, info = env.step({a: int(rng.integers(0, env.n_actions)) for a in env.agents})
+            out.append((sorted((a, o.tolist()) for a, o in obs.items()), sorted(rew.items()), sorted(term.items()),
+                        env.comm_stats()))
+        return out
+
+    fused, parts = run(True), run(False)
+    assert fused == parts and len(fused) > 10

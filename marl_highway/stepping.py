@@ -1,0 +1,74 @@
+"""The env's step as one compiled call: actions checked, world stepped, every live agent
+scored (eq. (6)) and, in the common cases, beacons delivered and observations made.
+
+Handing arrays to compiled code costs time per argument, so the env's constants travel
+packed in one float array (rows ``P_*``) and the outcome comes back in two small arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from comms.table import deliver_in_range
+
+from .observations import _observe_table_paper, observe_truth_paper
+from .rewards import reward
+from .world.world import ACTION, COLLISION, IS_EGO, LANE, OFF_ROAD, A, V, V_MAX, X, step_world
+
+# Rows of the per-step outcome arrays of the live agents: floats, then ints.
+R, OUT_X, OUT_V = range(3)
+TERMINATED, COLLIDED, OUT_LANE = range(3)
+# The packed constants (P_NOW, the time after the step, is set before each call).
+(P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED, P_N_ACTIONS,
+ P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_MODE, P_NOW, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING) = range(17)
+N_PARAMS = 17
+# What the call does after scoring, when no agent is done (else the env takes over).
+MODE_SCORE, MODE_TRUTH, MODE_DIRECT = 0, 1, 2  # nothing more; observe the truth; deliver beacons, observe tables
+TABLE_FULL = -2  # a neighbour table row filled up: the env grows it and delivers again
+
+
+@njit(cache=True)
+def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, count, cursor, gone):
+    """One env step. ``fout`` (3, live) receives reward, x, v; ``iout`` (3, live)
+    terminated, collided and 1-based lane. Returns (egos still on the road, agents
+    terminated, agents collided, bad, links): ``bad`` is the live position of the first
+    action outside 0 .. n_actions - 1 (nothing was stepped) or -1; ``links`` the
+    beacons delivered (MODE_DIRECT), TABLE_FULL, or -1 when nothing was delivered here.
+    """
+    n_actions = p[P_N_ACTIONS]
+    for k in range(live.size):
+        if live_action[k] < 0 or live_action[k] >= n_actions:
+            return 0, 0, 0, k, -1
+    action = ints[ACTION]
+    for k in range(live.size):
+        action[live[k]] = live_action[k]
+    step_world(f, ints, sorted_, action, p[P_DT])
+    finish_m, terminate_on_collision = p[P_FINISH], p[P_TERMINATE_ON_COLLISION] != 0
+    egos_left = terminated = collided = 0
+    for k in range(live.size):
+        i = live[k]
+        hit = ints[COLLISION, i] != 0
+        ego = ints[IS_EGO, i] != 0
+        done = ego and (f[X, i] >= finish_m or (terminate_on_collision and hit))
+        fout[R, k] = reward(f[V, i], f[V_MAX, i], hit, p[P_COLLISION_REWARD], p[P_SPEED_WEIGHT], p[P_NORMALISED] != 0)
+        fout[OUT_X, k], fout[OUT_V, k] = f[X, i], f[V, i]
+        iout[TERMINATED, k], iout[COLLIDED, k], iout[OUT_LANE, k] = done, hit, ints[LANE, i] + 1
+        egos_left += ego and not done
+        terminated += done
+        collided += hit
+    links = -1
+    mode = p[P_MODE]
+    if terminated == 0 and mode != MODE_SCORE:
+        n_d, n_v, x_max, signed = int(p[P_N_D]), int(p[P_N_V]), p[P_X_MAX], p[P_SIGNED] != 0
+        if mode == MODE_TRUTH:
+            observe_truth_paper(sorted_, f, ints, live, n_d, n_v, x_max, signed, obs)
+        else:
+            on = (ints[LANE] != OFF_ROAD) & ~gone
+            links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P_RANGE],
+                                     p[P_NOW], p[P_MAX_AGE], gone, 0)
+            if links < 0:
+                return egos_left, terminated, collided, -1, TABLE_FULL
+            _observe_table_paper(sorted_, f, ints, live, data, count, p[P_NOW], p[P_SENSOR_RANGE],
+                                 p[P_DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs)
+    return egos_left, terminated, collided, -1, links
