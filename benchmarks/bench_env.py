@@ -36,13 +36,33 @@ def timed(fn, seconds: float) -> float:
     return calls / elapsed
 
 
-def parallel_steps_per_s(seconds: float, scenario: str = "paper-n5", comms: dict | None = None) -> float:
+def interleaved(fns: dict, seconds: float, chunk_s: float = 0.2) -> dict:
+    """Calls per second of each function, measured in alternating chunks, so that the
+    machine's drift hits all of them alike and their ratios hold."""
+    for fn in fns.values():
+        fn()
+    calls, spent = dict.fromkeys(fns, 0), dict.fromkeys(fns, 0.0)
+    while min(spent.values()) < seconds:
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            while (elapsed := time.perf_counter() - start) < chunk_s:
+                fn()
+                calls[name] += 1
+            spent[name] += elapsed
+    return {name: calls[name] / spent[name] for name in fns}
+
+
+def parallel_stepper(scenario: str = "paper-n5", comms: dict | None = None):
     env = marl_highway.parallel_env(scenario, **ENDLESS, **({"comms": comms} if comms else {}))
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [dict(zip(env.possible_agents, a)) for a in rng.integers(0, 6, (4096, 11)).tolist()]
     k = iter(range(10**12))
-    return timed(lambda: env.step(actions[next(k) % 4096]), seconds)
+    return lambda: env.step(actions[next(k) % 4096])
+
+
+def parallel_steps_per_s(seconds: float, scenario: str = "paper-n5", comms: dict | None = None) -> float:
+    return timed(parallel_stepper(scenario, comms), seconds)
 
 
 def aec_turns_per_s(seconds: float) -> float:
@@ -108,16 +128,17 @@ def main() -> None:
     args = parser.parse_args()
     s = args.seconds
     par, aec, hw = parallel_steps_per_s(s), aec_turns_per_s(s), highway_env_steps_per_s(s)
-    print(f"paper-n5 ParallelEnv.step           {par:>12,.0f} steps/s")
+    print(f"paper-n5 ParallelEnv.step (ideal)   {par:>12,.0f} steps/s")
     print(f"paper-n5 AEC env.step               {aec:>12,.0f} turns/s ({aec / 11:,.0f} cycles/s)")
     if hw is None:
         print("highway-env not installed (pip install -e '.[bench]'): no ratio")
     else:
         print(f"highway-fast-v0, 2 lanes, 10 veh    {hw:>12,.0f} steps/s")
         print(f"ratio ParallelEnv / highway-env     {par / hw:>12,.0f} x")
-    off = parallel_steps_per_s(s, comms={"model": "ground_truth"})
-    ideal = parallel_steps_per_s(s, comms={"model": "ideal"})
-    lossy = parallel_steps_per_s(s, "paper-n5-lossy")
+    rate = interleaved({"off": parallel_stepper(comms={"model": "ground_truth"}),
+                        "ideal": parallel_stepper(comms={"model": "ideal"}),
+                        "lossy": parallel_stepper("paper-n5-lossy")}, s)
+    off, ideal, lossy = rate["off"], rate["ideal"], rate["lossy"]
     print(f"paper-n5 comms off (ground truth)   {off:>12,.0f} steps/s")
     print(f"paper-n5 ideal channel              {ideal:>12,.0f} steps/s ({ideal / off:.0%} of comms off)")
     print(f"paper-n5-lossy (30 % loss, 100 ms)  {lossy:>12,.0f} steps/s ({lossy / off:.0%} of comms off)")

@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .links import links_in_range
 
 SENDER, X, V, LANE, A, T_SENT = range(6)
 
@@ -42,22 +41,22 @@ class NeighbourTable:
                              a_mps2, t_sent_s, start)
             if start == receiver.size:
                 return
-            grown = np.zeros((self.n, 2 * self.capacity, 6))
-            grown[:, :self.capacity] = self.data
-            self.data = grown
+            self.grow()
 
     def deliver_in_range(self, x_m, v_mps, lane, a_mps2, senders, on, range_m, now_s, max_age_s, gone) -> int:
         """The deterministic channel without latency, fused: see ``deliver_in_range`` below."""
-        start = 0
         while True:
             links = deliver_in_range(self.data, self.count, self._cursor, x_m, v_mps, lane, a_mps2, senders, on,
-                                     range_m, now_s, max_age_s, gone, start)
+                                     range_m, now_s, max_age_s, gone)
             if links >= 0:
                 return links
-            start = -1 - links
-            grown = np.zeros((self.n, 2 * self.capacity, 6))
-            grown[:, :self.capacity] = self.data
-            self.data = grown
+            self.grow()
+
+    def grow(self) -> None:
+        """Double every row's capacity (a receiver heard more senders than fit)."""
+        grown = np.zeros((self.n, 2 * self.capacity, 6))
+        grown[:, :self.capacity] = self.data
+        self.data = grown
 
     def expire(self, now_s: float, max_age_s: float, gone: np.ndarray) -> None:
         """Drop entries older than ``max_age_s`` and entries from senders marked ``gone``."""
@@ -69,7 +68,7 @@ class NeighbourTable:
                                  "t_sent": float(e[T_SENT])} for e in rows}
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # a call would cost more than the lookup
 def _slot(data, count, cursor, r, sender):
     """Row r's entry for ``sender``, appended (t_sent -inf) if new; -1 if the row is full.
 
@@ -114,27 +113,90 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
 
 
 @njit(cache=True)
-def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, start):
-    """The deterministic channel without latency, in one compiled call: every sender's
-    current state into the table of every receiver in range, then expiry. Returns the
-    number of links, or -1 - m if a row filled at link m (grow the table, call again
-    with ``start = m``: the links come out the same)."""
-    s, r, _ = links_in_range(x, senders, on, range_m)
-    stop = _deliver(data, count, cursor, r, s, s, x, v, lane, a, np.full(x.size, now), start)
-    if stop < r.size:
-        return -1 - stop
-    _expire(data, count, cursor, now, max_age, gone)
-    return r.size
+def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone):
+    """The deterministic channel without latency, in one compiled pass: every sender's
+    current state into the table of every receiver on the road within ``range_m``, and
+    each receiver's older entries expired. Returns the number of links, or -1 if a row
+    would not fit (nothing of that row was written): grow the table and call again.
+
+    Positions are sorted once; a receiver's senders are the window [x - range, x + range],
+    so the work is O(N log N + links) and no list of links is ever built. Every sender in
+    the window is heard now, so a row is rewritten as the window in road order followed
+    by the entries of senders out of range that have not expired yet: no lookups.
+    """
+    idx = np.flatnonzero(on)
+    order = idx[np.argsort(x[idx], kind="mergesort")]
+    n = order.size
+    rank = np.full(x.size, -1)  # each vehicle's place in the road order
+    for k in range(n):
+        rank[order[k]] = k
+    # What the senders send, in road order: the window loop then reads memory in sequence.
+    xs, vs, lanes, accs, on_air = x[order], v[order], lane[order], a[order], senders[order]
+    cap = data.shape[1]
+    kept = np.empty((cap, 6))
+    links = 0
+    lo = hi = 0
+    for k in range(n):
+        r = order[k]
+        while xs[k] - xs[lo] > range_m:
+            lo += 1
+        if hi < k:
+            hi = k
+        while hi + 1 < n and xs[hi + 1] - xs[k] <= range_m:
+            hi += 1
+        heard = 0
+        for j in range(lo, hi + 1):
+            heard += j != k and on_air[j]
+        n_kept = 0  # entries of senders not heard now that are still fresh enough
+        for e in range(count[r]):
+            sender = int(data[r, e, SENDER])
+            p = rank[sender]
+            if lo <= p <= hi and senders[sender] and p != k:
+                continue  # overwritten below
+            if now - data[r, e, T_SENT] <= max_age and not gone[sender]:
+                for c in range(6):
+                    kept[n_kept, c] = data[r, e, c]
+                n_kept += 1
+        if heard + n_kept > cap:
+            return -1
+        e = 0
+        for j in range(lo, hi + 1):
+            if j == k or not on_air[j]:
+                continue
+            data[r, e, SENDER] = order[j]
+            data[r, e, X] = xs[j]
+            data[r, e, V] = vs[j]
+            data[r, e, LANE] = lanes[j]
+            data[r, e, A] = accs[j]
+            data[r, e, T_SENT] = now
+            e += 1
+        for q in range(n_kept):
+            for c in range(6):
+                data[r, e, c] = kept[q, c]
+            e += 1
+        count[r] = e
+        cursor[r] = 0
+        links += heard
+    for r in range(count.size):  # receivers off the road: their rows age too
+        if not on[r]:
+            _expire_row(data, count, cursor, r, now, max_age, gone)
+    return links
 
 
 @njit(cache=True)
 def _expire(data, count, cursor, now, max_age, gone):
     for r in range(count.size):
-        keep = 0
-        for e in range(count[r]):
-            if now - data[r, e, T_SENT] <= max_age and not gone[int(data[r, e, SENDER])]:
-                if keep != e:
-                    data[r, keep] = data[r, e]
-                keep += 1
-        count[r] = keep
-        cursor[r] = 0
+        _expire_row(data, count, cursor, r, now, max_age, gone)
+
+
+@njit(cache=True, inline="always")
+def _expire_row(data, count, cursor, r, now, max_age, gone):
+    keep = 0
+    for e in range(count[r]):
+        if now - data[r, e, T_SENT] <= max_age and not gone[int(data[r, e, SENDER])]:
+            if keep != e:
+                for c in range(6):
+                    data[r, keep, c] = data[r, e, c]
+            keep += 1
+    count[r] = keep
+    cursor[r] = 0

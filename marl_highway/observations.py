@@ -86,20 +86,22 @@ def _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckon
             if abs(dx[r, s]) > sensor_range:
                 dx[r, s] = np.inf if s % 2 == 0 else -np.inf  # not sensed: empty until heard
         for e in range(count[i]):
-            rec = data[i, e]  # (sender, x, v, lane, a, t_sent): comms.table's record layout
-            j, ln = int(rec[0]), int(rec[3])
+            # (sender, x, v, lane, a, t_sent): comms.table's record layout, read element by
+            # element (a view of the record would cost more than the work on it).
+            j, ln = int(data[i, e, 0]), int(data[i, e, 3])
             if abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
                 continue  # sensed exactly, already in the slots
-            believed = rec[1] + (rec[2] * (now - rec[5]) if dead_reckoning else 0.0)
+            v_heard = data[i, e, 2]
+            believed = data[i, e, 1] + (v_heard * (now - data[i, e, 5]) if dead_reckoning else 0.0)
             d = believed - x[i]
             if d > 0 or (d == 0 and ln != lane[i]):
                 slot = 2 * ln
                 if d < dx[r, slot]:
-                    dx[r, slot], v[r, slot], inv[r, slot] = d, rec[2], inv_v_max[j]
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
             elif d < 0:
                 slot = 2 * ln + 1
                 if d > dx[r, slot]:
-                    dx[r, slot], v[r, slot], inv[r, slot] = d, rec[2], inv_v_max[j]
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
 
 
 @njit(cache=True)
@@ -120,7 +122,7 @@ def _observe_table_paper(sorted_, f, ints, observers, data, count, now, sensor_r
     _encode_paper(dx, vs, inv, f[V][observers], n_d, n_v, x_max, signed, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _round(x):
     """round() half away from zero, as the paper's Matlab does."""
     return math.copysign(math.floor(abs(x) + 0.5), x)

@@ -66,7 +66,7 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
         else:
             on = (ints[LANE] != OFF_ROAD) & ~gone
             links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P_RANGE],
-                                     p[P_NOW], p[P_MAX_AGE], gone, 0)
+                                     p[P_NOW], p[P_MAX_AGE], gone)
             if links < 0:
                 return egos_left, terminated, collided, -1, TABLE_FULL
             _observe_table_paper(sorted_, f, ints, live, data, count, p[P_NOW], p[P_SENSOR_RANGE],

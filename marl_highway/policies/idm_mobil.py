@@ -23,7 +23,7 @@ from .targets import TargetSpeeds
 ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def idm_accel_mps2(v, v0, gap_m, dv, a_max, b, headway_s, s0, delta):
     """IDM: a_max [1 - (v / v0)^delta - (s* / s)^2], s* = s0 + max(0, v T + v dv / (2 sqrt(a_max b))).
 
@@ -70,7 +70,7 @@ class IdmMobilPolicy:
         return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _follow(f, v0, i, j, idm):
     """IDM acceleration of vehicle ``i`` behind ``j`` (``j`` = -1: a free road)."""
     if j < 0:

@@ -45,7 +45,7 @@ class RandomSpeedPolicy:
         return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stop_point(x, v, a_mps2, dt, v_max, sign):
     """Where a vehicle stops if it takes ``sign`` (+1, 0, -1) now and then brakes fully."""
     v_next = speed_update(v, sign * a_mps2, dt, v_max)
