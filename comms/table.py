@@ -8,11 +8,13 @@ hears more senders than fit, so nothing is ever dropped for lack of room.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit
 
 
 SENDER, X, V, LANE, A, T_SENT = range(6)
+MAX_THREADS = numba.config.NUMBA_NUM_THREADS  # the most threads a parallel loop can run on
 
 
 class NeighbourTable:
@@ -45,9 +47,10 @@ class NeighbourTable:
 
     def deliver_in_range(self, x_m, v_mps, lane, a_mps2, senders, on, range_m, now_s, max_age_s, gone) -> int:
         """The deterministic channel without latency, fused: see ``deliver_in_range`` below."""
+        deliver = deliver_in_range_parallel if x_m.size >= PARALLEL_MIN_VEHICLES else deliver_in_range
         while True:
-            links = deliver_in_range(self.data, self.count, self._cursor, x_m, v_mps, lane, a_mps2, senders, on,
-                                     range_m, now_s, max_age_s, gone)
+            links = deliver(self.data, self.count, self._cursor, x_m, v_mps, lane, a_mps2, senders, on, range_m,
+                            now_s, max_age_s, gone)
             if links >= 0:
                 return links
             self.grow()
@@ -112,17 +115,17 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
     return receiver.size
 
 
-@njit(cache=True)
-def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone):
+def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone):
     """The deterministic channel without latency, in one compiled pass: every sender's
     current state into the table of every receiver on the road within ``range_m``, and
-    each receiver's older entries expired. Returns the number of links, or -1 if a row
+    each receiver's older entries expired. Returns the number of links, or -1 if some row
     would not fit (nothing of that row was written): grow the table and call again.
 
     Positions are sorted once; a receiver's senders are the window [x - range, x + range],
     so the work is O(N log N + links) and no list of links is ever built. Every sender in
     the window is heard now, so a row is rewritten as the window in road order followed
-    by the entries of senders out of range that have not expired yet: no lookups.
+    by the entries of senders out of range that have not expired yet: no lookups. Rows
+    are independent, so the loop over receivers runs in parallel where compiled so.
     """
     idx = np.flatnonzero(on)
     order = idx[np.argsort(x[idx], kind="mergesort")]
@@ -132,35 +135,41 @@ def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, n
         rank[order[k]] = k
     # What the senders send, in road order: the window loop then reads memory in sequence.
     xs, vs, lanes, accs, on_air = x[order], v[order], lane[order], a[order], senders[order]
-    cap = data.shape[1]
-    kept = np.empty((cap, 6))
-    links = 0
-    lo = hi = 0
+    lo, hi = np.empty(n, np.int64), np.empty(n, np.int64)
+    left = right = 0
     for k in range(n):
+        while xs[k] - xs[left] > range_m:
+            left += 1
+        if right < k:
+            right = k
+        while right + 1 < n and xs[right + 1] - xs[k] <= range_m:
+            right += 1
+        lo[k], hi[k] = left, right
+    cap = data.shape[1]
+    kept = np.empty((MAX_THREADS, cap, 6))  # per thread: the entries a row keeps
+    overflow = np.zeros(n, np.bool_)
+    links = 0
+    for k in numba.prange(n):
         r = order[k]
-        while xs[k] - xs[lo] > range_m:
-            lo += 1
-        if hi < k:
-            hi = k
-        while hi + 1 < n and xs[hi + 1] - xs[k] <= range_m:
-            hi += 1
         heard = 0
-        for j in range(lo, hi + 1):
+        for j in range(lo[k], hi[k] + 1):
             heard += j != k and on_air[j]
+        mine = kept[numba.get_thread_id()]
         n_kept = 0  # entries of senders not heard now that are still fresh enough
         for e in range(count[r]):
             sender = int(data[r, e, SENDER])
             p = rank[sender]
-            if lo <= p <= hi and senders[sender] and p != k:
+            if lo[k] <= p <= hi[k] and senders[sender] and p != k:
                 continue  # overwritten below
             if now - data[r, e, T_SENT] <= max_age and not gone[sender]:
                 for c in range(6):
-                    kept[n_kept, c] = data[r, e, c]
+                    mine[n_kept, c] = data[r, e, c]
                 n_kept += 1
         if heard + n_kept > cap:
-            return -1
+            overflow[k] = True
+            continue
         e = 0
-        for j in range(lo, hi + 1):
+        for j in range(lo[k], hi[k] + 1):
             if j == k or not on_air[j]:
                 continue
             data[r, e, SENDER] = order[j]
@@ -172,7 +181,7 @@ def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, n
             e += 1
         for q in range(n_kept):
             for c in range(6):
-                data[r, e, c] = kept[q, c]
+                data[r, e, c] = mine[q, c]
             e += 1
         count[r] = e
         cursor[r] = 0
@@ -180,7 +189,14 @@ def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, n
     for r in range(count.size):  # receivers off the road: their rows age too
         if not on[r]:
             _expire_row(data, count, cursor, r, now, max_age, gone)
-    return links
+    return -1 if overflow.any() else links
+
+
+# One body, compiled twice: threads pay off only for many receivers (starting them costs
+# microseconds, more than a whole small road takes).
+deliver_in_range = njit(cache=True)(_deliver_window)
+deliver_in_range_parallel = njit(cache=True, parallel=True)(_deliver_window)
+PARALLEL_MIN_VEHICLES = 2000
 
 
 @njit(cache=True)

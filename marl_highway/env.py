@@ -111,8 +111,11 @@ class HighwayEnv(ParallelEnv):
         self.network = self._make_network()
         # What the step's compiled call does besides scoring (paper observations only).
         paper = self.scenario.observation.kind == "paper"
+        # (Large roads deliver through the network's own multi-threaded call instead.)
+        direct = self.network is not None and self.network.every_step_direct and \
+            self.world.n < comms.table.PARALLEL_MIN_VEHICLES
         self._params[P_MODE] = MODE_SCORE if not paper else MODE_TRUTH if self.network is None else \
-            MODE_DIRECT if self.network.every_step_direct else MODE_SCORE
+            MODE_DIRECT if direct else MODE_SCORE
         self._communicate()
         obs = self._observe(self._live)
         w, live = self.world, self._live

@@ -138,3 +138,24 @@ def test_bad_network_parameters():
         Network(3, Channel(), 0.1, np.random.default_rng(0), beacon_hz=0)
     with pytest.raises(ValueError, match="latency_s = -1"):
         Network(3, Channel(), 0.1, np.random.default_rng(0), latency_s=-1)
+
+
+def test_parallel_and_serial_direct_delivery_write_the_same_tables():
+    from comms.table import deliver_in_range, deliver_in_range_parallel
+
+    rng = np.random.default_rng(5)
+    n = 3000
+    x, v, a = rng.uniform(0, 20_000, n), rng.uniform(0, 30, n), rng.normal(size=n)
+    lane, on = rng.integers(0, 4, n), rng.random(n) < 0.95
+    gone = ~on & (rng.random(n) < 0.5)
+    tables = []
+    for deliver in (deliver_in_range, deliver_in_range_parallel):
+        t = NeighbourTable(n, capacity=4)
+        for step in range(3):  # vehicles move: rows keep unexpired entries of senders now out of range
+            while deliver(t.data, t.count, t._cursor, x + 5.0 * v * step, v, lane, a, on, on, 300.0, 0.1 * step,
+                          0.15, gone) < 0:
+                t.grow()
+        tables.append(t)
+    s, p = tables
+    assert s.capacity == p.capacity and (s.count == p.count).all() and s.count.max() > 4
+    np.testing.assert_array_equal(s.data, p.data)
