@@ -14,7 +14,6 @@ from numba import njit
 
 
 SENDER, X, V, LANE, A, T_SENT = range(6)
-MAX_THREADS = numba.config.NUMBA_NUM_THREADS  # the most threads a parallel loop can run on
 
 
 class NeighbourTable:
@@ -119,7 +118,8 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
     """The deterministic channel without latency, in one compiled pass: every sender's
     current state into the table of every receiver on the road within ``range_m``, and
     each receiver's older entries expired. Returns the number of links, or -1 if some row
-    would not fit (nothing of that row was written): grow the table and call again.
+    would not fit (that row then holds only its unexpired entries of senders not heard
+    now, which the next call delivers): grow the table and call again.
 
     Positions are sorted once; a receiver's senders are the window [x - range, x + range],
     so the work is O(N log N + links) and no list of links is ever built. Every sender in
@@ -146,7 +146,6 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
             right += 1
         lo[k], hi[k] = left, right
     cap = data.shape[1]
-    kept = np.empty((MAX_THREADS, cap, 6))  # per thread: the entries a row keeps
     overflow = np.zeros(n, np.bool_)
     links = 0
     for k in numba.prange(n):
@@ -154,20 +153,26 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
         heard = 0
         for j in range(lo[k], hi[k] + 1):
             heard += j != k and on_air[j]
-        mine = kept[numba.get_thread_id()]
-        n_kept = 0  # entries of senders not heard now that are still fresh enough
+        # Entries of senders not heard now that are still fresh enough, compacted to the front...
+        n_kept = 0
         for e in range(count[r]):
             sender = int(data[r, e, SENDER])
             p = rank[sender]
             if lo[k] <= p <= hi[k] and senders[sender] and p != k:
                 continue  # overwritten below
             if now - data[r, e, T_SENT] <= max_age and not gone[sender]:
-                for c in range(6):
-                    mine[n_kept, c] = data[r, e, c]
+                if n_kept != e:
+                    for c in range(6):
+                        data[r, n_kept, c] = data[r, e, c]
                 n_kept += 1
         if heard + n_kept > cap:
+            count[r] = n_kept  # what is left is a valid row; the caller grows the table and calls again
             overflow[k] = True
             continue
+        # ...then moved behind the window's entries (from the back: the ranges may overlap).
+        for q in range(n_kept - 1, -1, -1):
+            for c in range(6):
+                data[r, heard + q, c] = data[r, q, c]
         e = 0
         for j in range(lo[k], hi[k] + 1):
             if j == k or not on_air[j]:
@@ -179,10 +184,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
             data[r, e, A] = accs[j]
             data[r, e, T_SENT] = now
             e += 1
-        for q in range(n_kept):
-            for c in range(6):
-                data[r, e, c] = mine[q, c]
-            e += 1
+        e += n_kept
         count[r] = e
         cursor[r] = 0
         links += heard
