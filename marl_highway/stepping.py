@@ -7,7 +7,6 @@ packed in one float array (rows ``P_*``) and the outcome comes back in two small
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from comms.table import deliver_in_range

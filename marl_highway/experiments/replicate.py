@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 import scenarios
 
-from .. import __version__, parallel_env
+from .. import __version__
 from ..learners import Epsilon
 from .io import write_csv, write_json
 from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, run
@@ -87,10 +87,9 @@ class Results:
 
 
 def warm_up() -> None:
-    """Load the compiled kernels once in the parent, so forked workers inherit them."""
-    env = parallel_env("paper-n5")
-    env.reset(seed=0)
-    env.step({a: 2 for a in env.agents})
+    """Load the compiled kernels once in the parent (a short training run touches them
+    all), so forked workers inherit them instead of each loading them again."""
+    run(RunSpec("warm-up", "sarsa", episodes=2))
 
 
 def run_all(specs: list[RunSpec], seeds: list[int], workers: int | None = None,

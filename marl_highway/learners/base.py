@@ -74,8 +74,10 @@ class TabularLearner(ABC):
 
     def _greedy(self, row: list[float]) -> int:
         best = max(row)
+        if row.count(best) == 1:  # the common case, without building the list of ties
+            return row.index(best)
         ties = [a for a, v in enumerate(row) if v == best]
-        return ties[0] if len(ties) == 1 else ties[int(self._uniform() * len(ties))]
+        return ties[int(self._uniform() * len(ties))]
 
     def q(self, obs: np.ndarray) -> np.ndarray:
         return np.array(self.values(obs.tobytes()))

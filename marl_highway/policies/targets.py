@@ -32,6 +32,8 @@ class TargetSpeeds:
         """Redraw some of ``vehicles``' targets for this step; the targets of all vehicles."""
         if self.rng is None:
             raise RuntimeError(f"{type(self).__name__}: act() called before reset()")
+        if self.p_change == 0.0:
+            return self.mps  # never redrawn: the draws would change nothing (the stream is this policy's own)
         n = vehicles.size
         redraw = self.rng.random(n) < self.p_change
         drawn = self.rng.uniform(self.speed_min_mps, self.speed_max_mps, n)
