@@ -64,6 +64,10 @@ class Bernoulli(Channel):
     def success(self, d_m):
         return np.full_like(d_m, 1.0 - self.loss, dtype=float)
 
+    def receive(self, d_m, link_keys, rng):
+        # The base class's draws and decisions, without building the probability array.
+        return (rng.random(d_m.size) < 1.0 - self.loss) & (d_m <= self.range_m)
+
 
 @dataclass(frozen=True)
 class LogDistance(Channel):

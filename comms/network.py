@@ -9,11 +9,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from .channel import Channel
 from .links import links_in_range
 from .metrics import Metrics
-from .table import NeighbourTable
+from .table import A as A_TABLE
+from .table import LANE as LANE_TABLE
+from .table import T_SENT as T_SENT_TABLE
+from .table import V as V_TABLE
+from .table import X as X_TABLE
+from .table import NeighbourTable, _expire, _slot
 
 EPS_S = 1e-9  # float slack when comparing times that are sums of steps
 
@@ -39,7 +45,9 @@ class Network:
             else np.zeros(n_vehicles)
         self.table = NeighbourTable(n_vehicles)
         self.metrics = Metrics(track=track_metrics)
-        self._flight = {k: np.zeros(0, dtype=d) for k, d in _MESSAGE.items()}
+        self._flight = np.zeros((64, N_FIELDS))  # messages in the air, in the order sent
+        self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
+        self._in_flight = 0
         self._gone = np.zeros(n_vehicles, dtype=bool)
         # The deterministic channel with no latency writes tables straight from the state.
         self._direct = type(channel) is Channel and latency_s == 0 and jitter_s == 0 and not track_metrics
@@ -50,6 +58,10 @@ class Network:
         """(sender, receiver, distance [m], latency [s]) of the messages delivered in the last step."""
         if self._last is None:
             return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+        if isinstance(self._last, np.ndarray):  # rows of messages that landed (latency on)
+            m = self._last
+            self._last = (m[:, SENDER].astype(np.int64), m[:, RECEIVER].astype(np.int64), m[:, DISTANCE].copy(),
+                          self._last_now - m[:, T_SENT])
         if len(self._last) == 3:  # direct step: recompute the links it wrote, only when asked
             x, senders, on = self._last
             on = on() & ~self._gone if callable(on) else on
@@ -78,6 +90,29 @@ class Network:
         self.metrics.delivered += links
         self._last = (x_m, None, on_road)
 
+    def _send(self, sender, receiver, distance_m, ok, jitter_s, x_m, v_mps, lane, a_mps2, now_s) -> None:
+        """Put the received messages in the air, hand every receiver what has arrived,
+        oldest first, then expire old entries."""
+        n = self._in_flight
+        if n + sender.size > self._flight.shape[0]:
+            size = max(n + sender.size, 2 * self._flight.shape[0])
+            grown, self._landed = np.zeros((size, N_FIELDS)), np.zeros((size, N_FIELDS))
+            grown[:n] = self._flight[:n]
+            self._flight = grown
+        t = self.table
+        while True:
+            left, arrived = _fly(self._flight, n, sender, receiver, distance_m, ok, self.latency_s, jitter_s,
+                                 x_m, v_mps, lane, a_mps2, now_s, now_s + EPS_S, self.max_age_s, self._gone, t.data,
+                                 t.count, t._cursor, self._landed)
+            if left >= 0:
+                break
+            # A row filled: the new messages are in the air already (``arrived`` of them
+            # now); grow the table and deliver again, adding nothing.
+            t.grow()
+            n, sender = arrived, sender[:0]
+        self._in_flight = left
+        self._last, self._last_now = self._landed[:arrived], now_s  # read by last_links only if asked
+
     def forget(self, vehicles: np.ndarray) -> None:
         """Vehicles that left the road: they fall silent and others drop what they heard of them."""
         self._gone[vehicles] = True
@@ -101,28 +136,68 @@ class Network:
             return
         s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
         ok = self.channel.receive(d, s * self.n + r, self.rng)
-        s_ok, r_ok, d_ok = s[ok], r[ok], d[ok]
         if self.latency_s == 0 and self.jitter_s == 0:
             # Nothing is ever in flight: tables read the senders' state directly.
+            s_ok, r_ok, d_ok = s[ok], r[ok], d[ok]
             self.table.deliver(r_ok, s_ok, s_ok, x_m, v_mps, lane, a_mps2, np.full(self.n, now_s))
             self._last = (s_ok, r_ok, d_ok, np.zeros(s_ok.size))
+            self.table.expire(now_s, self.max_age_s, self._gone)
         else:
-            delay = self.latency_s + (self.rng.uniform(0.0, self.jitter_s, s_ok.size) if self.jitter_s else 0.0)
-            sent = {"sender": s_ok, "receiver": r_ok, "x_m": x_m[s_ok], "v_mps": v_mps[s_ok], "lane": lane[s_ok],
-                    "a_mps2": a_mps2[s_ok], "t_sent_s": np.full(s_ok.size, now_s),
-                    "t_arrive_s": now_s + np.broadcast_to(delay, s_ok.shape), "distance_m": d_ok}
-            flight = {k: np.concatenate([self._flight[k], sent[k]]) for k in _MESSAGE}
-            due = flight["t_arrive_s"] <= now_s + EPS_S
-            arrived = {k: v[due] for k, v in flight.items()}
-            self._flight = {k: v[~due] for k, v in flight.items()}
-            self.table.deliver(arrived["receiver"], arrived["sender"], np.arange(arrived["sender"].size),
-                               arrived["x_m"], arrived["v_mps"], arrived["lane"], arrived["a_mps2"],
-                               arrived["t_sent_s"])
-            self._last = (arrived["sender"], arrived["receiver"], arrived["distance_m"],
-                          now_s - arrived["t_sent_s"])
-        self.table.expire(now_s, self.max_age_s, self._gone)
+            # One delay per message received: latency plus U(0, jitter), drawn in link order.
+            jitter = self.rng.uniform(0.0, self.jitter_s, np.count_nonzero(ok)) if self.jitter_s else _NO_JITTER
+            self._send(s, r, d, ok, jitter, x_m, v_mps, lane, a_mps2, now_s)
         self.metrics.record(d, ok, self.table, now_s, x_m, on)
 
 
-_MESSAGE = {"sender": np.int64, "receiver": np.int64, "x_m": np.float64, "v_mps": np.float64, "lane": np.int64,
-            "a_mps2": np.float64, "t_sent_s": np.float64, "t_arrive_s": np.float64, "distance_m": np.float64}
+# Fields of a message in the air (one row of the in-flight queue).
+SENDER, RECEIVER, X, V, LANE, A, T_SENT, T_ARRIVE, DISTANCE = range(9)
+N_FIELDS = 9
+_NO_JITTER = np.zeros(0)
+
+
+@njit(cache=True)
+def _fly(flight, n, sender, receiver, distance, ok, latency, jitter, x, v, lane, a, now, due_s, max_age, gone, data,
+         count, cursor, landed):
+    """Append the received links (``ok``) behind the ``n`` messages in the air (there is
+    room), arriving ``latency`` plus their ``jitter`` after ``now`` (one jitter per received
+    link, or none);
+    deliver those due by ``due_s`` in the order sent (into ``landed`` too), keep the rest
+    in order at the front of ``flight``, and expire old table entries. Returns (in the
+    air, arrived); or (-1, in the air) if a table row filled, with the new messages
+    appended and some perhaps delivered: grow the table and call again with no new
+    messages (a message never overwrites an equally new entry: none lands twice)."""
+    total = n
+    for m in range(sender.size):
+        if not ok[m]:
+            continue
+        i = sender[m]
+        flight[total, SENDER], flight[total, RECEIVER], flight[total, DISTANCE] = i, receiver[m], distance[m]
+        flight[total, X], flight[total, V], flight[total, LANE], flight[total, A] = x[i], v[i], lane[i], a[i]
+        flight[total, T_SENT] = now
+        flight[total, T_ARRIVE] = now + (latency + (jitter[total - n] if jitter.size else 0.0))
+        total += 1
+    for q in range(total):  # deliver first: the queue is only rearranged once all are in
+        if flight[q, T_ARRIVE] <= due_s:
+            r = int(flight[q, RECEIVER])
+            e = _slot(data, count, cursor, r, int(flight[q, SENDER]))
+            if e < 0:
+                return -1, total
+            if flight[q, T_SENT] > data[r, e, T_SENT_TABLE]:  # never overwrite newer information
+                data[r, e, X_TABLE] = flight[q, X]
+                data[r, e, V_TABLE] = flight[q, V]
+                data[r, e, LANE_TABLE] = flight[q, LANE]
+                data[r, e, A_TABLE] = flight[q, A]
+                data[r, e, T_SENT_TABLE] = flight[q, T_SENT]
+    arrived = left = 0
+    for q in range(total):
+        if flight[q, T_ARRIVE] <= due_s:
+            for c in range(N_FIELDS):
+                landed[arrived, c] = flight[q, c]
+            arrived += 1
+        else:
+            if left != q:
+                for c in range(N_FIELDS):
+                    flight[left, c] = flight[q, c]
+            left += 1
+    _expire(data, count, cursor, now, max_age, gone)
+    return left, arrived

@@ -159,3 +159,27 @@ def test_parallel_and_serial_direct_delivery_write_the_same_tables():
     s, p = tables
     assert s.capacity == p.capacity and (s.count == p.count).all() and s.count.max() > 4
     np.testing.assert_array_equal(s.data, p.data)
+
+
+def test_messages_in_the_air_survive_table_growth_unchanged():
+    """The in-flight queue delivers the same messages, in the same steps, whether tables
+    have room or must grow mid-delivery."""
+    rng = np.random.default_rng(2)
+    n = 120
+    x, v, a = rng.uniform(0, 3000, n), rng.uniform(10, 30, n), rng.normal(size=n)
+    lane, on = rng.integers(0, 3, n), np.ones(n, bool)
+    runs = []
+    for capacity in (1, 256):
+        net = Network(n, make_channel("bernoulli", loss=0.3, range_m=400.0), 0.1, np.random.default_rng(9),
+                      latency_s=0.25, jitter_s=0.2, max_age_s=1.0)
+        net.table = NeighbourTable(n, capacity=capacity)
+        steps = []
+        for k in range(12):
+            net.step(0.1 * k, x + v * 0.1 * k, v, lane, a, on)
+            s, r, d, lat = net.last_links
+            steps.append((s.tolist(), r.tolist(), d.tolist(), lat.tolist(), net.table.count.tolist()))
+        runs.append(steps)
+    small, big = runs
+    assert small == big
+    latencies = np.concatenate([np.array(step[3]) for step in big])
+    assert latencies.size > 1000 and latencies.min() >= 0.25 - 1e-9 and latencies.max() <= 0.45 + 0.1 + 1e-9
