@@ -7,6 +7,24 @@ from numba import njit
 
 
 @njit(cache=True)
+def windows(xs, range_m):
+    """For positions ``xs`` sorted ascending, the first and last index within ``range_m``
+    of each (itself included), by two pointers that only move forwards: O(N)."""
+    n = xs.size
+    lo, hi = np.empty(n, np.int64), np.empty(n, np.int64)
+    left = right = 0
+    for k in range(n):
+        while xs[k] - xs[left] > range_m:
+            left += 1
+        if right < k:
+            right = k
+        while right + 1 < n and xs[right + 1] - xs[k] <= range_m:
+            right += 1
+        lo[k], hi[k] = left, right
+    return lo, hi
+
+
+@njit(cache=True)
 def links_in_range(x_m, senders, receivers, range_m):
     """(sender, receiver, distance) of every ordered pair within ``range_m`` along the road.
 
@@ -18,32 +36,17 @@ def links_in_range(x_m, senders, receivers, range_m):
     idx = np.flatnonzero(receivers)
     order = idx[np.argsort(x_m[idx], kind="mergesort")]
     xs = x_m[order]
-    n = order.size
+    lo, hi = windows(xs, range_m)
     count = 0
-    lo = 0
-    for k in range(n):  # first pass: how many links
-        while xs[k] - xs[lo] > range_m:
-            lo += 1
-        hi = k
-        while hi + 1 < n and xs[hi + 1] - xs[k] <= range_m:
-            hi += 1
-        for j in range(lo, hi + 1):
-            if j != k and senders[order[j]]:
-                count += 1
+    for k in range(order.size):  # first pass: how many links
+        for j in range(lo[k], hi[k] + 1):
+            count += j != k and senders[order[j]]
     s_out = np.empty(count, dtype=np.int64)
     r_out = np.empty(count, dtype=np.int64)
     d_out = np.empty(count)
     c = 0
-    lo = 0
-    hi = 0
-    for k in range(n):
-        while xs[k] - xs[lo] > range_m:
-            lo += 1
-        if hi < k:
-            hi = k
-        while hi + 1 < n and xs[hi + 1] - xs[k] <= range_m:
-            hi += 1
-        for j in range(lo, hi + 1):
+    for k in range(order.size):
+        for j in range(lo[k], hi[k] + 1):
             if j != k and senders[order[j]]:
                 s_out[c] = order[j]
                 r_out[c] = order[k]

@@ -12,6 +12,8 @@ import numba
 import numpy as np
 from numba import njit
 
+from .links import windows
+
 
 SENDER, X, V, LANE, A, T_SENT = range(6)
 
@@ -135,16 +137,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
         rank[order[k]] = k
     # What the senders send, in road order: the window loop then reads memory in sequence.
     xs, vs, lanes, accs, on_air = x[order], v[order], lane[order], a[order], senders[order]
-    lo, hi = np.empty(n, np.int64), np.empty(n, np.int64)
-    left = right = 0
-    for k in range(n):
-        while xs[k] - xs[left] > range_m:
-            left += 1
-        if right < k:
-            right = k
-        while right + 1 < n and xs[right + 1] - xs[k] <= range_m:
-            right += 1
-        lo[k], hi[k] = left, right
+    lo, hi = windows(xs, range_m)
     cap = data.shape[1]
     overflow = np.zeros(n, np.bool_)
     links = 0
