@@ -16,6 +16,7 @@ for agent in ("ego_0", "ego_1", "ego_2"):
     rows = [r for r in trainer.rows if r[col["agent"]] == agent]
     early, late = rows[:20], rows[-20:]
     partners = {p for r in rows for p in r[col["collided_with"]].split(";") if p}
-    print(f"{agent} ({rows[0][col['algorithm']]}): collisions in episodes 1-20: {sum(r[col['collision']] for r in early)},"
-          f" 41-60: {sum(r[col['collision']] for r in late)}; collided with {', '.join(sorted(partners)) or 'nobody'}")
+    hits = [sum(r[col["collision"]] for r in part) for part in (early, late)]
+    print(f"{agent} ({rows[0][col['algorithm']]}): collisions in episodes 1-20: {hits[0]}, 41-60: {hits[1]}; "
+          f"collided with {', '.join(sorted(partners)) or 'nobody'}")
 print("rows, plots and checkpoints in three-egos/ (resume with train(..., out='three-egos', resume=True))")

@@ -8,7 +8,7 @@
 | Observations | `paper`: `MultiDiscrete` D_1..D_2L, V_1..V_2L (eq. (1), (4), (5)); `kinematic`: float32 Box |
 | Reward | eq. (6) for every agent: `collision_reward` on collision, else `-w (v - v_max)^2` |
 | Termination | an ego that reaches `road.finish_m`, or collides (`episode.on_collision = "terminate"`) |
-| Truncation | every agent after `episode.max_steps` steps, and every agent once all egos are done (in that last step a finisher is terminated and truncated) |
+| Truncation | every agent after `episode.max_steps` steps or once all egos are done (a finisher then both) |
 | Infos | `x` [m], `v` [m/s], `lane` (1-based), `collision`; with a collision, `collided_with` (agent names) |
 | Version | v0: initial release |
 

@@ -68,7 +68,8 @@ def random_rollout(env, seed, steps=150):
 @pytest.mark.parametrize("kind", ["paper", "kinematic"])
 def test_multi_step_determinism_and_observations_in_space(kind, far_finish):
     far_finish["episode"].update(on_collision="continue", max_steps=150)
-    make = lambda: marl_highway.parallel_env("paper-n10", observation={"kind": kind}, **far_finish)
+    def make():
+        return marl_highway.parallel_env("paper-n10", observation={"kind": kind}, **far_finish)
     a, b = random_rollout(make(), 3), random_rollout(make(), 3)
     assert len(a) == 150 and a == b
     assert random_rollout(make(), 4) != a

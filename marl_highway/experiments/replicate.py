@@ -128,7 +128,8 @@ def replicate(out_dir: Path, seeds: int = 10, episodes: int = 200, variants: dic
     wall = time.perf_counter() - t0
     meta = {
         "command": command, "package_version": __version__, "seeds": seed_list, "episodes": episodes,
-        "variants": variants, "wall_s": round(wall, 2), "workers": workers or min(os.cpu_count() or 1, len(specs) * seeds),
+        "variants": variants, "wall_s": round(wall, 2),
+        "workers": workers or min(os.cpu_count() or 1, len(specs) * seeds),
         "runs": [{"label": s.label, "algorithm": s.algorithm, "epsilon": s.epsilon.label, "alpha": s.alpha,
                   "discount": s.discount, "traffic": s.traffic, "planning_steps": s.planning_steps,
                   "scenario": scenarios.load(s.scenario, **s.overrides).to_dict()} for s in specs],

@@ -88,7 +88,8 @@ def _late(episodes: int) -> int:
     return max(1, min(50, episodes // 4))
 
 
-def per_seed(columns: list[str], rows: list[tuple], params: dict, algorithm: str, episodes: int) -> dict[str, np.ndarray]:
+def per_seed(columns: list[str], rows: list[tuple], params: dict, algorithm: str,
+             episodes: int) -> dict[str, np.ndarray]:
     """Each measure per seed for one level of one sweep and one algorithm."""
     col = {c: i for i, c in enumerate(columns)}
     pick = [r for r in rows if r[col["algorithm"]] == algorithm and
@@ -184,7 +185,8 @@ def report(summary, grids, study, meta) -> str:
             if spreads:
                 spreads.sort(reverse=True)
                 ranked = ", ".join(f"{g} ({s:.2f})" for s, g in spreads)
-                lines.append(f"  - spread of the late collision rate across each sweep's levels, largest first: {ranked}")
+                lines.append("  - spread of the late collision rate across each sweep's levels, largest first: "
+                             + ranked)
     for g, grid in grids.items():
         lines += ["", f"## {g}", "", f"Grid: `{grid}`", ""]
         header = "| scenario | algorithm | level | " + " | ".join(label for _, _, label in MEASURES) + " |"

@@ -38,7 +38,8 @@ class DynaQ(QLearning):
         arrays = super()._arrays()
         pairs = self._seen
         if pairs:
-            arrays["model_states"] = np.frombuffer(b"".join(k for k, _ in pairs), dtype=np.int64).reshape(len(pairs), -1)
+            arrays["model_states"] = np.frombuffer(b"".join(k for k, _ in pairs),
+                                                   dtype=np.int64).reshape(len(pairs), -1)
             arrays["model_next"] = np.frombuffer(b"".join(self.model[p][1] for p in pairs),
                                                  dtype=np.int64).reshape(len(pairs), -1)
             arrays["model_action"] = np.array([a for _, a in pairs])
