@@ -193,13 +193,19 @@ class Trainer:
                            for name, (ln, agents) in self.roster.tables.items()}}
 
     def save_checkpoint(self) -> Path:
-        """Every table as NPZ, then the manifest: a manifest only names tables already written."""
+        """Every table as NPZ under a name with the episode count, the rows, then the
+        manifest naming those files, then the older tables go: a run killed at any point
+        resumes from the last manifest, whose files are all still there."""
         folder = self.out / "checkpoints"
         folder.mkdir(parents=True, exist_ok=True)
+        files = {name: f"{name}-{self.done:06d}.npz" for name in self.roster.tables}
         for name, (learner, _) in self.roster.tables.items():
-            learner.save(folder / f"{name}.npz")
+            learner.save(folder / files[name])
         write_csv(self.out / "agents.csv", AGENT_COLUMNS, self.rows)
-        write_json(folder / MANIFEST, self._manifest())
+        write_json(folder / MANIFEST, {**self._manifest(), "files": files})
+        for old in folder.glob("*.npz"):
+            if old.name not in files.values():
+                old.unlink()
         return folder
 
     def resume(self) -> None:
@@ -217,10 +223,17 @@ class Trainer:
             if saved.get(key) != mine[key]:
                 raise ValueError(f"{path}: the checkpoint was made with other {what}: saved "
                                  f"{_short(saved.get(key))}, now {_short(mine[key])}")
-        for name, (learner, _) in self.roster.tables.items():
-            learner.load(path.parent / f"{name}.npz")
         self.done = int(saved["episodes_done"])
-        self.rows = [tuple(_typed(r)) for r in read_csv_rows(self.out / "agents.csv")][: self._rows_for(self.done)]
+        try:
+            for name, (learner, _) in self.roster.tables.items():
+                learner.load(path.parent / saved["files"][name])
+            rows = read_csv_rows(self.out / "agents.csv")
+        except (KeyError, FileNotFoundError) as err:
+            raise ValueError(f"{path}: the checkpoint is incomplete ({err} is missing)") from None
+        if len(rows) < self._rows_for(self.done):
+            raise ValueError(f"{self.out / 'agents.csv'}: holds {len(rows)} rows, the checkpoint needs "
+                             f"{self._rows_for(self.done)}")
+        self.rows = [tuple(_typed(r)) for r in rows][: self._rows_for(self.done)]
 
     def _rows_for(self, episodes: int) -> int:
         return episodes * len(self.roster.learners)

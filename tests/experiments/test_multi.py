@@ -82,12 +82,31 @@ def test_same_seed_same_rows_and_resume_is_the_uninterrupted_run(tmp_path):
     resumed = train("multi-ego-3", mapping, episodes=6, out=tmp_path / "b", resume=True, **kw)
     assert resumed.rows == straight.rows
     for name in straight.roster.tables:
-        a, b = (np.load(tmp_path / d / "checkpoints" / f"{name}.npz") for d in ("a", "b"))
+        a, b = (np.load(tmp_path / d / "checkpoints" / f"{name}-000006.npz") for d in ("a", "b"))
         assert sorted(a.files) == sorted(b.files)
         for k in a.files:
             np.testing.assert_array_equal(a[k], b[k])
     assert (tmp_path / "b" / "agents.csv").read_text() == (tmp_path / "a" / "agents.csv").read_text()
     assert (tmp_path / "a" / "learning_curves.png").stat().st_size > 10_000
+    assert sorted(p.name for p in (tmp_path / "a" / "checkpoints").iterdir()) == [
+        "ego_0-000006.npz", "ego_1-000006.npz", "state.json", "veh_2-000006.npz"]
+
+
+def test_a_run_killed_while_checkpointing_resumes_from_the_last_complete_checkpoint(tmp_path):
+    import shutil
+
+    mapping = {"ego_0": "sarsa", "ego_1": "qlearning"}
+    straight = train("multi-ego-3", mapping, episodes=4, seed=2, checkpoint_every=1)
+    train("multi-ego-3", mapping, episodes=2, seed=2, out=tmp_path, checkpoint_every=1)
+    shutil.copytree(tmp_path / "checkpoints", tmp_path / "at-2")
+    train("multi-ego-3", mapping, episodes=3, seed=2, out=tmp_path, checkpoint_every=1, resume=True)
+    # Killed after episode 3's tables and rows were written, before its manifest: the
+    # manifest of episode 2 and its tables are what a kill leaves (its tables go only after).
+    for f in (tmp_path / "at-2").iterdir():
+        shutil.copy(f, tmp_path / "checkpoints" / f.name)
+    assert (tmp_path / "checkpoints" / "ego_0-000003.npz").exists()
+    resumed = train("multi-ego-3", mapping, episodes=4, seed=2, out=tmp_path, checkpoint_every=1, resume=True)
+    assert resumed.rows == straight.rows
 
 
 def test_bad_input_is_refused_before_training(tmp_path):
