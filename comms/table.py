@@ -138,14 +138,15 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
     # What the senders send, in road order: the window loop then reads memory in sequence.
     xs, vs, lanes, accs, on_air = x[order], v[order], lane[order], a[order], senders[order]
     lo, hi = windows(xs, range_m)
+    on_air_before = np.zeros(n + 1, np.int64)  # senders among the first k in road order
+    for k in range(n):
+        on_air_before[k + 1] = on_air_before[k] + on_air[k]
     cap = data.shape[1]
     overflow = np.zeros(n, np.bool_)
     links = 0
     for k in numba.prange(n):
         r = order[k]
-        heard = 0
-        for j in range(lo[k], hi[k] + 1):
-            heard += j != k and on_air[j]
+        heard = on_air_before[hi[k] + 1] - on_air_before[lo[k]] - on_air[k]
         # Entries of senders not heard now that are still fresh enough, compacted to the front...
         n_kept = 0
         for e in range(count[r]):
