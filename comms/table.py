@@ -8,6 +8,8 @@ hears more senders than fit, so nothing is ever dropped for lack of room.
 
 from __future__ import annotations
 
+import types
+
 import numba
 import numpy as np
 from numba import njit
@@ -188,10 +190,18 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
     return -1 if overflow.any() else links
 
 
+def _renamed(fn, name: str):
+    """The same code as another function object: numba names its on-disk cache after the
+    function, and two compilations of one function would overwrite each other's."""
+    twin = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = name
+    return twin
+
+
 # One body, compiled twice: threads pay off only for many receivers (starting them costs
 # microseconds, more than a whole small road takes).
 deliver_in_range = njit(cache=True)(_deliver_window)
-deliver_in_range_parallel = njit(cache=True, parallel=True)(_deliver_window)
+deliver_in_range_parallel = njit(cache=True, parallel=True)(_renamed(_deliver_window, "_deliver_window_parallel"))
 PARALLEL_MIN_VEHICLES = 2000
 
 
