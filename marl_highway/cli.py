@@ -21,13 +21,17 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from . import parallel_env
-    from .runner import run_episode
+    from .runner import ScriptedDriver, run_episode
 
     overrides = parse_sets(args.set)
     overrides.setdefault("episode.max_steps", args.steps)
     env = parallel_env(args.scenario, **overrides)
     scripted_egos = {}  # every vehicle, egos included, drives by the scripted policy
-    env.reset(seed=args.seed)  # loads the compiled kernels outside the timed run
+    # Load the compiled kernels (env and traffic policy) outside the timed run.
+    env.reset(seed=args.seed)
+    warm = ScriptedDriver(env, set())
+    warm.reset()
+    env.step(warm.actions())
     t0 = time.perf_counter()
     summary = run_episode(env, scripted_egos, seed=args.seed)
     wall = time.perf_counter() - t0
