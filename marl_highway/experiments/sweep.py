@@ -162,9 +162,14 @@ def _local(todo: list[dict], record, workers: int | None) -> None:
             running: dict = {}
             broken = False
             while (queue or running) and not broken:
-                while queue and len(running) < 2 * workers:
-                    cell = queue.pop(0)
-                    running[pool.submit(_run_cell, cell["spec"])] = cell
+                while queue and len(running) < 2 * workers and not broken:
+                    try:
+                        running[pool.submit(_run_cell, queue[0]["spec"])] = queue[0]
+                        queue.pop(0)
+                    except BrokenProcessPool:  # a worker died before its future said so
+                        broken = True
+                if not running:
+                    break
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     cell = running.pop(fut)
