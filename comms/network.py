@@ -51,23 +51,21 @@ class Network:
         self._gone = np.zeros(n_vehicles, dtype=bool)
         # The deterministic channel with no latency writes tables straight from the state.
         self._direct = type(channel) is Channel and latency_s == 0 and jitter_s == 0 and not track_metrics
-        self._last: tuple | None = None  # the last step's links, or what recomputes them
+        self._last = None  # the last step's links, or a function that works them out
 
     @property
     def last_links(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(sender, receiver, distance [m], latency [s]) of the messages delivered in the last step."""
         if self._last is None:
             return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
-        if isinstance(self._last, np.ndarray):  # rows of messages that landed (latency on)
-            m = self._last
-            self._last = (m[:, SENDER].astype(np.int64), m[:, RECEIVER].astype(np.int64), m[:, DISTANCE].copy(),
-                          self._last_now - m[:, T_SENT])
-        if len(self._last) == 3:  # direct step: recompute the links it wrote, only when asked
-            x, senders, on = self._last
-            on = on() & ~self._gone if callable(on) else on
-            s, r, d = links_in_range(x, on if senders is None else senders, on, self.channel.range_m)
-            self._last = (s, r, d, np.zeros(s.size))
+        if callable(self._last):  # worked out only when asked, from what the step left
+            self._last = self._last()
         return self._last
+
+    def _links_heard(self, x_m, senders, on) -> tuple[np.ndarray, ...]:
+        """A direct step's links: everyone in range heard every sender, at once."""
+        s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
+        return s, r, d, np.zeros(s.size)
 
     @property
     def every_step_direct(self) -> bool:
@@ -88,7 +86,11 @@ class Network:
         if ``last_links`` is asked for before the next step."""
         self.metrics.sent += links
         self.metrics.delivered += links
-        self._last = (x_m, None, on_road)
+
+        def heard():
+            on = on_road() & ~self._gone
+            return self._links_heard(x_m, on, on)
+        self._last = heard
 
     def _send(self, sender, receiver, distance_m, ok, jitter_s, x_m, v_mps, lane, a_mps2, now_s) -> None:
         """Put the received messages in the air, hand every receiver what has arrived,
@@ -111,7 +113,9 @@ class Network:
             t.grow()
             n, sender = arrived, sender[:0]
         self._in_flight = left
-        self._last, self._last_now = self._landed[:arrived], now_s  # read by last_links only if asked
+        landed = self._landed[:arrived]
+        self._last = lambda: (landed[:, SENDER].astype(np.int64), landed[:, RECEIVER].astype(np.int64),
+                              landed[:, DISTANCE].copy(), now_s - landed[:, T_SENT])
 
     def forget(self, vehicles: np.ndarray) -> None:
         """Vehicles that left the road: they fall silent and others drop what they heard of them."""
@@ -130,7 +134,7 @@ class Network:
                                                 self.max_age_s, self._gone)
             # References, not copies: the state changes only in the caller's next step,
             # which calls this again first.
-            self._last = (x_m, senders, on)
+            self._last = lambda: self._links_heard(x_m, senders, on)
             self.metrics.sent += links
             self.metrics.delivered += links
             return

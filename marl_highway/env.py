@@ -109,13 +109,7 @@ class HighwayEnv(ParallelEnv):
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
-        # What the step's compiled call does besides scoring (paper observations only).
-        paper = self.scenario.observation.kind == "paper"
-        # (Large roads deliver through the network's own multi-threaded call instead.)
-        direct = self.network is not None and self.network.every_step_direct and \
-            self.world.n < comms.table.PARALLEL_MIN_VEHICLES
-        self._params[P_MODE] = MODE_SCORE if not paper else MODE_TRUTH if self.network is None else \
-            MODE_DIRECT if direct else MODE_SCORE
+        self._params[P_MODE] = self._step_mode()
         self._communicate()
         obs = self._observe(self._live)
         w, live = self.world, self._live
@@ -150,8 +144,7 @@ class HighwayEnv(ParallelEnv):
         rew, x, v = fout.tolist()
         term, hit, lane = iout.tolist()
         collided = [c != 0 for c in hit] if n_hit else [False] * n
-        infos = {a: {"x": x_, "v": v_, "lane": ln, "collision": c}
-                 for a, x_, v_, ln, c in zip(agents, x, v, lane, collided)}
+        infos = self._infos(agents, x, v, lane, collided)
         if n_hit:
             self._name_partners(infos, live[iout[COLLIDED] != 0])
         over = self.steps >= sc.episode.max_steps or egos_left == 0
@@ -233,6 +226,17 @@ class HighwayEnv(ParallelEnv):
                              latency_s=c.latency_s, jitter_s=c.jitter_s, beacon_hz=c.beacon_hz,
                              max_age_s=c.max_age_s, track_metrics=c.metrics)
 
+    def _step_mode(self) -> int:
+        """What the step's compiled call does besides scoring: paper observations of the
+        truth, or of tables it fills itself from a direct channel. Large roads deliver
+        through the network's own multi-threaded call instead."""
+        if self.scenario.observation.kind != "paper":
+            return MODE_SCORE
+        if self.network is None:
+            return MODE_TRUTH
+        small = self.world.n < comms.table.PARALLEL_MIN_VEHICLES
+        return MODE_DIRECT if self.network.every_step_direct and small else MODE_SCORE
+
     def _on_road(self) -> np.ndarray:
         return self.world.lane != OFF_ROAD
 
@@ -269,7 +273,7 @@ class HighwayEnv(ParallelEnv):
     @staticmethod
     def _infos(agents: list[str], x_m: list, v_mps: list, lane: list, collided: list) -> dict[str, dict]:
         """Per-agent x [m], v [m/s], lane (1-based) and collision, fresh dicts every call."""
-        return {a: {"x": x, "v": v, "lane": int(ln), "collision": c}
+        return {a: {"x": x, "v": v, "lane": ln, "collision": c}
                 for a, x, v, ln, c in zip(agents, x_m, v_mps, lane, collided)}
 
     def _place(self, initial_state: dict[str, dict[str, float]]) -> None:

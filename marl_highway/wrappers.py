@@ -65,12 +65,11 @@ class scripted_others(ParallelEnv):  # noqa: N801 (PettingZoo's wrapper naming)
     def step(self, actions):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended: call reset() first")
-        if self.env.agents:
-            mine = set(self.possible_agents)
-            for a in actions:
-                if a not in mine:
-                    what = "which is scripted here" if a in self.env.agent_index else "an unknown agent"
-                    raise ValueError(f"action given for {a!r}, {what}; learners: {self.agents}")
+        mine = set(self.possible_agents)
+        for a in actions:
+            if a not in mine:
+                what = "which is scripted here" if a in self.env.agent_index else "an unknown agent"
+                raise ValueError(f"action given for {a!r}, {what}; learners: {self.agents}")
         acts = self.driver.actions()
         acts.update(actions)
         out = self.env.step(acts)

@@ -22,29 +22,14 @@ from gymnasium import spaces
 
 from .. import __version__, parallel_env
 from ..env import HighwayEnv
-from ..learners import LEARNERS, PAPER_EPSILON, Epsilon, TabularLearner, make
+from ..learners import LEARNERS, TabularLearner, make
 from ..runner import ScriptedDriver
 from .io import read_csv_rows, write_csv, write_json
+from .train import LearnerSettings, seed_streams
 
 AGENT_COLUMNS = ("seed", "episode", "agent", "learner", "algorithm", "collision", "collided_with", "reached",
                  "distance_m", "travel_time_s", "steps", "return", "epsilon", "mean_speed_mps")
 MANIFEST = "state.json"
-
-
-@dataclass(frozen=True)
-class LearnerSettings:
-    """Hyper-parameters of the learners built from algorithm names (the paper's by default)."""
-
-    alpha: float = 0.9
-    discount: float = 0.2
-    epsilon: Epsilon = PAPER_EPSILON
-    planning_steps: int = 5
-
-    def kwargs(self, algorithm: str) -> dict[str, Any]:
-        kw: dict[str, Any] = {"alpha": self.alpha, "discount": self.discount, "epsilon": self.epsilon}
-        if algorithm == "dyna_q":
-            kw["planning_steps"] = self.planning_steps
-        return kw
 
 
 @dataclass
@@ -54,9 +39,7 @@ class Roster:
     learners: dict[str, TabularLearner] = field(default_factory=dict)   # agent -> learner
     policies: dict[str, Callable] = field(default_factory=dict)         # agent -> obs -> action
     tables: dict[str, tuple[TabularLearner, list[str]]] = field(default_factory=dict)
-
-    def table_of(self, agent: str) -> str:
-        return next(name for name, (_, agents) in self.tables.items() if agent in agents)
+    table_of: dict[str, str] = field(default_factory=dict)              # agent -> table name
 
 
 def parse_learners(pairs: list[str] | None, everyone: str | None, possible_agents: list[str]) -> dict[str, str]:
@@ -120,11 +103,14 @@ def build_roster(env: HighwayEnv, mapping: Mapping[str, str | TabularLearner | C
                                  f"agents have {env.n_actions}")
         learner.state_size = int(space.shape[0])
         roster.learners[agent] = learner
+    users: dict[int, list[str]] = {}  # one list of agents per learner instance
     for agent, learner in roster.learners.items():
-        users = [a for a, other in roster.learners.items() if other is learner]
-        name = agent if len(users) == 1 else f"shared-{learner.name}-{users[0]}"
-        if users[0] == agent:
-            roster.tables[name] = (learner, users)
+        users.setdefault(id(learner), []).append(agent)
+    for agents in users.values():
+        learner = roster.learners[agents[0]]
+        name = agents[0] if len(agents) == 1 else f"shared-{learner.name}-{agents[0]}"
+        roster.tables[name] = (learner, agents)
+        roster.table_of.update(dict.fromkeys(agents, name))
     return roster
 
 
@@ -179,7 +165,7 @@ class Trainer:
                  for a, w in mapping.items()}
         self.run = replace(run, learners=names)
         self.driver = ScriptedDriver(self.env, set(mapping))
-        self.traffic_seed = int(np.random.SeedSequence(run.seed).spawn(2)[1].generate_state(1)[0])
+        _, self.traffic_seed = seed_streams(run.seed)
         self.rows: list[tuple] = []
         self.done = 0  # episodes finished
 
@@ -297,7 +283,7 @@ class Trainer:
         rows = []
         for a in learners:
             ret, speed, steps, hit, partners, me = stats[a]
-            rows.append((self.run.seed, k + 1, a, roster.table_of(a), learners[a].name, int(hit),
+            rows.append((self.run.seed, k + 1, a, roster.table_of[a], learners[a].name, int(hit),
                          ";".join(sorted(partners)), int(me["x"] >= finish), me["x"] - x0[a], steps * dt, steps,
                          ret, eps[a], speed / steps))
         return rows
@@ -305,7 +291,7 @@ class Trainer:
     def write_outputs(self, wall_s: float) -> None:
         from ..plots.agents import learning_curves
 
-        write_csv(self.out / "agents.csv", AGENT_COLUMNS, self.rows)
+        # agents.csv is up to date: the last episode wrote a checkpoint.
         meta = {**self._manifest(), "wall_s": round(wall_s, 2), "files": ["agents.csv", "learning_curves.png",
                                                                           "checkpoints/"]}
         write_json(self.out / "run.json", meta)

@@ -45,10 +45,29 @@ class RunSpec:
             raise ValueError(f"episodes = {self.episodes!r}: must be at least 1")
 
     def learner_kwargs(self) -> dict[str, Any]:
+        return LearnerSettings(self.alpha, self.discount, self.epsilon, self.planning_steps).kwargs(self.algorithm)
+
+
+@dataclass(frozen=True)
+class LearnerSettings:
+    """Hyper-parameters of learners built from algorithm names (the paper's by default)."""
+
+    alpha: float = 0.9
+    discount: float = 0.2
+    epsilon: Epsilon = PAPER_EPSILON
+    planning_steps: int = 5
+
+    def kwargs(self, algorithm: str) -> dict[str, Any]:
         kw: dict[str, Any] = {"alpha": self.alpha, "discount": self.discount, "epsilon": self.epsilon}
-        if self.algorithm == "dyna_q":
+        if algorithm == "dyna_q":
             kw["planning_steps"] = self.planning_steps
         return kw
+
+
+def seed_streams(seed: int) -> tuple[np.random.SeedSequence, int]:
+    """Independent streams from one seed: the learner's exploration, and the traffic's reset seed."""
+    learner_seed, traffic_seed = np.random.SeedSequence(seed).spawn(2)
+    return learner_seed, int(traffic_seed.generate_state(1)[0])
 
 
 EPISODE_COLUMNS = ("label", "algorithm", "scenario", "n", "epsilon_schedule", "seed", "episode", "collision",
@@ -76,11 +95,9 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
     """
     env = parallel_env(spec.scenario, **spec.overrides)
     sc = env.scenario
-    # Independent streams for the learner's exploration and the traffic, both from the seed.
-    learner_seed, traffic_seed = np.random.SeedSequence(spec.seed).spawn(2)
+    learner_seed, traffic_seed = seed_streams(spec.seed)
     learner = make(spec.algorithm, env.n_actions, seed=learner_seed, **spec.learner_kwargs())
     driver = ScriptedDriver(env, {EGO})
-    traffic_seed = int(traffic_seed.generate_state(1)[0])
     ego = env.agent_index[EGO]
     episodes, traces = [], []
     traced = set(spec.trace_episodes)
