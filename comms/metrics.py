@@ -20,11 +20,12 @@ class Metrics:
     def __init__(self, track: bool = False):
         self.track = track
         self.sent = self.delivered = 0
-        bins = int(MAX_DISTANCE_M / DISTANCE_BIN_M)
+        # Histograms only when tracked: an env allocates a Metrics every episode.
+        bins = int(MAX_DISTANCE_M / DISTANCE_BIN_M) if track else 0
         self.attempts_by_distance = np.zeros(bins, dtype=np.int64)
         self.deliveries_by_distance = np.zeros(bins, dtype=np.int64)
-        self.age_hist = np.zeros(int(MAX_AGE_S / AGE_BIN_S) + 1, dtype=np.int64)
-        self.error_hist = np.zeros(int(MAX_ERROR_M / ERROR_BIN_M) + 1, dtype=np.int64)
+        self.age_hist = np.zeros(int(MAX_AGE_S / AGE_BIN_S) + 1 if track else 0, dtype=np.int64)
+        self.error_hist = np.zeros(int(MAX_ERROR_M / ERROR_BIN_M) + 1 if track else 0, dtype=np.int64)
         self.age_sum_s = self.error_sum_m = 0.0
         self.entries = 0
 

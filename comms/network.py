@@ -7,6 +7,7 @@ tables and counters out. All randomness comes from the one Generator passed in.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -29,19 +30,22 @@ class Network:
     step, so ``beacon_hz = inf`` means every step); each is received by each vehicle in
     range with the channel's probability, after ``latency_s`` plus U(0, ``jitter_s``).
     Table entries older than ``max_age_s`` expire; a message never overwrites a newer
-    entry."""
+    entry. ``rng`` is a Generator, or a function that makes one, called on the first draw
+    (a deterministic channel without jitter or beacon phases never draws)."""
 
-    def __init__(self, n_vehicles: int, channel, dt_s: float, rng: np.random.Generator, *,
+    def __init__(self, n_vehicles: int, channel, dt_s: float,
+                 rng: np.random.Generator | Callable[[], np.random.Generator], *,
                  latency_s: float = 0.0, jitter_s: float = 0.0, beacon_hz: float = math.inf,
                  max_age_s: float = math.inf, track_metrics: bool = False):
         if latency_s < 0 or jitter_s < 0:
             raise ValueError(f"latency_s = {latency_s!r}, jitter_s = {jitter_s!r}: must be >= 0")
         if not beacon_hz > 0:
             raise ValueError(f"beacon_hz = {beacon_hz!r}: must be > 0")
-        self.n, self.channel, self.dt_s, self.rng = n_vehicles, channel, dt_s, rng
+        self.n, self.channel, self.dt_s = n_vehicles, channel, dt_s
+        self._make_rng, self._rng = rng, rng if isinstance(rng, np.random.Generator) else None
         self.latency_s, self.jitter_s, self.max_age_s = latency_s, jitter_s, max_age_s
         self.period_s = max(1.0 / beacon_hz, dt_s)
-        self.next_send_s = rng.uniform(0.0, self.period_s, n_vehicles) if self.period_s > dt_s \
+        self.next_send_s = self.rng.uniform(0.0, self.period_s, n_vehicles) if self.period_s > dt_s \
             else np.zeros(n_vehicles)
         self.table = NeighbourTable(n_vehicles)
         self.metrics = Metrics(track=track_metrics)
@@ -52,6 +56,12 @@ class Network:
         # The deterministic channel with no latency writes tables straight from the state.
         self._direct = type(channel) is Channel and latency_s == 0 and jitter_s == 0 and not track_metrics
         self._last = None  # the last step's links, or a function that works them out
+
+    @property
+    def rng(self) -> np.random.Generator:
+        if self._rng is None:
+            self._rng = self._make_rng()
+        return self._rng
 
     @property
     def last_links(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

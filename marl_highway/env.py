@@ -21,6 +21,7 @@ directly. Collisions and rewards always use the truth.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,8 @@ from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
 
+
+STREAMS = 0x5354  # the spawn-key branch of the per-episode streams ("ST")
 
 
 class HighwayEnv(ParallelEnv):
@@ -81,6 +84,8 @@ class HighwayEnv(ParallelEnv):
         self.network: comms.Network | None = None
         self.agents: list[str] = []
         self.np_random, _ = seeding.np_random(None)
+        self._episodes_seeded = 0  # episodes since np_random was last seeded
+        self._network_stream = self.traffic_stream = None
         self.steps = 0
         self._live = np.zeros(0, dtype=np.int64)
         self._viewer = None
@@ -101,7 +106,15 @@ class HighwayEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None or self.world is None:
             self.np_random, _ = seeding.np_random(seed)
+            self._episodes_seeded = 0
         self.world = World.from_scenario(self.scenario, self.np_random)
+        # Two independent streams per episode, whether or not there is a network, so that
+        # traffic meets the same draws under every channel: the network's, and the
+        # scripted traffic's (``traffic_stream``, for ``policy.reset``). Each is a
+        # function that makes its Generator, called only if something draws.
+        seq, k = self.np_random.bit_generator.seed_seq, 2 * self._episodes_seeded
+        self._network_stream, self.traffic_stream = partial(_stream, seq, k), partial(_stream, seq, k + 1)
+        self._episodes_seeded += 1
         if options and "initial_state" in options:
             self._place(options["initial_state"])
         self.agents = self.possible_agents[:]
@@ -222,7 +235,7 @@ class HighwayEnv(ParallelEnv):
             sensitivity_dbm=c.sensitivity_dbm, shadowing_db=c.shadowing_db, path_loss_exponent=c.path_loss_exponent,
             reference_loss_db=c.reference_loss_db, frequency_ghz=c.frequency_ghz, nakagami_m_near=c.nakagami_m_near,
             nakagami_m_far=c.nakagami_m_far, nakagami_breakpoint_m=c.nakagami_breakpoint_m)
-        return comms.Network(self.world.n, channel, self.scenario.dt_s, self.np_random.spawn(1)[0],
+        return comms.Network(self.world.n, channel, self.scenario.dt_s, self._network_stream,
                              latency_s=c.latency_s, jitter_s=c.jitter_s, beacon_hz=c.beacon_hz,
                              max_age_s=c.max_age_s, track_metrics=c.metrics)
 
@@ -335,6 +348,12 @@ class HighwayEnv(ParallelEnv):
         """Global state: x, v and 1-based lane (0 off the road) of every vehicle."""
         w = self.world
         return np.stack([w.x_m, w.v_mps, np.where(w.lane == OFF_ROAD, 0, w.lane + 1)]).astype(np.float32).T
+
+
+def _stream(seq: np.random.SeedSequence, k: int) -> np.random.Generator:
+    """Stream k of an env's seed: a spawn-key branch of its own, apart from np_random.spawn's."""
+    return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=seq.spawn_key + (STREAMS, k),
+                                                        pool_size=seq.pool_size))
 
 
 def _copy_space(space: spaces.Space) -> spaces.Space:

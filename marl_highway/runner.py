@@ -24,8 +24,8 @@ class ScriptedDriver:
         self.index = np.array([env.agent_index[a] for a in self.agents], dtype=np.int64)
 
     def reset(self) -> None:
-        """Call after ``env.reset``: the policy's draws come from a child of the env's seed."""
-        self.policy.reset(self.env.world, self.index, self.env.np_random.spawn(1)[0])
+        """Call after ``env.reset``: the policy draws from the episode's ``env.traffic_stream``."""
+        self.policy.reset(self.env.world, self.index, self.env.traffic_stream)
 
     def actions(self) -> dict[str, int]:
         """Actions of the scripted agents still live (another ego may have finished)."""

@@ -40,6 +40,26 @@ def test_pettingzoo_api_with_comms_on(scenario):
     parallel_api_test(marl_highway.parallel_env(scenario), num_cycles=200)
 
 
+def test_traffic_meets_the_same_draws_under_every_channel():
+    """Scripted traffic redraws its target speeds from a stream of its own, so with the
+    same actions of the learner the road evolves alike whatever the channel draws."""
+    from marl_highway.runner import ScriptedDriver
+
+    def positions(comms):
+        env = marl_highway.parallel_env("paper-n5", comms=comms, traffic={"speed_change_hz": 0.5}, **ENDLESS)
+        env.reset(seed=3)
+        driver, rng, out = ScriptedDriver(env, {"ego_0"}), np.random.default_rng(0), []
+        driver.reset()
+        while env.agents:
+            env.step({**driver.actions(), "ego_0": int(rng.integers(6))})
+            out.append(env.world.x_m.copy())
+        return np.array(out)
+
+    truth = positions({"model": "ground_truth"})
+    for comms in ({"model": "ideal"}, {"model": "bernoulli", "loss": 0.5, "latency_s": 0.3, "jitter_s": 0.2}):
+        assert np.array_equal(positions(comms), truth)
+
+
 def test_lossy_channel_changes_what_agents_see():
     assert not np.array_equal(rollout({"model": "ground_truth"}), rollout({"model": "bernoulli", "loss": 0.5}))
 

@@ -6,11 +6,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from .. import parallel_env
 from ..learners import PAPER_EPSILON, Epsilon, make
 from ..runner import ScriptedDriver
 from ..world.kinematics import displacement_m, speed_update
+from ..world.world import LEADER, LENGTH, V, X
 
 EGO = "ego_0"
 
@@ -77,14 +79,18 @@ EPISODE_COLUMNS = ("label", "algorithm", "scenario", "n", "epsilon_schedule", "s
 TTC_THRESHOLD_S = 3.0
 
 
-def time_to_collision_s(world, i: int) -> float:
-    """Gap to the vehicle ahead in the lane over the closing speed; inf when not closing."""
-    j = world.leader[i]
+@njit(cache=True)
+def time_to_collision_s(f, ints, i: int) -> float:
+    """Gap to the vehicle ahead in the lane over the closing speed; inf when not closing
+    (``f``, ``ints``: a world's packed rows)."""
+    j = ints[LEADER, i]
     if j < 0:
-        return float("inf")
-    closing = world.v_mps[i] - world.v_mps[j]
-    gap = world.x_m[j] - world.length_m[j] - world.x_m[i]
-    return float(max(gap, 0.0) / closing) if closing > 0 else float("inf")
+        return np.inf
+    closing = f[V, i] - f[V, j]
+    gap = f[X, j] - f[LENGTH, j] - f[X, i]
+    return max(gap, 0.0) / closing if closing > 0 else np.inf
+
+
 TRACE_COLUMNS = ("label", "algorithm", "n", "seed", "episode", "step", "t_s", "x_m", "v_mps", "a_mps2", "lane")
 
 
@@ -111,13 +117,14 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
         action = learner.act(state)
         total, speed_sum, steps, collided, done, stalled = 0.0, 0.0, 0, False, False, False
         min_ttc, below = float("inf"), 0
-        x_start = env.world.x_m[ego]
+        world = env.world
+        x_start = world.x_m[ego]
         while env.agents:
             actions = driver.actions()
             actions[EGO] = action
             obs, rew, term, trunc, info = env.step(actions)
             steps += 1
-            ttc = time_to_collision_s(env.world, ego)
+            ttc = time_to_collision_s(world.f, world.i, ego)
             min_ttc, below = min(min_ttc, ttc), below + (ttc < TTC_THRESHOLD_S)
             nxt, reward, done = obs[EGO], rew[EGO], term[EGO]
             nxt_action = None if done else learner.act(nxt)
@@ -128,7 +135,7 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
             collided |= me["collision"]
             if episode in traced:
                 traces.append((spec.label, spec.algorithm, n, spec.seed, episode + 1, steps, steps * sc.dt_s,
-                               me["x"], me["v"], float(env.world.a_mps2[ego]), me["lane"]))
+                               me["x"], me["v"], float(world.a_mps2[ego]), me["lane"]))
             if done or trunc[EGO]:
                 stalled = trunc[EGO] and not done
                 break

@@ -1,6 +1,7 @@
 """Scripted drivers for the vehicles that do not learn.
 
-A policy has ``reset(world, vehicles, rng)`` and ``act(world, vehicles) -> actions``
+A policy has ``reset(world, vehicles, rng)`` (a Generator, or a function that makes one,
+called when it first draws) and ``act(world, vehicles) -> actions``
 (Table I, one per vehicle, in one call for all of them).
 """
 

@@ -18,7 +18,7 @@ from scenarios import Scenario
 
 from ..world import LANE_STRIDE_M, OFF_ROAD, World
 from ..world.world import ACCEL, LANE, LEADER, LENGTH, ORDER, S_LANE, S_U, V, X
-from .targets import TargetSpeeds
+from .targets import RngSource, TargetSpeeds
 
 ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
 
@@ -56,7 +56,7 @@ class IdmMobilPolicy:
         self.n_lanes = scenario.road.lanes
         self.targets = TargetSpeeds(scenario)
 
-    def reset(self, world: World, vehicles: np.ndarray, rng: np.random.Generator) -> None:
+    def reset(self, world: World, vehicles: np.ndarray, rng: RngSource) -> None:
         self.targets.reset(world, rng)
         others = np.ones(world.n, dtype=bool)
         others[vehicles] = False

@@ -10,7 +10,7 @@ from scenarios import Scenario
 from ..world import World
 from ..world.kinematics import displacement_m, speed_update, stopping_distance_m
 from ..world.world import ACCEL, LANE, LEADER, LENGTH, V_MAX, V, X
-from .targets import TargetSpeeds
+from .targets import RngSource, TargetSpeeds
 
 # Table I offsets within a lane's three actions.
 ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
@@ -33,7 +33,7 @@ class RandomSpeedPolicy:
         self.min_gap_m = scenario.traffic.min_gap_m
         self.targets = TargetSpeeds(scenario)
 
-    def reset(self, world: World, vehicles: np.ndarray, rng: np.random.Generator) -> None:
+    def reset(self, world: World, vehicles: np.ndarray, rng: RngSource) -> None:
         """Start an episode: targets are the vehicles' initial speeds."""
         self.targets.reset(world, rng)
 

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from scenarios import Scenario
 
 from .kinematics import stopping_distance_m
 
 
-def safe_gap_m(v_follow_mps: np.ndarray, v_lead_mps: np.ndarray, brake_mps2: float, dt_s: float,
-               lead_length_m: float, min_gap_m: float) -> np.ndarray:
+@njit(cache=True)
+def safe_gap_m(v_follow_mps: float, v_lead_mps: float, brake_mps2: float, dt_s: float, lead_length_m: float,
+               min_gap_m: float) -> float:
     """Front-to-front distance at which a follower can always stop behind its leader.
 
     Both brake fully from now on: the follower's stopping point must stay ``min_gap_m``
@@ -18,7 +20,7 @@ def safe_gap_m(v_follow_mps: np.ndarray, v_lead_mps: np.ndarray, brake_mps2: flo
     """
     stop_f = stopping_distance_m(v_follow_mps, brake_mps2, dt_s)
     stop_l = stopping_distance_m(v_lead_mps, brake_mps2, dt_s)
-    return lead_length_m + min_gap_m + np.maximum(0.0, stop_f - stop_l)
+    return lead_length_m + min_gap_m + max(0.0, stop_f - stop_l)
 
 
 def place_traffic(scenario: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
@@ -31,11 +33,25 @@ def place_traffic(scenario: Scenario, rng: np.random.Generator) -> tuple[np.ndar
     t, lanes = scenario.traffic, scenario.road.lanes
     v = rng.uniform(t.speed_min_mps, t.speed_max_mps, size=(lanes, t.n_per_lane))
     extra = rng.uniform(0.0, t.gap_extra_max_m, size=(lanes, t.n_per_lane))
-    gaps = safe_gap_m(v[:, :-1], v[:, 1:], t.accel_mps2, scenario.dt_s, t.length_m, t.min_gap_m)
-    x = t.spawn_start_m + np.cumsum(extra, axis=1)
-    x[:, 1:] += np.cumsum(gaps, axis=1)
-    lane = np.repeat(np.arange(lanes), t.n_per_lane).reshape(lanes, t.n_per_lane)
-    return x.ravel(), v.ravel(), lane.ravel()
+    x = _lane_positions(v, extra, t.accel_mps2, scenario.dt_s, t.length_m, t.min_gap_m, t.spawn_start_m)
+    lane = np.repeat(np.arange(lanes), t.n_per_lane)
+    return x.ravel(), v.ravel(), lane
+
+
+@njit(cache=True)
+def _lane_positions(v, extra, brake_mps2, dt_s, length_m, min_gap_m, start_m):
+    """x[l, j] = start + sum of extra[l, :j+1] + sum of the safe gaps behind j, each sum
+    taken in order (as numpy's cumsum does)."""
+    x = np.empty_like(v)
+    for lane in range(v.shape[0]):
+        extra_sum = gap_sum = 0.0
+        for j in range(v.shape[1]):
+            extra_sum += extra[lane, j]
+            x[lane, j] = start_m + extra_sum
+            if j > 0:
+                gap_sum += safe_gap_m(v[lane, j - 1], v[lane, j], brake_mps2, dt_s, length_m, min_gap_m)
+                x[lane, j] += gap_sum
+    return x
 
 
 def place_egos(scenario: Scenario) -> tuple[np.ndarray, ...]:

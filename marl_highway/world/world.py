@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import njit
 
@@ -62,16 +64,10 @@ class World:
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, rng: np.random.Generator) -> World:
-        ex, ev, el = place_egos(scenario)
         tx, tv, tl = place_traffic(scenario, rng)
-        e, t, k, m = scenario.ego, scenario.traffic, scenario.ego.count, tx.size
-        return cls(scenario,
-                   x_m=np.concatenate([ex, tx]), v_mps=np.concatenate([ev, tv]),
-                   lane=np.concatenate([el, tl]),
-                   length_m=np.concatenate([np.full(k, e.length_m), np.full(m, t.length_m)]),
-                   v_max_mps=np.concatenate([np.full(k, e.v_max_mps), np.full(m, t.speed_max_mps)]),
-                   accel_mps2=np.concatenate([np.full(k, e.accel_mps2), np.full(m, t.accel_mps2)]),
-                   is_ego=np.arange(k + m) < k)
+        ex, ev, el, length, v_max, accel, is_ego = _fixed_rows(scenario)
+        return cls(scenario, x_m=np.concatenate([ex, tx]), v_mps=np.concatenate([ev, tv]),
+                   lane=np.concatenate([el, tl]), length_m=length, v_max_mps=v_max, accel_mps2=accel, is_ego=is_ego)
 
     @property
     def n(self) -> int:
@@ -100,6 +96,21 @@ class World:
         ahead, behind = o[1:], o[:-1]
         bad = self.u[ahead] - self.length_m[ahead] < self.u[behind]
         return np.stack([behind[bad], ahead[bad]], axis=1)
+
+
+@functools.lru_cache(maxsize=16)
+def _fixed_rows(scenario: Scenario) -> tuple[np.ndarray, ...]:
+    """What every episode of a scenario starts with alike: the egos' x, v and lane, and
+    every vehicle's length, v_max, acceleration and whether it is an ego (read only)."""
+    ex, ev, el = place_egos(scenario)
+    e, t, k = scenario.ego, scenario.traffic, scenario.ego.count
+    m = t.n_per_lane * scenario.road.lanes
+    rows = (ex, ev, el, np.concatenate([np.full(k, e.length_m), np.full(m, t.length_m)]),
+            np.concatenate([np.full(k, e.v_max_mps), np.full(m, t.speed_max_mps)]),
+            np.concatenate([np.full(k, e.accel_mps2), np.full(m, t.accel_mps2)]), np.arange(k + m) < k)
+    for r in rows:
+        r.flags.writeable = False
+    return rows
 
 
 @njit(cache=True)
