@@ -18,13 +18,16 @@ from .links import windows
 
 
 SENDER, X, V, LANE, A, T_SENT = range(6)
+SMALL_ROAD = 64  # vehicles
 
 
 class NeighbourTable:
-    def __init__(self, n_vehicles: int, capacity: int = 16):
+    def __init__(self, n_vehicles: int, capacity: int | None = None):
         self.n = n_vehicles
         self.count = np.zeros(n_vehicles, dtype=np.int64)
         self._cursor = np.zeros(n_vehicles, dtype=np.int64)  # where each row's last lookup matched
+        if capacity is None:  # a small road's rows have room for everyone at once; others grow as needed
+            capacity = n_vehicles if n_vehicles <= SMALL_ROAD else 16
         self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), 6))
 
     @property

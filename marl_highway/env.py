@@ -77,6 +77,7 @@ class HighwayEnv(ParallelEnv):
             sc.reward.speed_weight, sc.reward.speed_units == "normalised", self.n_actions, o.n_d, o.n_v,
             o.x_max_m, o.relative_speed == "signed", c.range_m, c.max_age_s, c.sensor_range_m, c.dead_reckoning]
         self._obs_width = 2 * self.observation_model.n_slots
+        self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
         self._no_obs = np.empty((0, 0), dtype=np.int64)
         self._no_table = (np.zeros((0, 0, 6)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool))
         self._scratch: tuple = (None,)
@@ -122,7 +123,7 @@ class HighwayEnv(ParallelEnv):
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
-        self._params[P_MODE] = self._step_mode()
+        self._params[P_MODE] = self._mode = self._step_mode()
         self._communicate()
         obs = self._observe(self._live)
         w, live = self.world, self._live
@@ -133,14 +134,14 @@ class HighwayEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended: call reset() first")
-        w, sc = self.world, self.scenario
+        w = self.world
         agents, live = self.agents, self._live
         n = live.size
         if self._scratch[0] is not agents:  # per-agent-list buffers, kept while nobody leaves
             self._scratch = (agents, np.empty((3, n)), np.empty((3, n), dtype=np.int64), dict.fromkeys(agents, False),
                              dict.fromkeys(agents, True))
         _, fout, iout, all_false, all_true = self._scratch
-        mode = self._params[P_MODE]
+        mode = self._mode
         obs_buf = np.empty((n, self._obs_width), dtype=np.int64) if mode != MODE_SCORE else self._no_obs
         net = self.network
         table = net.direct_arrays if net is not None else self._no_table
@@ -160,7 +161,7 @@ class HighwayEnv(ParallelEnv):
         infos = self._infos(agents, x, v, lane, collided)
         if n_hit:
             self._name_partners(infos, live[iout[COLLIDED] != 0])
-        over = self.steps >= sc.episode.max_steps or egos_left == 0
+        over = self.steps >= self._max_steps or egos_left == 0
         # The step that ends the episode truncates everyone in it, finishers too: wrappers
         # that test all(truncations), as RLlib's ParallelPettingZooEnv does, see the end.
         truncations = (all_true if over else all_false).copy()  # copying is faster than building

@@ -146,7 +146,7 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
             t = env.network.table
             t.data, t.count[:] = np.zeros((env.world.n, 1, 6)), 0
         if not fused:
-            env._params[P_MODE] = MODE_SCORE
+            env._params[P_MODE] = env._mode = MODE_SCORE
         rng = np.random.default_rng(0)
         out = []
         while env.agents:

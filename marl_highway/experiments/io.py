@@ -42,6 +42,9 @@ def write_json(path: Path, obj) -> None:
 
 
 def save_figure(fig, path: Path) -> None:
+    """PNG at 110 dpi, laid out tight (by the layout engine: ``bbox_inches="tight"`` would draw twice)."""
+    if fig.get_layout_engine() is None:
+        fig.set_layout_engine("tight")
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=110)
     write_atomic(path, buf.getvalue())

@@ -47,10 +47,21 @@ def collision_partners(lane: np.ndarray, x_prev_m: np.ndarray, x_m: np.ndarray, 
     indices of the vehicles it collided with: same lane, and overlapping bodies or
     swapped order, the two rules of ``collided``. Pairs are only sought among the few
     vehicles that collided, so this is cheap next to the step."""
-    ln, xp, x, length = lane[hit], x_prev_m[hit], x_m[hit], length_m[hit]
-    same = ln[:, None] == ln[None, :]
-    overlap = (x[None, :] - length[None, :] < x[:, None]) & (x[:, None] - length[:, None] < x[None, :])
-    swapped = (xp[:, None] - xp[None, :]) * (x[:, None] - x[None, :]) < 0
-    pair = same & (overlap | swapped)
-    np.fill_diagonal(pair, False)
+    pair = _partner_matrix(lane, x_prev_m, x_m, length_m, hit)
     return [hit[row] for row in pair]
+
+
+@njit(cache=True)
+def _partner_matrix(lane, x_prev, x, length, hit):
+    k = hit.size
+    pair = np.zeros((k, k), np.bool_)
+    for p in range(k):
+        i = hit[p]
+        for q in range(k):
+            j = hit[q]
+            if p == q or lane[i] != lane[j]:
+                continue
+            overlap = x[j] - length[j] < x[i] and x[i] - length[i] < x[j]
+            swapped = (x_prev[i] - x_prev[j]) * (x[i] - x[j]) < 0
+            pair[p, q] = overlap or swapped
+    return pair

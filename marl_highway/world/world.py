@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from numba import njit
 
@@ -44,7 +42,7 @@ class World:
         self.f = np.zeros((10, n))
         self.i = np.zeros((6, n), dtype=np.int64)
         self.sorted = np.zeros((5, n + 1))
-        self.sorted[[S_U, S_X], n] = np.inf
+        self.sorted[S_U, n] = self.sorted[S_X, n] = np.inf
         self.sorted[S_LANE, n] = -2  # the sentinel is in no lane
         self.sorted[S_INV_V_MAX, n] = 1.0
         f, i = self.f, self.i
@@ -98,10 +96,18 @@ class World:
         return np.stack([behind[bad], ahead[bad]], axis=1)
 
 
-@functools.lru_cache(maxsize=16)
+_FIXED_ROWS: dict[int, tuple[Scenario, tuple[np.ndarray, ...]]] = {}
+
+
 def _fixed_rows(scenario: Scenario) -> tuple[np.ndarray, ...]:
     """What every episode of a scenario starts with alike: the egos' x, v and lane, and
-    every vehicle's length, v_max, acceleration and whether it is an ego (read only)."""
+    every vehicle's length, v_max, acceleration and whether it is an ego (read only).
+    Cached by identity: hashing a scenario would cost more than building the rows."""
+    hit = _FIXED_ROWS.get(id(scenario))
+    if hit is not None and hit[0] is scenario:
+        return hit[1]
+    if len(_FIXED_ROWS) >= 16:
+        _FIXED_ROWS.clear()
     ex, ev, el = place_egos(scenario)
     e, t, k = scenario.ego, scenario.traffic, scenario.ego.count
     m = t.n_per_lane * scenario.road.lanes
@@ -110,6 +116,7 @@ def _fixed_rows(scenario: Scenario) -> tuple[np.ndarray, ...]:
             np.concatenate([np.full(k, e.accel_mps2), np.full(m, t.accel_mps2)]), np.arange(k + m) < k)
     for r in rows:
         r.flags.writeable = False
+    _FIXED_ROWS[id(scenario)] = (scenario, rows)
     return rows
 
 
