@@ -10,19 +10,16 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit
 
-from .channel import Channel
+from . import flight
+from .channel import Bernoulli, Channel
+from .flight import ARRIVED, DISTANCE, EPS_S, HEAD, IN_FLIGHT, LINKS, N_FIELDS, N_STATE, NEED_ROOM, NEXT_UNIFORM
+from .flight import RECEIVER, SENDER, T_SENT
 from .links import links_in_range
 from .metrics import Metrics
-from .table import A as A_TABLE
-from .table import LANE as LANE_TABLE
-from .table import T_SENT as T_SENT_TABLE
-from .table import V as V_TABLE
-from .table import X as X_TABLE
-from .table import NeighbourTable, _expire, _slot
+from .table import NeighbourTable
 
-EPS_S = 1e-9  # float slack when comparing times that are sums of steps
+UNIFORM_BLOCK = 4096  # uniforms drawn at a time for the channel's loss draws
 
 
 class Network:
@@ -51,10 +48,16 @@ class Network:
         self.metrics = Metrics(track=track_metrics)
         self._flight = np.zeros((64, N_FIELDS))  # messages in the air, in the order sent
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
-        self._in_flight = 0
+        self._state = np.zeros(N_STATE, dtype=np.int64)  # comms.flight's queue state
+        self._uniforms = np.zeros(0)  # pre-drawn for the loss draws of beacon steps
         self._gone = np.zeros(n_vehicles, dtype=bool)
-        # The deterministic channel with no latency writes tables straight from the state.
+        every_step = self.period_s <= dt_s
+        # The deterministic channel with no latency writes tables straight from the state;
+        # with latency, or i.i.d. loss, every step is one compiled ``flight.beacon_step``.
         self._direct = type(channel) is Channel and latency_s == 0 and jitter_s == 0 and not track_metrics
+        self._beacons = (type(channel) in (Channel, Bernoulli) and jitter_s == 0 and not track_metrics
+                         and every_step and not self._direct)
+        self._p_receive = 1.0 - channel.loss if type(channel) is Bernoulli else 1.0
         self._last = None  # the last step's links, or a function that works them out
 
     @property
@@ -102,30 +105,99 @@ class Network:
             return self._links_heard(x_m, on, on)
         self._last = heard
 
+    @property
+    def every_step_beacons(self) -> bool:
+        """Every vehicle beacons every step through the ideal channel with latency, or i.i.d.
+        loss, no jitter, no metrics: then a step is one ``flight.beacon_step`` call (senders
+        and receivers = on the road, not forgotten), which a caller's compiled code may make
+        itself, then ``record_beacons``, or ``finish_step`` if it returned < 0."""
+        return self._beacons
+
+    @property
+    def beacon_arrays(self) -> tuple[np.ndarray, ...]:
+        """(flight, state, uniforms): the arrays ``flight.beacon_step`` takes first
+        (replaced when they grow: fetch them for every step)."""
+        return self._flight, self._state, self._uniforms
+
+    @property
+    def step_arrays(self) -> tuple[np.ndarray, ...]:
+        """``direct_arrays`` then ``beacon_arrays``, in one tuple."""
+        t = self.table
+        return t.data, t.count, t._cursor, self._gone, self._flight, self._state, self._uniforms
+
+    @property
+    def beacon_constants(self) -> tuple[float, float, bool, float]:
+        """(range [m], p_receive, draws, latency [s]): what ``flight.beacon_step`` takes after the vehicles."""
+        return self.channel.range_m, self._p_receive, type(self.channel) is Bernoulli, self.latency_s
+
+    def record_beacons(self, now_s: float) -> None:
+        """Book a beacon step (see ``every_step_beacons``)."""
+        tail, next_uniform, arrived, received, links, head, landed_from = self._state.tolist()
+        m = self.metrics
+        m.sent += links
+        m.delivered += received
+        self._landed_rows = (now_s, self._flight, landed_from, arrived)
+        self._last = self._links_landed_in_order  # worked out if asked
+        # Room for the next step's links before it comes (else it would have to stop).
+        if tail - head + 2 * links > self._flight.shape[0] or next_uniform + 2 * links > self._uniforms.size:
+            self._make_room(2 * links)
+
+    def _make_room(self, links: int) -> None:
+        """Room in the queue for ``links`` more messages, and as many uniforms left to draw on."""
+        head, tail = int(self._state[HEAD]), int(self._state[IN_FLIGHT])
+        if tail - head + links > self._flight.shape[0]:
+            size = max(tail - head + links, 2 * self._flight.shape[0])
+            grown, self._landed = np.zeros((size, N_FIELDS)), np.zeros((size, N_FIELDS))
+            grown[:tail - head] = self._flight[head:tail]
+            self._flight = grown
+            self._state[HEAD], self._state[IN_FLIGHT] = 0, tail - head
+        u = int(self._state[NEXT_UNIFORM])
+        if self._beacons and u + links > self._uniforms.size:
+            # The block continues the Generator's stream: the draws are those of one
+            # rng.random(k) per step.
+            self._uniforms = np.concatenate([self._uniforms[u:], self.rng.random(max(UNIFORM_BLOCK, links))])
+            self._state[NEXT_UNIFORM] = 0
+
+    def _links_landed_in_order(self) -> tuple[np.ndarray, ...]:
+        now_s, queue, start, rows = self._landed_rows  # the beacon step's landed messages stay in its queue
+        return _links_of(queue[start:start + rows], now_s)
+
+    def _set_landed(self, now_s: float) -> None:
+        landed = self._landed[:self._state[ARRIVED]]
+        self._last = lambda: _links_of(landed, now_s)
+
+    def _land_after_growing(self, now_s: float) -> None:
+        """A table row filled while messages landed: grow the table and land again."""
+        t = self.table
+        while True:
+            t.grow()
+            if self._beacons:
+                if flight.land_in_order(self._flight, self._state, now_s, self.max_age_s, self._gone, t.data,
+                                        t.count, t._cursor):
+                    return
+            elif flight.land(self._flight, self._state, now_s, self.max_age_s, self._gone, t.data, t.count,
+                             t._cursor, self._landed):
+                return
+
+    def finish_step(self, code: int, now_s: float, x_m, v_mps, lane, a_mps2, on_road) -> None:
+        """Complete a step that a caller's compiled delivery left unfinished (it returned
+        ``code`` < 0): a row filled, or the queue or the uniforms ran short."""
+        if self._beacons and code != NEED_ROOM:
+            self._land_after_growing(now_s)
+            self.record_beacons(now_s)
+        else:  # nothing was delivered, or delivering again changes nothing (direct)
+            self.step(now_s, x_m, v_mps, lane, a_mps2, on_road)
+
     def _send(self, sender, receiver, distance_m, ok, jitter_s, x_m, v_mps, lane, a_mps2, now_s) -> None:
         """Put the received messages in the air, hand every receiver what has arrived,
         oldest first, then expire old entries."""
-        n = self._in_flight
-        if n + sender.size > self._flight.shape[0]:
-            size = max(n + sender.size, 2 * self._flight.shape[0])
-            grown, self._landed = np.zeros((size, N_FIELDS)), np.zeros((size, N_FIELDS))
-            grown[:n] = self._flight[:n]
-            self._flight = grown
+        self._make_room(sender.size)
         t = self.table
-        while True:
-            left, arrived = _fly(self._flight, n, sender, receiver, distance_m, ok, self.latency_s, jitter_s,
-                                 x_m, v_mps, lane, a_mps2, now_s, now_s + EPS_S, self.max_age_s, self._gone, t.data,
-                                 t.count, t._cursor, self._landed)
-            if left >= 0:
-                break
-            # A row filled: the new messages are in the air already (``arrived`` of them
-            # now); grow the table and deliver again, adding nothing.
-            t.grow()
-            n, sender = arrived, sender[:0]
-        self._in_flight = left
-        landed = self._landed[:arrived]
-        self._last = lambda: (landed[:, SENDER].astype(np.int64), landed[:, RECEIVER].astype(np.int64),
-                              landed[:, DISTANCE].copy(), now_s - landed[:, T_SENT])
+        if not flight.fly(self._flight, self._state, sender, receiver, distance_m, ok, self.latency_s, jitter_s,
+                          x_m, v_mps, lane, a_mps2, now_s, self.max_age_s, self._gone, t.data, t.count, t._cursor,
+                          self._landed):
+            self._land_after_growing(now_s)
+        self._set_landed(now_s)
 
     def forget(self, vehicles: np.ndarray) -> None:
         """Vehicles that left the road: they fall silent and others drop what they heard of them."""
@@ -148,70 +220,29 @@ class Network:
             self.metrics.sent += links
             self.metrics.delivered += links
             return
+        if self._beacons:
+            t = self.table
+            while True:
+                links = flight.beacon_step(*self.beacon_arrays, x_m, v_mps, lane, a_mps2, on, *self.beacon_constants,
+                                           now_s, self.max_age_s, self._gone, t.data, t.count, t._cursor)
+                if links != NEED_ROOM:
+                    break
+                self._make_room(int(self._state[LINKS]))
+            if links < 0:
+                self._land_after_growing(now_s)
+            self.record_beacons(now_s)
+            return
         s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
         ok = self.channel.receive(d, s * self.n + r, self.rng)
-        if self.latency_s == 0 and self.jitter_s == 0:
-            # Nothing is ever in flight: tables read the senders' state directly.
-            s_ok, r_ok, d_ok = s[ok], r[ok], d[ok]
-            self.table.deliver(r_ok, s_ok, s_ok, x_m, v_mps, lane, a_mps2, np.full(self.n, now_s))
-            self._last = (s_ok, r_ok, d_ok, np.zeros(s_ok.size))
-            self.table.expire(now_s, self.max_age_s, self._gone)
-        else:
-            # One delay per message received: latency plus U(0, jitter), drawn in link order.
-            jitter = self.rng.uniform(0.0, self.jitter_s, np.count_nonzero(ok)) if self.jitter_s else _NO_JITTER
-            self._send(s, r, d, ok, jitter, x_m, v_mps, lane, a_mps2, now_s)
+        # One delay per message received: latency plus U(0, jitter), drawn in link order.
+        jitter = self.rng.uniform(0.0, self.jitter_s, np.count_nonzero(ok)) if self.jitter_s else _NO_JITTER
+        self._send(s, r, d, ok, jitter, x_m, v_mps, lane, a_mps2, now_s)
         self.metrics.record(d, ok, self.table, now_s, x_m, on)
 
+def _links_of(landed: np.ndarray, now_s: float) -> tuple[np.ndarray, ...]:
+    """(sender, receiver, distance, latency) of messages landed at ``now_s``."""
+    return (landed[:, SENDER].astype(np.int64), landed[:, RECEIVER].astype(np.int64), landed[:, DISTANCE].copy(),
+            now_s - landed[:, T_SENT])
 
-# Fields of a message in the air (one row of the in-flight queue).
-SENDER, RECEIVER, X, V, LANE, A, T_SENT, T_ARRIVE, DISTANCE = range(9)
-N_FIELDS = 9
+
 _NO_JITTER = np.zeros(0)
-
-
-@njit(cache=True)
-def _fly(flight, n, sender, receiver, distance, ok, latency, jitter, x, v, lane, a, now, due_s, max_age, gone, data,
-         count, cursor, landed):
-    """Append the received links (``ok``) behind the ``n`` messages in the air (there is
-    room), arriving ``latency`` plus their ``jitter`` after ``now`` (one jitter per received
-    link, or none);
-    deliver those due by ``due_s`` in the order sent (into ``landed`` too), keep the rest
-    in order at the front of ``flight``, and expire old table entries. Returns (in the
-    air, arrived); or (-1, in the air) if a table row filled, with the new messages
-    appended and some perhaps delivered: grow the table and call again with no new
-    messages (a message never overwrites an equally new entry: none lands twice)."""
-    total = n
-    for m in range(sender.size):
-        if not ok[m]:
-            continue
-        i = sender[m]
-        flight[total, SENDER], flight[total, RECEIVER], flight[total, DISTANCE] = i, receiver[m], distance[m]
-        flight[total, X], flight[total, V], flight[total, LANE], flight[total, A] = x[i], v[i], lane[i], a[i]
-        flight[total, T_SENT] = now
-        flight[total, T_ARRIVE] = now + (latency + (jitter[total - n] if jitter.size else 0.0))
-        total += 1
-    for q in range(total):  # deliver first: the queue is only rearranged once all are in
-        if flight[q, T_ARRIVE] <= due_s:
-            r = int(flight[q, RECEIVER])
-            e = _slot(data, count, cursor, r, int(flight[q, SENDER]))
-            if e < 0:
-                return -1, total
-            if flight[q, T_SENT] > data[r, e, T_SENT_TABLE]:  # never overwrite newer information
-                data[r, e, X_TABLE] = flight[q, X]
-                data[r, e, V_TABLE] = flight[q, V]
-                data[r, e, LANE_TABLE] = flight[q, LANE]
-                data[r, e, A_TABLE] = flight[q, A]
-                data[r, e, T_SENT_TABLE] = flight[q, T_SENT]
-    arrived = left = 0
-    for q in range(total):
-        if flight[q, T_ARRIVE] <= due_s:
-            for c in range(N_FIELDS):
-                landed[arrived, c] = flight[q, c]
-            arrived += 1
-        else:
-            if left != q:
-                for c in range(N_FIELDS):
-                    flight[left, c] = flight[q, c]
-            left += 1
-    _expire(data, count, cursor, now, max_age, gone)
-    return left, arrived

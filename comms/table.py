@@ -78,13 +78,14 @@ class NeighbourTable:
 
 
 @njit(cache=True, inline="always")  # a call would cost more than the lookup
-def _slot(data, count, cursor, r, sender):
-    """Row r's entry for ``sender``, appended (t_sent -inf) if new; -1 if the row is full.
+def _find(data, count, cursor, r, s):
+    """Row r's entry for sender ``s`` (a float, as stored), or -1.
 
     The scan starts just after the row's previous match: messages reach a receiver in
     nearly the same sender order every step, so a lookup usually takes one comparison.
+    Callers append on a miss (``_append``). Inline this only into a function that is
+    not inlined itself: nested inside another inlined function it runs several times slower.
     """
-    s = float(sender)
     c = count[r]
     e = cursor[r]
     for _ in range(c):
@@ -94,6 +95,13 @@ def _slot(data, count, cursor, r, sender):
             cursor[r] = e + 1
             return e
         e += 1
+    return -1
+
+
+@njit(cache=True)  # not inlined: inlined, the rare append slows every lookup several times over
+def _append(data, count, cursor, r, s):
+    """Append an entry for sender ``s`` to row r (t_sent -inf); -1 if the row is full."""
+    c = count[r]
     if c == data.shape[1]:
         return -1
     count[r] = c + 1
@@ -108,7 +116,10 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
     """Write messages from index ``start``; returns where it stopped (a row was full) or the end."""
     for m in range(start, receiver.size):
         r, i = receiver[m], source[m]
-        slot = _slot(data, count, cursor, r, sender[m])
+        s = float(sender[m])
+        slot = _find(data, count, cursor, r, s)
+        if slot < 0:
+            slot = _append(data, count, cursor, r, s)
         if slot < 0:
             return m
         if t_sent[i] <= data[r, slot, T_SENT]:

@@ -35,10 +35,10 @@ from scenarios import Scenario
 
 from . import render as rendering
 from .observations import ObservationModel
-from .stepping import (COLLIDED, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, N_PARAMS, P_COLLISION_REWARD,
-                       P_DEAD_RECKONING, P_DT, P_FINISH, P_MAX_AGE, P_MODE, P_N_ACTIONS, P_N_D, P_N_V, P_NORMALISED,
-                       P_NOW, P_RANGE, P_SENSOR_RANGE, P_SIGNED, P_SPEED_WEIGHT, P_TERMINATE_ON_COLLISION, P_X_MAX,
-                       TABLE_FULL, TERMINATED, step_kernel)
+from .stepping import (COLLIDED, MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, N_PARAMS, P_COLLISION_REWARD,
+                       P_DEAD_RECKONING, P_DRAWS, P_DT, P_FINISH, P_LATENCY, P_MAX_AGE, P_MODE, P_N_ACTIONS, P_N_D,
+                       P_N_V, P_NORMALISED, P_NOW, P_RANGE, P_RECEIVE, P_SENSOR_RANGE, P_SIGNED, P_SPEED_WEIGHT,
+                       P_TERMINATE_ON_COLLISION, P_X_MAX, TERMINATED, step_kernel)
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
@@ -79,7 +79,8 @@ class HighwayEnv(ParallelEnv):
         self._obs_width = 2 * self.observation_model.n_slots
         self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
         self._no_obs = np.empty((0, 0), dtype=np.int64)
-        self._no_table = (np.zeros((0, 0, 6)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool))
+        self._no_comms = (np.zeros((0, 0, 6)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool),
+                          np.zeros((0, comms.flight.N_FIELDS)), np.zeros(comms.flight.N_STATE, np.int64), np.zeros(0))
         self._scratch: tuple = (None,)
         self.world: World | None = None
         self.network: comms.Network | None = None
@@ -144,10 +145,10 @@ class HighwayEnv(ParallelEnv):
         mode = self._mode
         obs_buf = np.empty((n, self._obs_width), dtype=np.int64) if mode != MODE_SCORE else self._no_obs
         net = self.network
-        table = net.direct_arrays if net is not None else self._no_table
+        arrays = net.step_arrays if net is not None else self._no_comms
         self._params[P_NOW] = w.t_s + w.dt_s
         egos_left, n_done, n_hit, bad, links = step_kernel(w.f, w.i, w.sorted, live, self._action_array(actions),
-                                                           self._params, fout, iout, obs_buf, *table)
+                                                           self._params, fout, iout, obs_buf, *arrays)
         if bad >= 0:
             raise ValueError(f"action for {agents[bad]!r} = {actions[agents[bad]]!r}: allowed values are "
                              f"integers 0 .. {self.n_actions - 1} (Table I)")
@@ -183,11 +184,16 @@ class HighwayEnv(ParallelEnv):
             obs = {a: obs[a] for a in agents}
         else:
             terminations = all_false.copy()
-            if mode == MODE_SCORE or links == TABLE_FULL:
+            if mode == MODE_SCORE:
                 self._communicate()
                 obs_buf = self._observe(live)
-            elif links >= 0:
+            elif links < 0 and mode != MODE_TRUTH:  # the kernel's delivery could not finish
+                net.finish_step(links, w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, self._on_road())
+                obs_buf = self._observe(live)
+            elif mode == MODE_DIRECT:
                 net.record_direct(links, w.x_m, self._on_road)
+            elif mode == MODE_BEACONS:
+                net.record_beacons(w.t_s)
             obs = dict(zip(agents, obs_buf))
         if over:
             self.agents, self._live = [], live[:0]
@@ -242,14 +248,17 @@ class HighwayEnv(ParallelEnv):
 
     def _step_mode(self) -> int:
         """What the step's compiled call does besides scoring: paper observations of the
-        truth, or of tables it fills itself from a direct channel. Large roads deliver
-        through the network's own multi-threaded call instead."""
+        truth, or of tables it fills itself, from a direct channel or through the air.
+        Large roads deliver through the network's own (multi-threaded) call instead."""
         if self.scenario.observation.kind != "paper":
             return MODE_SCORE
         if self.network is None:
             return MODE_TRUTH
-        small = self.world.n < comms.table.PARALLEL_MIN_VEHICLES
-        return MODE_DIRECT if self.network.every_step_direct and small else MODE_SCORE
+        net, small = self.network, self.world.n < comms.table.PARALLEL_MIN_VEHICLES
+        if net.every_step_beacons and small:
+            _, self._params[P_RECEIVE], self._params[P_DRAWS], self._params[P_LATENCY] = net.beacon_constants
+            return MODE_BEACONS
+        return MODE_DIRECT if net.every_step_direct and small else MODE_SCORE
 
     def _on_road(self) -> np.ndarray:
         return self.world.lane != OFF_ROAD

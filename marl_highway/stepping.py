@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from comms.flight import beacon_step
 from comms.table import deliver_in_range
 
 from .observations import _observe_table_paper, observe_truth_paper
@@ -20,20 +21,24 @@ R, OUT_X, OUT_V = range(3)
 TERMINATED, COLLIDED, OUT_LANE = range(3)
 # The packed constants (P_NOW, the time after the step, is set before each call).
 (P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED, P_N_ACTIONS,
- P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_MODE, P_NOW, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING) = range(17)
-N_PARAMS = 17
-# What the call does after scoring, when no agent is done (else the env takes over).
-MODE_SCORE, MODE_TRUTH, MODE_DIRECT = 0, 1, 2  # nothing more; observe the truth; deliver beacons, observe tables
-TABLE_FULL = -2  # a neighbour table row filled up: the env grows it and delivers again
+ P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_MODE, P_NOW, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING,
+ P_RECEIVE, P_DRAWS, P_LATENCY) = range(20)
+N_PARAMS = 20
+# What the call does after scoring, when no agent is done (else the env takes over):
+# nothing more; observe the truth; deliver beacons directly (``comms.table.deliver_in_range``)
+# or through the air (``comms.flight.beacon_step``), then observe the tables.
+MODE_SCORE, MODE_TRUTH, MODE_DIRECT, MODE_BEACONS = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, count, cursor, gone):
+def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, count, cursor, gone, flight, state,
+                uniforms):
     """One env step. ``fout`` (3, live) receives reward, x, v; ``iout`` (3, live)
     terminated, collided and 1-based lane. Returns (egos still on the road, agents
     terminated, agents collided, bad, links): ``bad`` is the live position of the first
-    action outside 0 .. n_actions - 1 (nothing was stepped) or -1; ``links`` the
-    beacons delivered (MODE_DIRECT), TABLE_FULL, or -1 when nothing was delivered here.
+    action outside 0 .. n_actions - 1 (nothing was stepped) or -1; ``links`` what the
+    delivery returned (MODE_DIRECT, MODE_BEACONS: < 0 if it could not finish, and the
+    observations are not made), else -1.
     """
     n_actions = p[P_N_ACTIONS]
     for k in range(live.size):
@@ -62,12 +67,16 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
         n_d, n_v, x_max, signed = int(p[P_N_D]), int(p[P_N_V]), p[P_X_MAX], p[P_SIGNED] != 0
         if mode == MODE_TRUTH:
             observe_truth_paper(sorted_, f, ints, live, n_d, n_v, x_max, signed, obs)
-        else:
-            on = (ints[LANE] != OFF_ROAD) & ~gone
+            return egos_left, terminated, collided, -1, links
+        on = (ints[LANE] != OFF_ROAD) & ~gone
+        if mode == MODE_DIRECT:
             links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P_RANGE],
                                      p[P_NOW], p[P_MAX_AGE], gone)
-            if links < 0:
-                return egos_left, terminated, collided, -1, TABLE_FULL
+        else:
+            links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P_RANGE],
+                                p[P_RECEIVE], p[P_DRAWS] != 0, p[P_LATENCY], p[P_NOW], p[P_MAX_AGE], gone, data,
+                                count, cursor)
+        if links >= 0:
             _observe_table_paper(sorted_, f, ints, live, data, count, p[P_NOW], p[P_SENSOR_RANGE],
                                  p[P_DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs)
     return egos_left, terminated, collided, -1, links

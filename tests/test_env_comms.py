@@ -133,6 +133,7 @@ def test_same_seed_same_observations_through_a_lossy_channel():
 @pytest.mark.parametrize("scenario, overrides", [
     ("paper-n5", {}), ("paper-n10", {"comms": {"model": "ground_truth"}}), ("multi-ego-3", {}),
     ("paper-n5", {"comms": {"model": "unit_disk", "range_m": 60.0, "sensor_range_m": 20.0}}),
+    ("paper-n5-lossy", {}), ("paper-n10", {"comms": {"model": "unit_disk", "range_m": 80.0, "latency_s": 1.5}}),
     ("scale-100", {})])
 def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
     """The compiled step that also delivers beacons and observes gives what the separate

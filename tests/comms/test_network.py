@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from comms import Channel, Network, links_in_range, make_channel
+from comms import Bernoulli, Channel, Network, links_in_range, make_channel
 from comms.table import NeighbourTable
 
 
@@ -161,7 +161,8 @@ def test_parallel_and_serial_direct_delivery_write_the_same_tables():
     np.testing.assert_array_equal(s.data, p.data)
 
 
-def test_messages_in_the_air_survive_table_growth_unchanged():
+@pytest.mark.parametrize("jitter_s", [0.2, 0.0])  # the general queue; the beacon step's
+def test_messages_in_the_air_survive_table_growth_unchanged(jitter_s):
     """The in-flight queue delivers the same messages, in the same steps, whether tables
     have room or must grow mid-delivery."""
     rng = np.random.default_rng(2)
@@ -171,7 +172,8 @@ def test_messages_in_the_air_survive_table_growth_unchanged():
     runs = []
     for capacity in (1, 256):
         net = Network(n, make_channel("bernoulli", loss=0.3, range_m=400.0), 0.1, np.random.default_rng(9),
-                      latency_s=0.25, jitter_s=0.2, max_age_s=1.0)
+                      latency_s=0.25, jitter_s=jitter_s, max_age_s=1.0)
+        assert net.every_step_beacons == (jitter_s == 0)
         net.table = NeighbourTable(n, capacity=capacity)
         steps = []
         for k in range(12):
@@ -182,4 +184,34 @@ def test_messages_in_the_air_survive_table_growth_unchanged():
     small, big = runs
     assert small == big
     latencies = np.concatenate([np.array(step[3]) for step in big])
-    assert latencies.size > 1000 and latencies.min() >= 0.25 - 1e-9 and latencies.max() <= 0.45 + 0.1 + 1e-9
+    assert latencies.size > 1000 and latencies.min() >= 0.25 - 1e-9 and latencies.max() <= 0.25 + jitter_s + 0.1 + 1e-9
+
+
+class _Subclassed(Bernoulli):
+    """The same i.i.d. loss, but not the exact type: the network takes its general path."""
+
+
+@pytest.mark.parametrize("latency_s", [0.0, 0.1, 0.35])
+@pytest.mark.parametrize("loss", [0.0, 0.4])
+def test_the_beacon_step_is_the_general_path_step_for_step(latency_s, loss):
+    """One compiled beacon step (links, draws, queue, tables) gives what links_in_range,
+    the channel's draws and the general queue give: the same links, tables and counts,
+    vehicles leaving included, and the pre-drawn uniforms continue the same stream."""
+    t, x, v = moving(60, 0.1, 40, seed=5)
+    lane = np.random.default_rng(1).integers(0, 3, 60)
+    runs = []
+    for channel in (Bernoulli(250.0, loss), _Subclassed(250.0, loss)):
+        net = Network(60, channel, 0.1, np.random.default_rng(4), latency_s=latency_s, max_age_s=0.5)
+        assert net.every_step_beacons == (type(channel) is Bernoulli)
+        on, out = np.ones(60, bool), []
+        for k in range(t.size):
+            if k == 20:
+                on[:10] = False
+                net.forget(np.arange(10))
+            net.step(t[k], x[k], v, lane, np.zeros(60), on)
+            s, r, d, lat = net.last_links
+            out.append((s.tolist(), r.tolist(), d.tolist(), lat.tolist(), net.table.count.tolist(),
+                        net.table.data.tolist(), net.metrics.summary()))
+        runs.append(out)
+    fast, general = runs
+    assert fast == general and sum(len(step[0]) for step in fast) > 1000

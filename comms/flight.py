@@ -1,0 +1,165 @@
+"""Messages in the air: one compiled queue, in the order sent, and the beacon step that
+fills it without building a list of links.
+
+A row of the queue is a message (``SENDER`` .. ``DISTANCE``). ``state`` (int64) holds where
+the queue ends, the next unused pre-drawn uniform, and what the last call delivered. The
+general queue (``fly``, any arrival times) starts at row 0; the beacon step's (arrival
+times in the order sent) at row ``HEAD``, and what lands stays where it is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .links import windows
+from .table import A as A_TABLE
+from .table import LANE as LANE_TABLE
+from .table import T_SENT as T_SENT_TABLE
+from .table import V as V_TABLE
+from .table import X as X_TABLE
+from .table import _append, _expire, _find
+
+SENDER, RECEIVER, X, V, LANE, A, T_SENT, T_ARRIVE, DISTANCE = range(9)
+N_FIELDS = 9
+IN_FLIGHT, NEXT_UNIFORM, ARRIVED, RECEIVED, LINKS, HEAD, LANDED_FROM = range(7)  # rows of ``state``
+N_STATE = 7
+EPS_S = 1e-9  # float slack when comparing times that are sums of steps
+TABLE_FULL, NEED_ROOM = -1, -2  # what ``beacon_step`` returns when it could not finish
+
+
+@njit(cache=True)
+def _put(flight, q, sender, receiver, distance, x, v, lane, a, now, arrive):
+    flight[q, SENDER], flight[q, RECEIVER], flight[q, DISTANCE] = sender, receiver, distance
+    flight[q, X], flight[q, V], flight[q, LANE], flight[q, A] = x[sender], v[sender], lane[sender], a[sender]
+    flight[q, T_SENT], flight[q, T_ARRIVE] = now, arrive
+
+
+@njit(cache=True)
+def fly(flight, state, sender, receiver, distance, ok, latency, jitter, x, v, lane, a, now, max_age, gone, data,
+        count, cursor, landed):
+    """Put the received links (``ok``) in the air behind the queue (there is room),
+    arriving ``latency`` plus their ``jitter`` after ``now`` (one jitter per received link,
+    or none), then ``land``. Returns False if a table row filled (see ``land``)."""
+    total = n = state[IN_FLIGHT]
+    for m in range(sender.size):
+        if ok[m]:
+            _put(flight, total, sender[m], receiver[m], distance[m], x, v, lane, a, now,
+                 now + (latency + (jitter[total - n] if jitter.size else 0.0)))
+            total += 1
+    state[IN_FLIGHT] = total
+    state[RECEIVED] = total - n
+    return land(flight, state, now, max_age, gone, data, count, cursor, landed)
+
+
+@njit(cache=True)
+def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, draws, latency, now,
+                max_age, gone, data, count, cursor):
+    """Every vehicle ``on`` beacons; each other vehicle on within ``range_m`` receives it
+    with probability ``p_receive`` (one pre-drawn uniform per link, in the order of
+    ``links_in_range``, if ``draws``; else always), ``latency`` later; then ``land_in_order``.
+    Returns the links in range (also in ``state[LINKS]``); TABLE_FULL if a table row
+    filled (see ``land``); or NEED_ROOM, having done nothing, if the queue or the
+    uniforms left are too short for the ``state[LINKS]`` links there are: make room and
+    call again."""
+    idx = np.flatnonzero(on)
+    order = idx[np.argsort(x[idx], kind="mergesort")]
+    xs = x[order]
+    lo, hi = windows(xs, range_m)
+    links = 0
+    for k in range(order.size):
+        links += hi[k] - lo[k]  # the window less the receiver itself
+    head, total = state[HEAD], state[IN_FLIGHT]
+    if head == total:  # an empty queue starts again at the top
+        head = total = state[HEAD] = state[IN_FLIGHT] = 0
+    u = state[NEXT_UNIFORM]
+    state[LINKS] = links
+    if total + links > flight.shape[0] and head > 0:  # move the queue up to make room
+        for q in range(head, total):
+            for c in range(N_FIELDS):
+                flight[q - head, c] = flight[q, c]
+        total -= head
+        head = state[HEAD] = 0
+        state[IN_FLIGHT] = total
+    if total + links > flight.shape[0] or (draws and u + links > uniforms.size):
+        return NEED_ROOM
+    n = total
+    arrive = now + (latency + 0.0)  # as ``fly`` computes it without jitter
+    for k in range(order.size):
+        for j in range(lo[k], hi[k] + 1):
+            if j == k:
+                continue
+            if draws:
+                u += 1
+                if not uniforms[u - 1] < p_receive:
+                    continue
+            _put(flight, total, order[j], order[k], abs(xs[j] - xs[k]), x, v, lane, a, now, arrive)
+            total += 1
+    state[IN_FLIGHT], state[NEXT_UNIFORM], state[RECEIVED] = total, u, total - n
+    state[LANDED_FROM] = head
+    return links if land_in_order(flight, state, now, max_age, gone, data, count, cursor) else TABLE_FULL
+
+
+@njit(cache=True, inline="always")  # holds no inlined call (see ``comms.table._find``)
+def _deliver(flight, q, data, r, e):
+    """Message q into entry e of row r, unless that holds newer information."""
+    if flight[q, T_SENT] > data[r, e, T_SENT_TABLE]:  # never overwrite newer information
+        data[r, e, X_TABLE] = flight[q, X]
+        data[r, e, V_TABLE] = flight[q, V]
+        data[r, e, LANE_TABLE] = flight[q, LANE]
+        data[r, e, A_TABLE] = flight[q, A]
+        data[r, e, T_SENT_TABLE] = flight[q, T_SENT]
+
+
+@njit(cache=True)
+def land_in_order(flight, state, now, max_age, gone, data, count, cursor):
+    """``land`` for a queue whose arrival times never decrease: the messages due are those
+    from ``HEAD`` on; they stay in place (rows ``LANDED_FROM`` .. + ``ARRIVED``) and the
+    head moves past them. Returns False if a table row filled (``HEAD`` is then the first
+    message not delivered): grow the table and call again."""
+    q, total, due_s = state[HEAD], state[IN_FLIGHT], now + EPS_S
+    while q < total and flight[q, T_ARRIVE] <= due_s:
+        r, s = int(flight[q, RECEIVER]), flight[q, SENDER]
+        e = _find(data, count, cursor, r, s)
+        if e < 0:
+            e = _append(data, count, cursor, r, s)
+            if e < 0:
+                state[HEAD] = q
+                return False
+        _deliver(flight, q, data, r, e)
+        q += 1
+    state[HEAD], state[ARRIVED] = q, q - state[LANDED_FROM]
+    _expire(data, count, cursor, now, max_age, gone)
+    return True
+
+
+@njit(cache=True)
+def land(flight, state, now, max_age, gone, data, count, cursor, landed):
+    """Deliver the messages due by ``now`` in the order sent (into ``landed`` too), keep the
+    rest in order at the front of the queue, and expire old table entries. Returns False
+    if a table row filled, with some perhaps delivered: grow the table and call again (a
+    message never overwrites an equally new entry: none lands twice)."""
+    total, due_s = state[IN_FLIGHT], now + EPS_S
+    for q in range(total):  # deliver first: the queue is only rearranged once all are in
+        if flight[q, T_ARRIVE] <= due_s:
+            r, s = int(flight[q, RECEIVER]), flight[q, SENDER]
+            e = _find(data, count, cursor, r, s)
+            if e < 0:
+                e = _append(data, count, cursor, r, s)
+                if e < 0:
+                    return False
+            _deliver(flight, q, data, r, e)
+    arrived = left = 0
+    for q in range(total):
+        if flight[q, T_ARRIVE] <= due_s:
+            for c in range(N_FIELDS):
+                landed[arrived, c] = flight[q, c]
+            arrived += 1
+        else:
+            if left != q:
+                for c in range(N_FIELDS):
+                    flight[left, c] = flight[q, c]
+            left += 1
+    state[IN_FLIGHT], state[ARRIVED] = left, arrived
+    _expire(data, count, cursor, now, max_age, gone)
+    return True
