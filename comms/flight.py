@@ -22,8 +22,9 @@ from .table import _append, _expire, _find
 
 SENDER, RECEIVER, X, V, LANE, A, T_SENT, T_ARRIVE, DISTANCE = range(9)
 N_FIELDS = 9
-IN_FLIGHT, NEXT_UNIFORM, ARRIVED, RECEIVED, LINKS, HEAD, LANDED_FROM = range(7)  # rows of ``state``
-N_STATE = 7
+# Rows of ``state``; SENT and DELIVERED count the beacon step's links and receptions so far.
+IN_FLIGHT, NEXT_UNIFORM, ARRIVED, RECEIVED, LINKS, HEAD, LANDED_FROM, SENT, DELIVERED = range(9)
+N_STATE = 9
 EPS_S = 1e-9  # float slack when comparing times that are sums of steps
 TABLE_FULL, NEED_ROOM = -1, -2  # what ``beacon_step`` returns when it could not finish
 
@@ -89,14 +90,17 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
         for j in range(lo[k], hi[k] + 1):
             if j == k:
                 continue
-            if draws:
-                u += 1
-                if not uniforms[u - 1] < p_receive:
-                    continue
+            # Written either way, kept if received: no branch to mispredict on a coin flip.
             _put(flight, total, order[j], order[k], abs(xs[j] - xs[k]), x, v, lane, a, now, arrive)
-            total += 1
+            if draws:
+                total += uniforms[u] < p_receive
+                u += 1
+            else:
+                total += 1
     state[IN_FLIGHT], state[NEXT_UNIFORM], state[RECEIVED] = total, u, total - n
     state[LANDED_FROM] = head
+    state[SENT] += links
+    state[DELIVERED] += total - n
     return links if land_in_order(flight, state, now, max_age, gone, data, count, cursor) else TABLE_FULL
 
 

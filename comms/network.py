@@ -13,13 +13,14 @@ import numpy as np
 
 from . import flight
 from .channel import Bernoulli, Channel
-from .flight import ARRIVED, DISTANCE, EPS_S, HEAD, IN_FLIGHT, LINKS, N_FIELDS, N_STATE, NEED_ROOM, NEXT_UNIFORM
+from .flight import (ARRIVED, DELIVERED, DISTANCE, EPS_S, HEAD, IN_FLIGHT, LANDED_FROM, LINKS, N_FIELDS, N_STATE,
+                     NEED_ROOM, NEXT_UNIFORM, SENT)
 from .flight import RECEIVER, SENDER, T_SENT
 from .links import links_in_range
 from .metrics import Metrics
 from .table import NeighbourTable
 
-UNIFORM_BLOCK = 4096  # uniforms drawn at a time for the channel's loss draws
+UNIFORM_BLOCK = 1 << 14  # uniforms drawn at a time for the channel's loss draws
 
 
 class Network:
@@ -45,7 +46,7 @@ class Network:
         self.next_send_s = self.rng.uniform(0.0, self.period_s, n_vehicles) if self.period_s > dt_s \
             else np.zeros(n_vehicles)
         self.table = NeighbourTable(n_vehicles)
-        self.metrics = Metrics(track=track_metrics)
+        self._metrics = Metrics(track=track_metrics)
         self._flight = np.zeros((64, N_FIELDS))  # messages in the air, in the order sent
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
         self._state = np.zeros(N_STATE, dtype=np.int64)  # comms.flight's queue state
@@ -59,6 +60,15 @@ class Network:
                          and every_step and not self._direct)
         self._p_receive = 1.0 - channel.loss if type(channel) is Bernoulli else 1.0
         self._last = None  # the last step's links, or a function that works them out
+        self._now_s = 0.0  # the time of the last step
+        self._landed_in_order = self._links_landed_in_order  # bound once: set again every beacon step
+
+    @property
+    def metrics(self) -> Metrics:
+        """Counters since the start (beacon steps count theirs in compiled code: folded in here)."""
+        if self._beacons:
+            self._metrics.sent, self._metrics.delivered = int(self._state[SENT]), int(self._state[DELIVERED])
+        return self._metrics
 
     @property
     def rng(self) -> np.random.Generator:
@@ -97,8 +107,8 @@ class Network:
         """Book a step delivered by the caller (see ``every_step_direct``): ``links`` written,
         ``x_m`` the positions it used and ``on_road()`` who was on the road, evaluated only
         if ``last_links`` is asked for before the next step."""
-        self.metrics.sent += links
-        self.metrics.delivered += links
+        self._metrics.sent += links
+        self._metrics.delivered += links
 
         def heard():
             on = on_road() & ~self._gone
@@ -131,16 +141,10 @@ class Network:
         return self.channel.range_m, self._p_receive, type(self.channel) is Bernoulli, self.latency_s
 
     def record_beacons(self, now_s: float) -> None:
-        """Book a beacon step (see ``every_step_beacons``)."""
-        tail, next_uniform, arrived, received, links, head, landed_from = self._state.tolist()
-        m = self.metrics
-        m.sent += links
-        m.delivered += received
-        self._landed_rows = (now_s, self._flight, landed_from, arrived)
-        self._last = self._links_landed_in_order  # worked out if asked
-        # Room for the next step's links before it comes (else it would have to stop).
-        if tail - head + 2 * links > self._flight.shape[0] or next_uniform + 2 * links > self._uniforms.size:
-            self._make_room(2 * links)
+        """Book a beacon step (see ``every_step_beacons``): its counts are kept in compiled
+        code, and its links worked out only if asked."""
+        self._now_s = now_s
+        self._last = self._landed_in_order
 
     def _make_room(self, links: int) -> None:
         """Room in the queue for ``links`` more messages, and as many uniforms left to draw on."""
@@ -155,12 +159,12 @@ class Network:
         if self._beacons and u + links > self._uniforms.size:
             # The block continues the Generator's stream: the draws are those of one
             # rng.random(k) per step.
-            self._uniforms = np.concatenate([self._uniforms[u:], self.rng.random(max(UNIFORM_BLOCK, links))])
+            self._uniforms = np.concatenate([self._uniforms[u:], self.rng.random(max(UNIFORM_BLOCK, 16 * links))])
             self._state[NEXT_UNIFORM] = 0
 
     def _links_landed_in_order(self) -> tuple[np.ndarray, ...]:
-        now_s, queue, start, rows = self._landed_rows  # the beacon step's landed messages stay in its queue
-        return _links_of(queue[start:start + rows], now_s)
+        start, rows = int(self._state[LANDED_FROM]), int(self._state[ARRIVED])  # landed messages stay in the queue
+        return _links_of(self._flight[start:start + rows], self._now_s)
 
     def _set_landed(self, now_s: float) -> None:
         landed = self._landed[:self._state[ARRIVED]]
@@ -217,8 +221,8 @@ class Network:
             # References, not copies: the state changes only in the caller's next step,
             # which calls this again first.
             self._last = lambda: self._links_heard(x_m, senders, on)
-            self.metrics.sent += links
-            self.metrics.delivered += links
+            self._metrics.sent += links
+            self._metrics.delivered += links
             return
         if self._beacons:
             t = self.table
@@ -227,7 +231,7 @@ class Network:
                                            now_s, self.max_age_s, self._gone, t.data, t.count, t._cursor)
                 if links != NEED_ROOM:
                     break
-                self._make_room(int(self._state[LINKS]))
+                self._make_room(4 * int(self._state[LINKS]))  # room for a few steps: stopping is slow
             if links < 0:
                 self._land_after_growing(now_s)
             self.record_beacons(now_s)
@@ -237,7 +241,7 @@ class Network:
         # One delay per message received: latency plus U(0, jitter), drawn in link order.
         jitter = self.rng.uniform(0.0, self.jitter_s, np.count_nonzero(ok)) if self.jitter_s else _NO_JITTER
         self._send(s, r, d, ok, jitter, x_m, v_mps, lane, a_mps2, now_s)
-        self.metrics.record(d, ok, self.table, now_s, x_m, on)
+        self._metrics.record(d, ok, self.table, now_s, x_m, on)
 
 def _links_of(landed: np.ndarray, now_s: float) -> tuple[np.ndarray, ...]:
     """(sender, receiver, distance, latency) of messages landed at ``now_s``."""
