@@ -15,6 +15,7 @@ from numba import njit
 from .links import windows
 from .table import A as A_TABLE
 from .table import LANE as LANE_TABLE
+from .table import SENDER as SENDER_TABLE
 from .table import T_SENT as T_SENT_TABLE
 from .table import V as V_TABLE
 from .table import X as X_TABLE
@@ -29,7 +30,7 @@ EPS_S = 1e-9  # float slack when comparing times that are sums of steps
 TABLE_FULL, NEED_ROOM = -1, -2  # what ``beacon_step`` returns when it could not finish
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _put(flight, q, sender, receiver, distance, x, v, lane, a, now, arrive):
     flight[q, SENDER], flight[q, RECEIVER], flight[q, DISTANCE] = sender, receiver, distance
     flight[q, X], flight[q, V], flight[q, LANE], flight[q, A] = x[sender], v[sender], lane[sender], a[sender]
@@ -115,23 +116,41 @@ def _deliver(flight, q, data, r, e):
         data[r, e, T_SENT_TABLE] = flight[q, T_SENT]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def land_in_order(flight, state, now, max_age, gone, data, count, cursor):
     """``land`` for a queue whose arrival times never decrease: the messages due are those
     from ``HEAD`` on; they stay in place (rows ``LANDED_FROM`` .. + ``ARRIVED``) and the
     head moves past them. Returns False if a table row filled (``HEAD`` is then the first
-    message not delivered): grow the table and call again."""
+    message not delivered): grow the table and call again.
+
+    A step's messages reach each receiver together, so its row is indexed by sender once
+    per run of messages and each lookup is one read (the entries are those the lookup of
+    ``fly``'s ``land`` finds)."""
     q, total, due_s = state[HEAD], state[IN_FLIGHT], now + EPS_S
+    entry = np.full(count.size, -1)  # the entry of each sender in the current receiver's row
     while q < total and flight[q, T_ARRIVE] <= due_s:
-        r, s = int(flight[q, RECEIVER]), flight[q, SENDER]
-        e = _find(data, count, cursor, r, s)
-        if e < 0:
-            e = _append(data, count, cursor, r, s)
-            if e < 0:
-                state[HEAD] = q
-                return False
-        _deliver(flight, q, data, r, e)
-        q += 1
+        r = int(flight[q, RECEIVER])
+        for e in range(count[r]):
+            entry[int(data[r, e, SENDER])] = e
+        full = False
+        while q < total and flight[q, T_ARRIVE] <= due_s and int(flight[q, RECEIVER]) == r:
+            s = int(flight[q, SENDER])
+            e = entry[s]
+            if e < 0:  # a sender new to this row: append it (as ``comms.table._append``, without the call)
+                e = count[r]
+                if e == data.shape[1]:
+                    full = True
+                    break
+                count[r], cursor[r] = e + 1, e + 1
+                data[r, e, SENDER_TABLE], data[r, e, T_SENT_TABLE] = flight[q, SENDER], -np.inf
+                entry[s] = e
+            _deliver(flight, q, data, r, e)
+            q += 1
+        for e in range(count[r]):
+            entry[int(data[r, e, SENDER])] = -1
+        if full:
+            state[HEAD] = q
+            return False
     state[HEAD], state[ARRIVED] = q, q - state[LANDED_FROM]
     _expire(data, count, cursor, now, max_age, gone)
     return True

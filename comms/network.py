@@ -20,7 +20,7 @@ from .links import links_in_range
 from .metrics import Metrics
 from .table import NeighbourTable
 
-UNIFORM_BLOCK = 1 << 14  # uniforms drawn at a time for the channel's loss draws
+UNIFORM_BLOCK = 4096  # uniforms drawn at a time for the channel's loss draws
 
 
 class Network:
@@ -51,6 +51,7 @@ class Network:
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
         self._state = np.zeros(N_STATE, dtype=np.int64)  # comms.flight's queue state
         self._uniforms = np.zeros(0)  # pre-drawn for the loss draws of beacon steps
+        self._refill_after = -1  # drawn that far, draw more
         self._gone = np.zeros(n_vehicles, dtype=bool)
         every_step = self.period_s <= dt_s
         # The deterministic channel with no latency writes tables straight from the state;
@@ -145,6 +146,8 @@ class Network:
         code, and its links worked out only if asked."""
         self._now_s = now_s
         self._last = self._landed_in_order
+        if self._state[NEXT_UNIFORM] > self._refill_after:  # draw more before the compiled step runs short
+            self._make_room(2 * int(self._state[LINKS]))
 
     def _make_room(self, links: int) -> None:
         """Room in the queue for ``links`` more messages, and as many uniforms left to draw on."""
@@ -159,8 +162,9 @@ class Network:
         if self._beacons and u + links > self._uniforms.size:
             # The block continues the Generator's stream: the draws are those of one
             # rng.random(k) per step.
-            self._uniforms = np.concatenate([self._uniforms[u:], self.rng.random(max(UNIFORM_BLOCK, 16 * links))])
+            self._uniforms = np.concatenate([self._uniforms[u:], self.rng.random(max(UNIFORM_BLOCK, 4 * links))])
             self._state[NEXT_UNIFORM] = 0
+            self._refill_after = self._uniforms.size - links
 
     def _links_landed_in_order(self) -> tuple[np.ndarray, ...]:
         start, rows = int(self._state[LANDED_FROM]), int(self._state[ARRIVED])  # landed messages stay in the queue
