@@ -151,13 +151,14 @@ class Network:
 
     def _make_room(self, links: int) -> None:
         """Room in the queue for ``links`` more messages, and as many uniforms left to draw on."""
-        head, tail = int(self._state[HEAD]), int(self._state[IN_FLIGHT])
-        if tail - head + links > self._flight.shape[0]:
-            size = max(tail - head + links, 2 * self._flight.shape[0])
+        # The queue from the first message that landed in the last step: ``last_links`` reads those.
+        start, head, tail = (int(self._state[k]) for k in (LANDED_FROM, HEAD, IN_FLIGHT))
+        if tail - start + links > self._flight.shape[0]:
+            size = max(tail - start + links, 2 * self._flight.shape[0])
             grown, self._landed = np.zeros((size, N_FIELDS)), np.zeros((size, N_FIELDS))
-            grown[:tail - head] = self._flight[head:tail]
+            grown[:tail - start] = self._flight[start:tail]
             self._flight = grown
-            self._state[HEAD], self._state[IN_FLIGHT] = 0, tail - head
+            self._state[LANDED_FROM], self._state[HEAD], self._state[IN_FLIGHT] = 0, head - start, tail - start
         u = int(self._state[NEXT_UNIFORM])
         if self._beacons and u + links > self._uniforms.size:
             # The block continues the Generator's stream: the draws are those of one

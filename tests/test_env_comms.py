@@ -134,6 +134,7 @@ def test_same_seed_same_observations_through_a_lossy_channel():
     ("paper-n5", {}), ("paper-n10", {"comms": {"model": "ground_truth"}}), ("multi-ego-3", {}),
     ("paper-n5", {"comms": {"model": "unit_disk", "range_m": 60.0, "sensor_range_m": 20.0}}),
     ("paper-n5-lossy", {}), ("paper-n10", {"comms": {"model": "unit_disk", "range_m": 80.0, "latency_s": 1.5}}),
+    ("paper-n5", {"comms": {"model": "bernoulli", "loss": 0.4, "latency_s": 2.5, "max_age_s": 4.0}}),
     ("scale-100", {})])
 def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
     """The compiled step that also delivers beacons and observes gives what the separate
@@ -152,8 +153,9 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
         out = []
         while env.agents:
             obs, rew, term, trunc, info = env.step({a: int(rng.integers(0, env.n_actions)) for a in env.agents})
+            links = [a.tolist() for a in env.network.last_links] if env.network is not None else None
             out.append((sorted((a, o.tolist()) for a, o in obs.items()), sorted(rew.items()), sorted(term.items()),
-                        env.comm_stats()))
+                        env.comm_stats(), links))
         return out
 
     fused, parts = run(True), run(False)
