@@ -8,12 +8,19 @@
 from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 from typing import Any
 
 from pettingzoo.utils import wrappers as pz_wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from .env import HighwayEnv
+import comms
+from comms._cache import drop_stale
+
+# Compiled code here inlines comms': its caches are stale when either package's sources changed.
+drop_stale(Path(__file__).parent, [Path(__file__).parent, Path(comms.__file__).parent])
+
+from .env import HighwayEnv  # noqa: E402  (after the caches are checked)
 
 try:
     __version__ = version("marl-highway")

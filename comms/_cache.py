@@ -1,0 +1,43 @@
+"""Numba's on-disk caches, dropped when the sources they were compiled from have changed.
+
+Numba checks a cached function against its own file only. A compiled function that calls
+one from another file (the env's step calls ``comms.flight``) keeps running the old callee
+after that file changed, as after a ``git pull`` into an editable install. So each package
+stamps its caches with the size and time of every source file they may depend on, and
+drops them all when that stamp no longer matches.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+STAMP = "sources.stamp"
+
+
+def _fingerprint(source_dirs: list[Path]) -> str:
+    h = hashlib.sha256()
+    for root in source_dirs:
+        for path in sorted(root.rglob("*.py")):
+            st = path.stat()
+            h.update(f"{path.relative_to(root.parent)}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return h.hexdigest()
+
+
+def drop_stale(package_dir: Path, source_dirs: list[Path]) -> None:
+    """Delete ``package_dir``'s numba cache files if any of ``source_dirs``' sources changed."""
+    stamp = package_dir / "__pycache__" / STAMP
+    now = _fingerprint(source_dirs)
+    try:
+        if stamp.read_text() == now:
+            return
+    except OSError:
+        pass
+    try:
+        for pattern in ("*.nbi", "*.nbc"):
+            for cached in package_dir.rglob(f"__pycache__/{pattern}"):
+                cached.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(now)
+    except OSError:  # a read-only install: numba caches elsewhere, and upgrades replace every file
+        pass
