@@ -66,10 +66,15 @@ def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
 def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor_range_m: float,
                 dead_reckoning: bool) -> Slots:
     """The view through communication: each observer's neighbour table, plus the vehicles
-    its on-board sensors see exactly (within ``sensor_range_m``), whatever the channel did.
+    its on-board sensors see exactly (within ``sensor_range_m``; 0: no sensors), whatever
+    the channel did.
     A slot holds the nearest believed vehicle of that lane, ahead or behind; a vehicle
     the observer never heard of (and cannot sense) is not there."""
-    s = truth_slots(world, observers)
+    if sensor_range_m > 0:
+        s = truth_slots(world, observers)
+    else:  # no sensors: nothing to look up, the table fills every slot
+        shape = (observers.size, 2 * world.n_lanes)
+        s = Slots(np.empty(shape), np.empty(shape), np.empty(shape))
     _table_slots(table.data, table.count, now_s, observers, world.f, world.i, sensor_range_m, dead_reckoning,
                  s.dx_m, s.v_mps, s.inv_v_max)
     return s
@@ -77,19 +82,22 @@ def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor
 
 @njit(cache=True)
 def _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, v, inv):
-    """On entry the slots hold the ground truth; keep what the sensors see, then let the
-    table's entries for vehicles beyond sensor range compete for each slot."""
+    """On entry the slots hold the ground truth (or anything, with no sensors: range 0);
+    keep what the sensors see, then let the table's entries for vehicles beyond sensor
+    range compete for each slot."""
     x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
+    sensing = sensor_range > 0
     for r in range(observers.size):
         i = observers[r]
         for s in range(dx.shape[1]):
-            if abs(dx[r, s]) > sensor_range:
+            if not sensing or abs(dx[r, s]) > sensor_range:
                 dx[r, s] = np.inf if s % 2 == 0 else -np.inf  # not sensed: empty until heard
+                v[r, s] = inv[r, s] = 0.0
         for e in range(count[i]):
             # (sender, x, v, lane, a, t_sent): comms.table's record layout, read element by
             # element (a view of the record would cost more than the work on it).
             j, ln = int(data[i, e, 0]), int(data[i, e, 3])
-            if abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
+            if sensing and abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
                 continue  # sensed exactly, already in the slots
             v_heard = data[i, e, 2]
             believed = data[i, e, 1] + (v_heard * (now - data[i, e, 5]) if dead_reckoning else 0.0)
@@ -117,7 +125,8 @@ def _observe_table_paper(sorted_, f, ints, observers, data, count, now, sensor_r
                          x_max, signed, out):
     n_obs, k = observers.size, out.shape[1] // 2
     dx, vs, inv = np.empty((n_obs, k)), np.empty((n_obs, k)), np.empty((n_obs, k))
-    _truth_slots(sorted_, f[X][observers], ints[LANE][observers], dx, vs, inv)
+    if sensor_range > 0:  # else no sensors, and the table fills every slot
+        _truth_slots(sorted_, f[X][observers], ints[LANE][observers], dx, vs, inv)
     _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, vs, inv)
     _encode_paper(dx, vs, inv, f[V][observers], n_d, n_v, x_max, signed, out)
 

@@ -169,7 +169,7 @@ class Comms(_Section):
     jitter_s: float = between(0.0, 0.0, 60.0)        # extra delay ~ U(0, jitter_s)
     beacon_hz: float = between(INF, 1e-6, INF)       # inf: every step (at most one beacon per step)
     max_age_s: float = between(2.0, 0.0, INF)
-    sensor_range_m: float = between(0.0, 0.0, 1e5)   # vehicles this close are known exactly
+    sensor_range_m: float = between(0.0, 0.0, 1e5)   # vehicles this close are known exactly; 0: no sensors
     dead_reckoning: bool = False                     # extrapolate heard positions by v * age
     metrics: bool = False                            # track AoI, position error, delivery by distance
     tx_power_dbm: float = between(23.0, -50.0, 60.0)
