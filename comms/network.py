@@ -98,12 +98,6 @@ class Network:
         not forgotten), which a caller's compiled code may make itself, then ``record_direct``."""
         return self._direct and self.period_s <= self.dt_s
 
-    @property
-    def direct_arrays(self) -> tuple[np.ndarray, ...]:
-        """(table data, count, cursor, forgotten): the arrays a fused ``deliver_in_range`` call takes."""
-        t = self.table
-        return t.data, t.count, t._cursor, self._gone
-
     def record_direct(self, links: int, x_m: np.ndarray, on_road) -> None:
         """Book a step delivered by the caller (see ``every_step_direct``): ``links`` written,
         ``x_m`` the positions it used and ``on_road()`` who was on the road, evaluated only
@@ -132,7 +126,8 @@ class Network:
 
     @property
     def step_arrays(self) -> tuple[np.ndarray, ...]:
-        """``direct_arrays`` then ``beacon_arrays``, in one tuple."""
+        """The table's (data, count, cursor), the forgotten vehicles, then ``beacon_arrays``:
+        what a fused step takes (``comms.table.deliver_in_range``, ``flight.beacon_step``)."""
         t = self.table
         return t.data, t.count, t._cursor, self._gone, self._flight, self._state, self._uniforms
 
