@@ -1,10 +1,12 @@
 """Messages in the air: one compiled queue, in the order sent, and the beacon step that
 fills it without building a list of links.
 
-A row of the queue is a message (``SENDER`` .. ``DISTANCE``). ``state`` (int64) holds where
-the queue ends, the next unused pre-drawn uniform, and what the last call delivered. The
-general queue (``fly``, any arrival times) starts at row 0; the beacon step's (arrival
-times in the order sent) at row ``HEAD``, and what lands stays where it is.
+A row of the queue is a message (``SENDER`` .. ``DISTANCE``). ``state`` (int64, from
+``new_state``) holds where the queue ends, the next unused pre-drawn uniform, what the
+last call delivered, and the beacon step's scratch: the vehicles in road order, kept from
+step to step, and each sender's entry in the row being written. The general queue
+(``fly``, any arrival times) starts at row 0; the beacon step's (arrival times in the
+order sent) at row ``HEAD``, and what lands stays where it is.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .links import windows
 from .table import A as A_TABLE
 from .table import LANE as LANE_TABLE
 from .table import SENDER as SENDER_TABLE
@@ -23,11 +24,20 @@ from .table import _append, _expire, _find
 
 SENDER, RECEIVER, X, V, LANE, A, T_SENT, T_ARRIVE, DISTANCE = range(9)
 N_FIELDS = 9
-# Rows of ``state``; SENT and DELIVERED count the beacon step's links and receptions so far.
-IN_FLIGHT, NEXT_UNIFORM, ARRIVED, RECEIVED, LINKS, HEAD, LANDED_FROM, SENT, DELIVERED = range(9)
-N_STATE = 9
+# Rows of ``state``; SENT and DELIVERED count the beacon step's links and receptions so far;
+# ON_ROAD vehicles are in road order from row N_STATE, and the entries follow the n of those.
+IN_FLIGHT, NEXT_UNIFORM, ARRIVED, RECEIVED, LINKS, HEAD, LANDED_FROM, SENT, DELIVERED, ON_ROAD = range(10)
+N_STATE = 10
 EPS_S = 1e-9  # float slack when comparing times that are sums of steps
 TABLE_FULL, NEED_ROOM = -1, -2  # what ``beacon_step`` returns when it could not finish
+ROOM_LOW = -3  # a caller's code for a finished beacon step after which ``room_low``
+
+
+def new_state(n_vehicles: int) -> np.ndarray:
+    """An empty queue's ``state`` for ``n_vehicles``: no one in road order, no entry found."""
+    state = np.zeros(N_STATE + 2 * n_vehicles, dtype=np.int64)
+    state[N_STATE + n_vehicles:] = -1
+    return state
 
 
 @njit(cache=True, inline="always")
@@ -54,6 +64,43 @@ def fly(flight, state, sender, receiver, distance, ok, latency, jitter, x, v, la
     return land(flight, state, now, max_age, gone, data, count, cursor, landed)
 
 
+@njit(cache=True, inline="always")
+def _sort_in_place(order, m, x, max_moves):
+    """Insertion sort of ``order[:m]`` by (x, index); False, unfinished, past ``max_moves``."""
+    moves = 0
+    for k in range(1, m):
+        i = order[k]
+        xi, j = x[i], k - 1
+        while j >= 0 and (x[order[j]] > xi or (x[order[j]] == xi and order[j] > i)):
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = i
+        moves += k - 1 - j
+        if moves > max_moves:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _road_order(state, x, on):
+    """The vehicles ``on`` by position, ties by index (what a stable sort of them by ``x``
+    gives), sorted in place from the last step's order: vehicles move little in a step,
+    so insertion sort does O(n + overtakes); past a few moves per vehicle, or when a
+    vehicle came on (a new road), a fresh O(n log n) sort. Returns the view and its length."""
+    order = state[N_STATE:N_STATE + x.size]
+    m = 0
+    for k in range(state[ON_ROAD]):  # those still on, in the order they were
+        if on[order[k]]:
+            order[m] = order[k]
+            m += 1
+    if m != np.count_nonzero(on) or not _sort_in_place(order, m, x, 4 * m + 64):
+        idx = np.flatnonzero(on)
+        m = idx.size
+        order[:m] = idx[np.argsort(x[idx], kind="mergesort")]
+    state[ON_ROAD] = m
+    return order, m
+
+
 @njit(cache=True)
 def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, draws, latency, now,
                 max_age, gone, data, count, cursor):
@@ -63,14 +110,17 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
     Returns the links in range (also in ``state[LINKS]``); TABLE_FULL if a table row
     filled (see ``land``); or NEED_ROOM, having done nothing, if the queue or the
     uniforms left are too short for the ``state[LINKS]`` links there are: make room and
-    call again."""
-    idx = np.flatnonzero(on)
-    order = idx[np.argsort(x[idx], kind="mergesort")]
-    xs = x[order]
-    lo, hi = windows(xs, range_m)
-    links = 0
-    for k in range(order.size):
-        links += hi[k] - lo[k]  # the window less the receiver itself
+    call again. Allocates nothing unless a vehicle came on the road."""
+    order, m = _road_order(state, x, on)
+    links = left = right = 0
+    for k in range(m):  # each receiver's senders: the window within range (as ``links.windows``)
+        xk = x[order[k]]
+        while xk - x[order[left]] > range_m:
+            left += 1
+        right = max(right, k)
+        while right + 1 < m and x[order[right + 1]] - xk <= range_m:
+            right += 1
+        links += right - left  # the window less the receiver itself
     head, total = state[HEAD], state[IN_FLIGHT]
     if head == total:  # an empty queue starts again at the top
         head = total = state[HEAD] = state[IN_FLIGHT] = 0
@@ -87,12 +137,21 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
         return NEED_ROOM
     n = total
     arrive = now + (latency + 0.0)  # as ``fly`` computes it without jitter
-    for k in range(order.size):
-        for j in range(lo[k], hi[k] + 1):
+    left = right = 0
+    for k in range(m):
+        r = order[k]
+        xk = x[r]
+        while xk - x[order[left]] > range_m:
+            left += 1
+        right = max(right, k)
+        while right + 1 < m and x[order[right + 1]] - xk <= range_m:
+            right += 1
+        for j in range(left, right + 1):
             if j == k:
                 continue
+            s = order[j]
             # Written either way, kept if received: no branch to mispredict on a coin flip.
-            _put(flight, total, order[j], order[k], abs(xs[j] - xs[k]), x, v, lane, a, now, arrive)
+            _put(flight, total, s, r, abs(x[s] - xk), x, v, lane, a, now, arrive)
             if draws:
                 total += uniforms[u] < p_receive
                 u += 1
@@ -103,6 +162,15 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
     state[SENT] += links
     state[DELIVERED] += total - n
     return links if land_in_order(flight, state, now, max_age, gone, data, count, cursor) else TABLE_FULL
+
+
+@njit(cache=True, inline="always")
+def room_low(flight, state, uniforms, draws):
+    """After a beacon step: whether the next one, as big, might find the queue or the
+    uniforms too short (``NEED_ROOM``, then a slow step): make room before it."""
+    links = state[LINKS]
+    return state[IN_FLIGHT] - state[HEAD] + 2 * links > flight.shape[0] or (
+        draws and state[NEXT_UNIFORM] + 2 * links > uniforms.size)
 
 
 @njit(cache=True, inline="always")  # holds no inlined call (see ``comms.table._find``)
@@ -126,14 +194,18 @@ def land_in_order(flight, state, now, max_age, gone, data, count, cursor):
     A step's messages reach each receiver together, so its row is indexed by sender once
     per run of messages and each lookup is one read (the entries are those the lookup of
     ``fly``'s ``land`` finds)."""
-    q, total, due_s = state[HEAD], state[IN_FLIGHT], now + EPS_S
-    entry = np.full(count.size, -1)  # the entry of each sender in the current receiver's row
-    while q < total and flight[q, T_ARRIVE] <= due_s:
-        r = int(flight[q, RECEIVER])
+    q, end, due_s = state[HEAD], state[HEAD], now + EPS_S
+    while end < state[IN_FLIGHT] and flight[end, T_ARRIVE] <= due_s:  # the messages due: q .. end - 1
+        flight[end, T_ARRIVE] = now  # from now on: when it was delivered
+        end += 1
+    entry = state[N_STATE + count.size:]  # each sender's entry in the current receiver's row, else -1
+    while q < end:
+        receiver = flight[q, RECEIVER]
+        r = int(receiver)
         for e in range(count[r]):
             entry[int(data[r, e, SENDER])] = e
         full = False
-        while q < total and flight[q, T_ARRIVE] <= due_s and int(flight[q, RECEIVER]) == r:
+        while q < end and flight[q, RECEIVER] == receiver:
             s = int(flight[q, SENDER])
             e = entry[s]
             if e < 0:  # a sender new to this row: append it (as ``comms.table._append``, without the call)
@@ -177,6 +249,7 @@ def land(flight, state, now, max_age, gone, data, count, cursor, landed):
         if flight[q, T_ARRIVE] <= due_s:
             for c in range(N_FIELDS):
                 landed[arrived, c] = flight[q, c]
+            landed[arrived, T_ARRIVE] = now  # when it was delivered
             arrived += 1
         else:
             if left != q:

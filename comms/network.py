@@ -13,9 +13,9 @@ import numpy as np
 
 from . import flight
 from .channel import Bernoulli, Channel
-from .flight import (ARRIVED, DELIVERED, DISTANCE, EPS_S, HEAD, IN_FLIGHT, LANDED_FROM, LINKS, N_FIELDS, N_STATE,
-                     NEED_ROOM, NEXT_UNIFORM, SENT)
-from .flight import RECEIVER, SENDER, T_SENT
+from .flight import (ARRIVED, DELIVERED, DISTANCE, EPS_S, HEAD, IN_FLIGHT, LANDED_FROM, LINKS, N_FIELDS, NEED_ROOM,
+                     NEXT_UNIFORM, ROOM_LOW, SENT)
+from .flight import RECEIVER, SENDER, T_ARRIVE, T_SENT
 from .links import links_in_range
 from .metrics import Metrics
 from .table import NeighbourTable
@@ -49,7 +49,7 @@ class Network:
         self._metrics = Metrics(track=track_metrics)
         self._flight = np.zeros((64, N_FIELDS))  # messages in the air, in the order sent
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
-        self._state = np.zeros(N_STATE, dtype=np.int64)  # comms.flight's queue state
+        self._state = flight.new_state(n_vehicles)  # comms.flight's queue state and scratch
         self._uniforms = np.zeros(0)  # pre-drawn for the loss draws of beacon steps
         self._refill_after = -1  # drawn that far, draw more
         self._gone = np.zeros(n_vehicles, dtype=bool)
@@ -60,9 +60,12 @@ class Network:
         self._beacons = (type(channel) in (Channel, Bernoulli) and jitter_s == 0 and not track_metrics
                          and every_step and not self._direct)
         self._p_receive = 1.0 - channel.loss if type(channel) is Bernoulli else 1.0
-        self._last = None  # the last step's links, or a function that works them out
-        self._now_s = 0.0  # the time of the last step
-        self._landed_in_order = self._links_landed_in_order  # bound once: set again every beacon step
+        # The last step's links, or a function that works them out (a beacon step's are read
+        # from the queue whenever asked).
+        self._last = self._links_landed_in_order if self._beacons else None
+        self._draws = type(channel) is Bernoulli  # beacon steps draw a uniform per link
+        self.table.on_grow = self._arrays_moved
+        self._arrays_moved()
 
     @property
     def metrics(self) -> Metrics:
@@ -82,9 +85,12 @@ class Network:
         """(sender, receiver, distance [m], latency [s]) of the messages delivered in the last step."""
         if self._last is None:
             return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
-        if callable(self._last):  # worked out only when asked, from what the step left
-            self._last = self._last()
-        return self._last
+        last = self._last
+        if callable(last):  # worked out only when asked, from what the step left
+            last = last()
+            if not self._beacons:  # (the queue changes with every step: read it again)
+                self._last = last
+        return last
 
     def _links_heard(self, x_m, senders, on) -> tuple[np.ndarray, ...]:
         """A direct step's links: everyone in range heard every sender, at once."""
@@ -115,7 +121,8 @@ class Network:
         """Every vehicle beacons every step through the ideal channel with latency, or i.i.d.
         loss, no jitter, no metrics: then a step is one ``flight.beacon_step`` call (senders
         and receivers = on the road, not forgotten), which a caller's compiled code may make
-        itself, then ``record_beacons``, or ``finish_step`` if it returned < 0."""
+        itself; then ``finish_step`` if it returned < 0, or if ``flight.room_low`` (code
+        ``flight.ROOM_LOW``)."""
         return self._beacons
 
     @property
@@ -124,25 +131,23 @@ class Network:
         (replaced when they grow: fetch them for every step)."""
         return self._flight, self._state, self._uniforms
 
-    @property
-    def step_arrays(self) -> tuple[np.ndarray, ...]:
-        """The table's (data, count, cursor), the forgotten vehicles, then ``beacon_arrays``:
-        what a fused step takes (``comms.table.deliver_in_range``, ``flight.beacon_step``)."""
+    def _arrays_moved(self) -> None:
+        """Set ``step_arrays``: the table's (data, count, cursor), the forgotten vehicles,
+        then ``beacon_arrays``: what a fused step takes (``comms.table.deliver_in_range``,
+        ``flight.beacon_step``). Read every step, so it is kept, and set again whenever one
+        of them is replaced (the queue or the uniforms grown here, the table by ``grow``)."""
         t = self.table
-        return t.data, t.count, t._cursor, self._gone, self._flight, self._state, self._uniforms
+        self.step_arrays = (t.data, t.count, t._cursor, self._gone, self._flight, self._state, self._uniforms)
 
     @property
     def beacon_constants(self) -> tuple[float, float, bool, float]:
         """(range [m], p_receive, draws, latency [s]): what ``flight.beacon_step`` takes after the vehicles."""
         return self.channel.range_m, self._p_receive, type(self.channel) is Bernoulli, self.latency_s
 
-    def record_beacons(self, now_s: float) -> None:
-        """Book a beacon step (see ``every_step_beacons``): its counts are kept in compiled
-        code, and its links worked out only if asked."""
-        self._now_s = now_s
-        self._last = self._landed_in_order
-        if self._state[NEXT_UNIFORM] > self._refill_after:  # draw more before the compiled step runs short
-            self._make_room(2 * int(self._state[LINKS]))
+    def _room_for_next(self) -> None:
+        """After a beacon step: room for the next, so that it finishes in one call."""
+        if flight.room_low(self._flight, self._state, self._uniforms, self._draws):
+            self._make_room(4 * int(self._state[LINKS]))
 
     def _make_room(self, links: int) -> None:
         """Room in the queue for ``links`` more messages, and as many uniforms left to draw on."""
@@ -161,14 +166,15 @@ class Network:
             self._uniforms = np.concatenate([self._uniforms[u:], self.rng.random(max(UNIFORM_BLOCK, 4 * links))])
             self._state[NEXT_UNIFORM] = 0
             self._refill_after = self._uniforms.size - links
+        self._arrays_moved()
 
     def _links_landed_in_order(self) -> tuple[np.ndarray, ...]:
         start, rows = int(self._state[LANDED_FROM]), int(self._state[ARRIVED])  # landed messages stay in the queue
-        return _links_of(self._flight[start:start + rows], self._now_s)
+        return _links_of(self._flight[start:start + rows])
 
-    def _set_landed(self, now_s: float) -> None:
+    def _set_landed(self) -> None:
         landed = self._landed[:self._state[ARRIVED]]
-        self._last = lambda: _links_of(landed, now_s)
+        self._last = lambda: _links_of(landed)
 
     def _land_after_growing(self, now_s: float) -> None:
         """A table row filled while messages landed: grow the table and land again."""
@@ -185,10 +191,13 @@ class Network:
 
     def finish_step(self, code: int, now_s: float, x_m, v_mps, lane, a_mps2, on_road) -> None:
         """Complete a step that a caller's compiled delivery left unfinished (it returned
-        ``code`` < 0): a row filled, or the queue or the uniforms ran short."""
-        if self._beacons and code != NEED_ROOM:
+        ``code`` < 0): a row filled, or the queue or the uniforms ran short; or make room
+        after a finished one (``ROOM_LOW``)."""
+        if code == ROOM_LOW:
+            self._make_room(4 * int(self._state[LINKS]))
+        elif self._beacons and code != NEED_ROOM:
             self._land_after_growing(now_s)
-            self.record_beacons(now_s)
+            self._room_for_next()
         else:  # nothing was delivered, or delivering again changes nothing (direct)
             self.step(now_s, x_m, v_mps, lane, a_mps2, on_road)
 
@@ -201,7 +210,7 @@ class Network:
                           x_m, v_mps, lane, a_mps2, now_s, self.max_age_s, self._gone, t.data, t.count, t._cursor,
                           self._landed):
             self._land_after_growing(now_s)
-        self._set_landed(now_s)
+        self._set_landed()
 
     def forget(self, vehicles: np.ndarray) -> None:
         """Vehicles that left the road: they fall silent and others drop what they heard of them."""
@@ -234,7 +243,7 @@ class Network:
                 self._make_room(4 * int(self._state[LINKS]))  # room for a few steps: stopping is slow
             if links < 0:
                 self._land_after_growing(now_s)
-            self.record_beacons(now_s)
+            self._room_for_next()
             return
         s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
         ok = self.channel.receive(d, s * self.n + r, self.rng)
@@ -243,10 +252,10 @@ class Network:
         self._send(s, r, d, ok, jitter, x_m, v_mps, lane, a_mps2, now_s)
         self._metrics.record(d, ok, self.table, now_s, x_m, on)
 
-def _links_of(landed: np.ndarray, now_s: float) -> tuple[np.ndarray, ...]:
-    """(sender, receiver, distance, latency) of messages landed at ``now_s``."""
+def _links_of(landed: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(sender, receiver, distance, latency) of landed messages (``T_ARRIVE``: when delivered)."""
     return (landed[:, SENDER].astype(np.int64), landed[:, RECEIVER].astype(np.int64), landed[:, DISTANCE].copy(),
-            now_s - landed[:, T_SENT])
+            landed[:, T_ARRIVE] - landed[:, T_SENT])
 
 
 _NO_JITTER = np.zeros(0)

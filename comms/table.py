@@ -9,6 +9,7 @@ hears more senders than fit, so nothing is ever dropped for lack of room.
 from __future__ import annotations
 
 import types
+from collections.abc import Callable
 
 import numba
 import numpy as np
@@ -29,6 +30,7 @@ class NeighbourTable:
         if capacity is None:  # a small road's rows have room for everyone at once; others grow as needed
             capacity = n_vehicles if n_vehicles <= SMALL_ROAD else 16
         self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), 6))
+        self.on_grow: Callable[[], None] | None = None  # told when ``grow`` replaced ``data``
 
     @property
     def capacity(self) -> int:
@@ -66,6 +68,8 @@ class NeighbourTable:
         grown = np.zeros((self.n, 2 * self.capacity, 6))
         grown[:, :self.capacity] = self.data
         self.data = grown
+        if self.on_grow is not None:
+            self.on_grow()
 
     def expire(self, now_s: float, max_age_s: float, gone: np.ndarray) -> None:
         """Drop entries older than ``max_age_s`` and entries from senders marked ``gone``."""

@@ -80,7 +80,7 @@ class HighwayEnv(ParallelEnv):
         self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
         self._no_obs = np.empty((0, 0), dtype=np.int64)
         self._no_comms = (np.zeros((0, 0, 6)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool),
-                          np.zeros((0, comms.flight.N_FIELDS)), np.zeros(comms.flight.N_STATE, np.int64), np.zeros(0))
+                          np.zeros((0, comms.flight.N_FIELDS)), comms.flight.new_state(0), np.zeros(0))
         self._scratch: tuple = (None,)
         self.world: World | None = None
         self.network: comms.Network | None = None
@@ -187,13 +187,13 @@ class HighwayEnv(ParallelEnv):
             if mode == MODE_SCORE:
                 self._communicate()
                 obs_buf = self._observe(live)
-            elif links < 0 and mode != MODE_TRUTH:  # the kernel's delivery could not finish
+            elif links < 0 and mode != MODE_TRUTH:  # the kernel's delivery could not finish, or left little room
                 net.finish_step(links, w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, self._on_road())
-                obs_buf = self._observe(live)
+                if links != comms.flight.ROOM_LOW:  # (else the kernel observed)
+                    obs_buf = self._observe(live)
             elif mode == MODE_DIRECT:
                 net.record_direct(links, w.x_m, self._on_road)
-            elif mode == MODE_BEACONS:
-                net.record_beacons(w.t_s)
+            # (A beacon step has nothing to book: the queue keeps its counts and landed links.)
             obs = dict(zip(agents, obs_buf))
         if over:
             self.agents, self._live = [], live[:0]

@@ -7,9 +7,10 @@ packed in one float array (rows ``P_*``) and the outcome comes back in two small
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
-from comms.flight import beacon_step
+from comms.flight import ROOM_LOW, beacon_step, room_low
 from comms.table import deliver_in_range
 
 from .observations import _observe_table_paper, observe_truth_paper
@@ -38,7 +39,8 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
     terminated, agents collided, bad, links): ``bad`` is the live position of the first
     action outside 0 .. n_actions - 1 (nothing was stepped) or -1; ``links`` what the
     delivery returned (MODE_DIRECT, MODE_BEACONS: < 0 if it could not finish, and the
-    observations are not made), else -1.
+    observations are not made; MODE_BEACONS: ``comms.flight.ROOM_LOW`` after a finished
+    step that left too little room for the next), else -1.
     """
     n_actions = p[P_N_ACTIONS]
     for k in range(live.size):
@@ -68,7 +70,9 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
         if mode == MODE_TRUTH:
             observe_truth_paper(sorted_, f, ints, live, n_d, n_v, x_max, signed, obs)
             return egos_left, terminated, collided, -1, links
-        on = (ints[LANE] != OFF_ROAD) & ~gone
+        on = np.empty(gone.size, np.bool_)  # on the road and not forgotten: one array, not three
+        for i in range(on.size):
+            on[i] = ints[LANE, i] != OFF_ROAD and not gone[i]
         if mode == MODE_DIRECT:
             links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P_RANGE],
                                      p[P_NOW], p[P_MAX_AGE], gone)
@@ -79,4 +83,6 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
         if links >= 0:
             _observe_table_paper(sorted_, f, ints, live, data, count, p[P_NOW], p[P_SENSOR_RANGE],
                                  p[P_DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs)
+            if mode == MODE_BEACONS and room_low(flight, state, uniforms, p[P_DRAWS] != 0):
+                links = ROOM_LOW  # observed, but make room before the next step
     return egos_left, terminated, collided, -1, links

@@ -147,6 +147,7 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
         if env.network is not None:  # a table with room for one sender: rows fill and grow while driving
             t = env.network.table
             t.data, t.count[:] = np.zeros((env.world.n, 1, 6)), 0
+            env.network._arrays_moved()  # as growing the table does
         if not fused:
             env._params[P_MODE] = env._mode = MODE_SCORE
         rng = np.random.default_rng(0)

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from comms import Bernoulli, Channel, Network, links_in_range, make_channel
+from comms import Bernoulli, Channel, Network, flight, links_in_range, make_channel
 from comms.table import NeighbourTable
 
 
@@ -213,5 +213,25 @@ def test_the_beacon_step_is_the_general_path_step_for_step(latency_s, loss):
             out.append((s.tolist(), r.tolist(), d.tolist(), lat.tolist(), net.table.count.tolist(),
                         net.table.data.tolist(), net.metrics.summary()))
         runs.append(out)
+        assert (net._state[flight.N_STATE + 60:] == -1).all()  # landing leaves its entry scratch as it found it
     fast, general = runs
     assert fast == general and sum(len(step[0]) for step in fast) > 1000
+
+
+@given(seed=st.integers(0, 2**31), n=st.integers(0, 30), ties=st.booleans())
+def test_the_beacon_steps_road_order_is_a_stable_sort_step_after_step(seed, n, ties):
+    """Kept from step to step and sorted in place (or afresh past its budget of moves),
+    the road order equals a fresh stable sort of the vehicles on, whoever leaves or comes
+    on and however far they move."""
+    rng = np.random.default_rng(seed)
+    state = flight.new_state(n)
+    x = rng.integers(0, 5, n).astype(float) if ties else rng.uniform(0, 100, n)
+    on = np.ones(n, bool)
+    for _ in range(20):
+        x = x + (rng.integers(-3, 4, n) if ties else rng.normal(0, 5 * rng.random(), n))
+        if rng.random() < 0.2:  # a shuffled road: too many moves for insertion sort
+            x = rng.permutation(x)
+        on = on & (rng.random(n) > 0.1) if rng.random() > 0.2 else rng.random(n) > 0.3
+        order, m = flight._road_order(state, x, on)
+        idx = np.flatnonzero(on)
+        assert order[:m].tolist() == idx[np.argsort(x[idx], kind="stable")].tolist()
