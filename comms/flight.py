@@ -1,10 +1,11 @@
 """Messages in the air: one compiled queue, in the order sent, and the beacon step that
 fills it without building a list of links.
 
-A row of the queue is a message (``SENDER`` .. ``DISTANCE``). ``state`` (int64, from
-``new_state``) holds where the queue ends, the next unused pre-drawn uniform, what the
-last call delivered, and the beacon step's scratch: the vehicles in road order, kept from
-step to step, and each sender's entry in the row being written. The general queue
+A row of the queue is a message (``SENDER`` .. ``DISTANCE``; ``T_ARRIVE`` is when it is
+due and, once landed, when it was delivered). ``state`` (int64, from ``new_state``) holds
+where the queue ends, the next unused pre-drawn uniform, what the last call delivered,
+and the beacon step's scratch: the vehicles in road order, kept from step to step, and
+each sender's entry in the row being written. The general queue
 (``fly``, any arrival times) starts at row 0; the beacon step's (arrival times in the
 order sent) at row ``HEAD``, and what lands stays where it is.
 """

@@ -51,7 +51,6 @@ class Network:
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
         self._state = flight.new_state(n_vehicles)  # comms.flight's queue state and scratch
         self._uniforms = np.zeros(0)  # pre-drawn for the loss draws of beacon steps
-        self._refill_after = -1  # drawn that far, draw more
         self._gone = np.zeros(n_vehicles, dtype=bool)
         every_step = self.period_s <= dt_s
         # The deterministic channel with no latency writes tables straight from the state;
@@ -142,7 +141,7 @@ class Network:
     @property
     def beacon_constants(self) -> tuple[float, float, bool, float]:
         """(range [m], p_receive, draws, latency [s]): what ``flight.beacon_step`` takes after the vehicles."""
-        return self.channel.range_m, self._p_receive, type(self.channel) is Bernoulli, self.latency_s
+        return self.channel.range_m, self._p_receive, self._draws, self.latency_s
 
     def _room_for_next(self) -> None:
         """After a beacon step: room for the next, so that it finishes in one call."""
@@ -165,7 +164,6 @@ class Network:
             # rng.random(k) per step.
             self._uniforms = np.concatenate([self._uniforms[u:], self.rng.random(max(UNIFORM_BLOCK, 4 * links))])
             self._state[NEXT_UNIFORM] = 0
-            self._refill_after = self._uniforms.size - links
         self._arrays_moved()
 
     def _links_landed_in_order(self) -> tuple[np.ndarray, ...]:
