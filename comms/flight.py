@@ -102,6 +102,20 @@ def _road_order(state, x, on):
     return order, m
 
 
+@njit(cache=True, inline="always")
+def _window(x, order, m, k, left, right, range_m):
+    """Receiver k's senders, ``order[left:right + 1]`` within ``range_m`` of it (itself
+    included), from the last receiver's: the two pointers of ``links.windows``, without
+    its arrays."""
+    xk = x[order[k]]
+    while xk - x[order[left]] > range_m:
+        left += 1
+    right = max(right, k)
+    while right + 1 < m and x[order[right + 1]] - xk <= range_m:
+        right += 1
+    return left, right
+
+
 @njit(cache=True)
 def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, draws, latency, now,
                 max_age, gone, data, count, cursor):
@@ -114,13 +128,8 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
     call again. Allocates nothing unless a vehicle came on the road."""
     order, m = _road_order(state, x, on)
     links = left = right = 0
-    for k in range(m):  # each receiver's senders: the window within range (as ``links.windows``)
-        xk = x[order[k]]
-        while xk - x[order[left]] > range_m:
-            left += 1
-        right = max(right, k)
-        while right + 1 < m and x[order[right + 1]] - xk <= range_m:
-            right += 1
+    for k in range(m):
+        left, right = _window(x, order, m, k, left, right, range_m)
         links += right - left  # the window less the receiver itself
     head, total = state[HEAD], state[IN_FLIGHT]
     if head == total:  # an empty queue starts again at the top
@@ -142,11 +151,7 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
     for k in range(m):
         r = order[k]
         xk = x[r]
-        while xk - x[order[left]] > range_m:
-            left += 1
-        right = max(right, k)
-        while right + 1 < m and x[order[right + 1]] - xk <= range_m:
-            right += 1
+        left, right = _window(x, order, m, k, left, right, range_m)
         for j in range(left, right + 1):
             if j == k:
                 continue

@@ -192,7 +192,7 @@ class Network:
         ``code`` < 0): a row filled, or the queue or the uniforms ran short; or make room
         after a finished one (``ROOM_LOW``)."""
         if code == ROOM_LOW:
-            self._make_room(4 * int(self._state[LINKS]))
+            self._room_for_next()
         elif self._beacons and code != NEED_ROOM:
             self._land_after_growing(now_s)
             self._room_for_next()
