@@ -84,7 +84,9 @@ class Traffic(_Section):
     accel_mps2: float = between(2.0, 0.01, 20.0)
     length_m: float = between(5.0, 0.1, 50.0)
     spawn_start_m: float = between(40.0, 0.0, 1e8)
-    # Gaps between consecutive vehicles of a lane: the safe gap plus U(0, gap_extra_max_m).
+    # Where traffic starts: "spread" uniformly over [spawn_start_m, road.finish_m] (safe gaps
+    # kept), or a "platoon" from spawn_start_m, each gap the safe gap plus U(0, gap_extra_max_m).
+    placement: str = one_of("platoon", "spread")
     gap_extra_max_m: float = between(80.0, 0.0, 1e6)
     min_gap_m: float = between(2.0, 0.0, 100.0)
     # Rate of redrawing a vehicle's target speed (a Poisson process per vehicle).
@@ -97,6 +99,21 @@ class Traffic(_Section):
         if self.speed_min_mps > self.speed_max_mps:
             self._fail("speed_min_mps", self.speed_min_mps,
                        f"must not exceed traffic.speed_max_mps = {self.speed_max_mps}")
+
+    def spread_need_m(self, dt_s: float) -> float:
+        """The most road that the safe gaps of one lane of ``n_per_lane`` vehicles can take.
+
+        A gap is length + min_gap + max(0, D(v_behind) - D(v_ahead)), D the braking distance
+        of eq. (2)-(3). The positive parts of the differences along a lane sum to at most one
+        D(speed_max) - D(speed_min) per descent, and descents alternate with ascents: at most
+        ceil((n - 1) / 2) of them.
+        """
+        def stop_m(v: float) -> float:  # as world.kinematics.stopping_distance_m
+            k = math.floor(v / (self.accel_mps2 * dt_s))
+            return dt_s * (k * v - 0.5 * self.accel_mps2 * dt_s * k * k + 0.5 * (v - k * self.accel_mps2 * dt_s))
+        pairs = max(self.n_per_lane - 1, 0)
+        return pairs * (self.length_m + self.min_gap_m) + (pairs + 1) // 2 * (
+            stop_m(self.speed_max_mps) - stop_m(self.speed_min_mps))
 
 
 @dataclass(frozen=True)
@@ -262,6 +279,14 @@ class Scenario(_Section):
             raise ValueError(f"traffic.spawn_start_m = {self.traffic.spawn_start_m}: must be at least "
                              f"{ego_front_m} (ego.start_x_m + traffic.length_m + traffic.min_gap_m), "
                              "so that traffic starts ahead of the egos")
+        t = self.traffic
+        if t.placement == "spread" and t.n_per_lane:
+            span_m, need_m = self.road.finish_m - t.spawn_start_m, t.spread_need_m(self.dt_s)
+            if span_m < need_m:
+                raise ValueError(f"traffic.n_per_lane = {t.n_per_lane}: too many to spread over "
+                                 f"[traffic.spawn_start_m, road.finish_m] = [{t.spawn_start_m}, {self.road.finish_m}]"
+                                 f" ({span_m:g} m): their safe gaps may need {need_m:.0f} m; use "
+                                 "traffic.placement = \"platoon\" or fewer vehicles")
 
     @property
     def n_vehicles(self) -> int:

@@ -26,13 +26,27 @@ def safe_gap_m(v_follow_mps: float, v_lead_mps: float, brake_mps2: float, dt_s: 
 def place_traffic(scenario: Scenario, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
     """Positions, speeds and 0-based lanes of the 2n scripted vehicles, n per lane.
 
-    Speeds are U[speed_min, speed_max]. Each lane is built from the back: every vehicle
-    stands the safe gap plus U(0, gap_extra_max) ahead of the one behind it, so the
-    scripted traffic starts in a state from which it can never collide by itself.
+    Speeds are U[speed_min, speed_max]. Every vehicle stands at least the safe gap ahead
+    of the one behind it, so the scripted traffic starts in a state from which it can
+    never collide by itself. ``traffic.placement``:
+
+    - ``spread``: each lane's fronts uniformly at random over [spawn_start_m, finish_m],
+      conditioned on the safe gaps: n sorted U(0, free) draws, with free the span less
+      the gaps, and the gaps added back in order (points with hard-core spacing).
+    - ``platoon``: from ``spawn_start_m`` forwards, each vehicle the safe gap plus
+      U(0, gap_extra_max_m) ahead of the one behind it.
     """
     t, lanes = scenario.traffic, scenario.road.lanes
     v = rng.uniform(t.speed_min_mps, t.speed_max_mps, size=(lanes, t.n_per_lane))
-    extra = rng.uniform(0.0, t.gap_extra_max_m, size=(lanes, t.n_per_lane))
+    if t.placement == "spread":
+        gaps = t.length_m + t.min_gap_m + np.maximum(
+            0.0, stopping_distance_m(v[:, :-1], t.accel_mps2, scenario.dt_s)
+            - stopping_distance_m(v[:, 1:], t.accel_mps2, scenario.dt_s))
+        free = scenario.road.finish_m - t.spawn_start_m - gaps.sum(axis=1, keepdims=True)
+        at = np.sort(rng.random((lanes, t.n_per_lane)), axis=1) * free  # validated: free >= 0
+        extra = np.diff(at, axis=1, prepend=0.0)
+    else:
+        extra = rng.uniform(0.0, t.gap_extra_max_m, size=(lanes, t.n_per_lane))
     x = _lane_positions(v, extra, t.accel_mps2, scenario.dt_s, t.length_m, t.min_gap_m, t.spawn_start_m)
     lane = np.repeat(np.arange(lanes), t.n_per_lane)
     return x.ravel(), v.ravel(), lane

@@ -106,11 +106,14 @@ def test_two_vehicles_never_merge_into_one_gap_at_once():
 
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31), lanes=st.integers(1, 4), n=st.integers(1, 20),
-       change_hz=st.sampled_from([0.0, 0.1, 0.5]), dt=st.sampled_from([0.1, 0.5, 1.0]))
-def test_idm_mobil_traffic_never_collides_and_stays_physical(seed, lanes, n, change_hz, dt):
-    env = marl_highway.parallel_env("paper-n5", dt_s=dt, road={"lanes": lanes},
-                                    traffic={"policy": "idm_mobil", "n_per_lane": n, "speed_change_hz": change_hz},
-                                    episode={"max_steps": 150})
+       change_hz=st.sampled_from([0.0, 0.1, 0.5]), dt=st.sampled_from([0.1, 0.5, 1.0]),
+       placement=st.sampled_from(["spread", "platoon"]))
+def test_idm_mobil_traffic_never_collides_and_stays_physical(seed, lanes, n, change_hz, dt, placement):
+    from tests.policies.test_random_speed import make_env
+
+    env = make_env("paper-n5", dt_s=dt, road={"lanes": lanes},
+                   traffic={"policy": "idm_mobil", "n_per_lane": n, "speed_change_hz": change_hz,
+                            "placement": placement}, episode={"max_steps": 150})
     x_prev, lane_prev = None, None
 
     def check(*_):

@@ -1,5 +1,5 @@
 import numpy as np
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import marl_highway
@@ -8,12 +8,22 @@ from marl_highway.runner import run_episode
 STOP = 1  # lane 1, decelerate: the ego parks at the start, out of the traffic's way
 
 
+def make_env(name, **overrides):
+    """The env, or a rejected example where spread traffic does not fit before the finish line."""
+    try:
+        return marl_highway.parallel_env(name, **overrides)
+    except ValueError as err:
+        assume("too many to spread" not in str(err))
+        raise
+
+
 @given(seed=st.integers(0, 2**31), n=st.integers(1, 12), accel=st.sampled_from([1.0, 2.0, 3.0]),
-       change_hz=st.sampled_from([0.0, 0.05, 0.5]), dt=st.sampled_from([0.5, 1.0]))
-def test_scripted_traffic_never_collides_and_stays_physical(seed, n, accel, change_hz, dt):
-    env = marl_highway.parallel_env(
+       change_hz=st.sampled_from([0.0, 0.05, 0.5]), dt=st.sampled_from([0.5, 1.0]),
+       placement=st.sampled_from(["spread", "platoon"]))
+def test_scripted_traffic_never_collides_and_stays_physical(seed, n, accel, change_hz, dt, placement):
+    env = make_env(
         "paper-n5", dt_s=dt, ego={"start_speed_mps": 0.0},
-        traffic={"n_per_lane": n, "accel_mps2": accel, "speed_change_hz": change_hz},
+        traffic={"n_per_lane": n, "accel_mps2": accel, "speed_change_hz": change_hz, "placement": placement},
         episode={"max_steps": 120})
     x_prev = None
 
@@ -30,11 +40,38 @@ def test_scripted_traffic_never_collides_and_stays_physical(seed, n, accel, chan
     assert summary.steps == 120 and sum(summary.collisions.values()) == 0
 
 
-@given(seed=st.integers(0, 2**31), n=st.integers(1, 15))
-def test_reset_never_overlaps(seed, n):
-    env = marl_highway.parallel_env("paper-n10", traffic={"n_per_lane": n})
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 15), placement=st.sampled_from(["spread", "platoon"]))
+def test_reset_never_overlaps(seed, n, placement):
+    env = make_env("paper-n10", traffic={"n_per_lane": n, "placement": placement})
     env.reset(seed=seed)
     assert env.world.overlapping_pairs().size == 0
+
+
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 14), dt=st.sampled_from([0.5, 1.0]))
+def test_spread_traffic_lies_before_the_finish_with_safe_gaps(seed, n, dt):
+    from marl_highway.world.placement import place_traffic, safe_gap_m
+
+    env = make_env("paper-n10", dt_s=dt, traffic={"n_per_lane": n, "placement": "spread"})
+    sc, t = env.scenario, env.scenario.traffic
+    x, v, lane = place_traffic(sc, np.random.default_rng(seed))
+    x, v = x.reshape(2, n), v.reshape(2, n)
+    assert (x >= t.spawn_start_m).all() and (x <= sc.road.finish_m + 1e-9).all()
+    for k in range(2):
+        for j in range(1, n):  # every follower can stop behind its leader
+            need = safe_gap_m(v[k, j - 1], v[k, j], t.accel_mps2, dt, t.length_m, t.min_gap_m)
+            assert x[k, j] - x[k, j - 1] >= need - 1e-9
+
+
+def test_spread_fronts_are_uniform_over_the_span():
+    """With no gaps to keep (one vehicle per lane) spread is U[spawn, finish]: check mean and variance."""
+    from marl_highway.world.placement import place_traffic
+
+    sc = marl_highway.parallel_env("paper-n5", traffic={"n_per_lane": 1, "placement": "spread"}).scenario
+    rng = np.random.default_rng(0)
+    x = np.concatenate([place_traffic(sc, rng)[0] for _ in range(4000)])
+    lo, hi = sc.traffic.spawn_start_m, sc.road.finish_m
+    se = (hi - lo) / np.sqrt(12 * x.size)
+    assert abs(x.mean() - (lo + hi) / 2) < 4 * se and abs(x.var() / ((hi - lo) ** 2 / 12) - 1) < 0.05
 
 
 def test_keeps_lane_and_tracks_speeds_inside_the_range():
