@@ -19,23 +19,28 @@ class TabularLearner(ABC):
     """Epsilon-greedy over a sparse Q-table keyed by the discretised state.
 
     The paper's state space (11^4 * 6^4 states) is far too large for a dense table, so
-    a row of ``n_actions`` values is created the first time a state is met, at 0.
-    Subclasses define the bootstrap ``target`` of their update rule.
+    a row of ``n_actions`` values is created the first time a state is met, at ``q_init``
+    (0, as the MDP toolbox the paper used; with every reward <= 0 that is optimistic: an
+    untried action looks better than any tried one). Subclasses define the bootstrap
+    ``target`` of their update rule.
 
-    Interface: ``act(obs)``, ``learn(obs, action, reward, next_obs, next_action,
-    terminated)``, ``q(obs)``, ``end_episode()``, ``save(path)``, ``load(path)``.
+    Interface: ``act(obs, greedy=False)``, ``learn(obs, action, reward, next_obs,
+    next_action, terminated)``, ``q(obs)``, ``end_episode()``, ``save(path)``, ``load(path)``.
     """
 
     name = "tabular"
 
     def __init__(self, n_actions: int, alpha: float = 0.9, discount: float = 0.2,
-                 epsilon: float | str | Epsilon = PAPER_EPSILON, seed: int | None = None):
+                 epsilon: float | str | Epsilon = PAPER_EPSILON, seed: int | None = None, q_init: float = 0.0):
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha = {alpha!r}: allowed range is [0, 1]")
         if not 0.0 <= discount <= 1.0:
             raise ValueError(f"discount = {discount!r}: allowed range is [0, 1]")
         if n_actions < 1:
             raise ValueError(f"n_actions = {n_actions!r}: must be at least 1")
+        if not (isinstance(q_init, (int, float)) and not isinstance(q_init, bool) and np.isfinite(q_init)):
+            raise ValueError(f"q_init = {q_init!r}: expected a finite number")
+        self.q_init = float(q_init)
         self.n_actions, self.alpha, self.discount = n_actions, alpha, discount
         self.schedule = Epsilon.parse(epsilon)
         self.rng = np.random.default_rng(seed)
@@ -58,16 +63,24 @@ class TabularLearner(ABC):
     def _row(self, key: bytes) -> list[float]:
         row = self.table.get(key)
         if row is None:
-            row = self.table[key] = [0.0] * self.n_actions
+            row = self.table[key] = [self.q_init] * self.n_actions
         return row
+
+    def peek(self, key: bytes) -> list[float]:
+        """Action values for acting, without creating a row (Double Q: QA + QB)."""
+        return self.table.get(key) or [self.q_init] * self.n_actions
 
     def values(self, key: bytes) -> list[float]:
         """Action values used for acting (Double Q-learning overrides: QA + QB)."""
         return self._row(key)
 
-    def act(self, obs: np.ndarray) -> int:
+    def act(self, obs: np.ndarray, greedy: bool = False) -> int:
         """Epsilon-greedy: a random action with probability epsilon, else a greedy one,
-        ties broken at random."""
+        ties broken at random. ``greedy``: evaluation, the first best action, touching
+        neither the table nor the exploration stream (so training goes on unchanged)."""
+        if greedy:
+            row = self.peek(obs.tobytes())
+            return row.index(max(row))
         if self._uniform() < self.epsilon:
             return int(self._uniform() * self.n_actions)
         return self._greedy(self.values(obs.tobytes()))
@@ -112,7 +125,7 @@ class TabularLearner(ABC):
 
     def _meta(self) -> dict:
         return {"algorithm": self.name, "n_actions": self.n_actions, "alpha": self.alpha,
-                "discount": self.discount, "episode": self.episode, "steps": self.steps,
+                "discount": self.discount, "q_init": self.q_init, "episode": self.episode, "steps": self.steps,
                 "epsilon": [self.schedule.start, self.schedule.decay, self.schedule.per],
                 "rng": self.rng.bit_generator.state}
 
@@ -143,6 +156,9 @@ class TabularLearner(ABC):
             raise ValueError(f"{path}: holds a {meta.get('algorithm')} table with "
                              f"{meta.get('n_actions')} actions; this learner is {self.name} with "
                              f"{self.n_actions} actions")
+        if float(meta.get("q_init", 0.0)) != self.q_init:
+            raise ValueError(f"{path}: holds a table initialised at q_init = {meta.get('q_init', 0.0)}; "
+                             f"this learner has q_init = {self.q_init}")
         self.episode, self.steps = int(meta["episode"]), int(meta["steps"])
         self._restore(arrays)
         # The exploration stream too, so that training resumed from a checkpoint is the

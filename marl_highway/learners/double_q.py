@@ -15,8 +15,14 @@ class DoubleQLearning(TabularLearner):
     def _row_b(self, key):
         row = self.table_b.get(key)
         if row is None:
-            row = self.table_b[key] = [0.0] * self.n_actions
+            row = self.table_b[key] = [self.q_init] * self.n_actions
         return row
+
+    def peek(self, key):
+        a, b = self.table.get(key), self.table_b.get(key)
+        if a is None and b is None:
+            return [2.0 * self.q_init] * self.n_actions
+        return [x + y for x, y in zip(a or [self.q_init] * self.n_actions, b or [self.q_init] * self.n_actions)]
 
     def values(self, key):
         return [a + b for a, b in zip(self._row(key), self._row_b(key))]

@@ -9,12 +9,13 @@ from dataclasses import dataclass
 class Epsilon:
     """epsilon(t) = start * decay^t, with t counting episodes or steps (``per``).
 
-    decay = 1 is a constant epsilon. The paper's schedule is ``Epsilon(0.1, 0.99)``.
+    decay = 1 is a constant epsilon. The paper's schedule is ``Epsilon(0.1, 0.99)``, t
+    counting steps as its text says (the default reading, ``readings.toml``).
     """
 
     start: float = 0.1
     decay: float = 0.99
-    per: str = "episode"
+    per: str = "step"
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.start <= 1.0:
@@ -34,7 +35,7 @@ class Epsilon:
         return f"{self.start:g}*{self.decay:g}^t ({self.per})"
 
     @classmethod
-    def parse(cls, value: float | str | Epsilon, per: str = "episode") -> Epsilon:
+    def parse(cls, value: float | str | Epsilon, per: str = "step") -> Epsilon:
         """A number (constant) or ``"0.1*0.99^t"``."""
         if isinstance(value, Epsilon):
             return value
@@ -51,4 +52,4 @@ class Epsilon:
                              "e.g. 0.1*0.99^t") from None
 
 
-PAPER_EPSILON = Epsilon(0.1, 0.99)  # Section III.B: epsilon = 0.1 * 0.99^t
+PAPER_EPSILON = Epsilon(0.1, 0.99, "step")  # Section III.B: epsilon = 0.1 * 0.99^t, t in steps

@@ -61,16 +61,16 @@ def test_sarsa_without_next_action_is_an_error():
 
 
 def test_epsilon_schedules():
-    e = Epsilon(0.1, 0.99)
+    e = Epsilon(0.1, 0.99, "episode")
     assert e(0, 500) == 0.1 and e(3, 0) == pytest.approx(0.1 * 0.99**3)
-    assert Epsilon(0.1, 0.9, "step")(7, 2) == pytest.approx(0.1 * 0.81)
+    assert Epsilon(0.1, 0.9)(7, 2) == pytest.approx(0.1 * 0.81)  # the default reading: t counts steps
     assert Epsilon.parse("0.1*0.9^t") == Epsilon(0.1, 0.9) and Epsilon.parse(0.1) == Epsilon(0.1, 1.0)
     with pytest.raises(ValueError, match="epsilon decay = 1.5"):
         Epsilon(0.1, 1.5)
     with pytest.raises(ValueError, match="expected a number or START\\*DECAY\\^t"):
         Epsilon.parse("fast")
     agent = learner("qlearning")
-    agent.schedule = Epsilon(0.1, 0.5)
+    agent.schedule = Epsilon(0.1, 0.5, "episode")
     agent.end_episode()
     assert agent.epsilon == pytest.approx(0.05)
 
@@ -132,3 +132,39 @@ def test_corrupt_or_mismatched_table_is_a_clear_error(tmp_path):
         make("ppo", 6)
     with pytest.raises(ValueError, match="alpha = 1.5"):
         make("sarsa", 6, alpha=1.5)
+
+
+@pytest.mark.parametrize("name", sorted(LEARNERS))
+def test_q_init_is_where_every_row_starts(name):
+    agent = learner(name, q_init=-100.0)
+    assert agent.q(S).tolist() == [-100.0 * (2 if name == "double_q" else 1)] * 6  # Double Q acts on QA + QB
+    agent.learn(S, 3, -100.0, S2, 0, True)
+    if name in ("qlearning", "sarsa", "expected_sarsa"):  # one update from -100 towards -100 leaves it there
+        assert agent.q(S)[3] == pytest.approx(-100.0)
+    with pytest.raises(ValueError, match="q_init = nan: expected a finite number"):
+        learner(name, q_init=float("nan"))
+
+
+def test_q_init_mismatch_on_load_is_refused(tmp_path):
+    agent = learner("sarsa", q_init=-5.0)
+    agent.learn(S, 1, -1.0, S2, 2, False)
+    agent.save(tmp_path / "t.npz")
+    with pytest.raises(ValueError, match="q_init = -5.0; this learner has q_init = 0.0"):
+        learner("sarsa").load(tmp_path / "t.npz")
+    again = learner("sarsa", q_init=-5.0)
+    again.load(tmp_path / "t.npz")
+    assert again.q(S).tolist() == agent.q(S).tolist()
+
+
+@pytest.mark.parametrize("name", sorted(LEARNERS))
+def test_greedy_acting_touches_neither_table_nor_stream(name):
+    agent = make(name, 6, epsilon=1.0, seed=0)  # training would always explore
+    agent.table[S.tobytes()] = [0.0, -1.0, 5.0, 5.0, -2.0, 0.0]
+    if name == "double_q":
+        agent.table_b[S.tobytes()] = [0.0] * 6
+    twin = make(name, 6, epsilon=1.0, seed=0)
+    before = dict(agent.table)
+    assert agent.act(S, greedy=True) == 2  # the first best action
+    assert agent.act(S2, greedy=True) == 0  # an unseen state: all tie at q_init
+    assert agent.table == before and S2.tobytes() not in agent.table
+    assert [agent.act(S) for _ in range(20)] == [twin.act(S) for _ in range(20)]  # the stream is untouched
