@@ -34,7 +34,7 @@ class Network:
     def __init__(self, n_vehicles: int, channel, dt_s: float,
                  rng: np.random.Generator | Callable[[], np.random.Generator], *,
                  latency_s: float = 0.0, jitter_s: float = 0.0, beacon_hz: float = math.inf,
-                 max_age_s: float = math.inf, track_metrics: bool = False):
+                 max_age_s: float = math.inf, track_metrics: bool = False, aoi_range_m: float = math.inf):
         if latency_s < 0 or jitter_s < 0:
             raise ValueError(f"latency_s = {latency_s!r}, jitter_s = {jitter_s!r}: must be >= 0")
         if not beacon_hz > 0:
@@ -46,7 +46,7 @@ class Network:
         self.next_send_s = self.rng.uniform(0.0, self.period_s, n_vehicles) if self.period_s > dt_s \
             else np.zeros(n_vehicles)
         self.table = NeighbourTable(n_vehicles)
-        self._metrics = Metrics(track=track_metrics)
+        self._metrics = Metrics(track=track_metrics, aoi_range_m=aoi_range_m)
         self._flight = np.zeros((64, N_FIELDS))  # messages in the air, in the order sent
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
         self._state = flight.new_state(n_vehicles)  # comms.flight's queue state and scratch
@@ -248,7 +248,11 @@ class Network:
         # One delay per message received: latency plus U(0, jitter), drawn in link order.
         jitter = self.rng.uniform(0.0, self.jitter_s, np.count_nonzero(ok)) if self.jitter_s else _NO_JITTER
         self._send(s, r, d, ok, jitter, x_m, v_mps, lane, a_mps2, now_s)
-        self._metrics.record(d, ok, self.table, now_s, x_m, on)
+        heard = None
+        if self._metrics.track:
+            hs, hr, _, latency = self.last_links
+            heard = (hs, hr, now_s - latency)
+        self._metrics.record(d, ok, self.table, now_s, x_m, on, heard)
 
 def _links_of(landed: np.ndarray) -> tuple[np.ndarray, ...]:
     """(sender, receiver, distance, latency) of landed messages (``T_ARRIVE``: when delivered)."""

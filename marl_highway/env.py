@@ -244,7 +244,8 @@ class HighwayEnv(ParallelEnv):
             nakagami_m_far=c.nakagami_m_far, nakagami_breakpoint_m=c.nakagami_breakpoint_m)
         return comms.Network(self.world.n, channel, self.scenario.dt_s, self._network_stream,
                              latency_s=c.latency_s, jitter_s=c.jitter_s, beacon_hz=c.beacon_hz,
-                             max_age_s=c.max_age_s, track_metrics=c.metrics)
+                             max_age_s=c.max_age_s, track_metrics=c.metrics,
+                             aoi_range_m=self.scenario.observation.x_max_m)  # AoI of whom observations may use
 
     def _step_mode(self) -> int:
         """What the step's compiled call does besides scoring: paper observations of the
