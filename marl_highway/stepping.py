@@ -56,7 +56,9 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
         i = live[k]
         hit = ints[COLLISION, i] != 0
         ego = ints[IS_EGO, i] != 0
-        done = ego and (f[X, i] >= finish_m or (terminate_on_collision and hit))
+        # Every vehicle that crashes is done under on_collision = "terminate" (a learning
+        # traffic vehicle as much as an ego); only egos finish.
+        done = (ego and f[X, i] >= finish_m) or (terminate_on_collision and hit)
         fout[R, k] = reward(f[V, i], f[V_MAX, i], hit, p[P_COLLISION_REWARD], p[P_SPEED_WEIGHT], p[P_NORMALISED] != 0)
         fout[OUT_X, k], fout[OUT_V, k] = f[X, i], f[V, i]
         iout[TERMINATED, k], iout[COLLIDED, k], iout[OUT_LANE, k] = done, hit, ints[LANE, i] + 1

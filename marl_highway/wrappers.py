@@ -4,7 +4,7 @@
 vehicle is driven by the scenario's traffic policy inside it. For RLlib (map only the
 learning vehicles to policies) and any library that should not see scripted traffic.
 
-``black_death(env)``: agents that finished stay in the dicts with a zero observation,
+``black_death(env)``: agents that finished stay in the dicts with a zero observation (clipped into the space),
 reward 0 and no done flag until the episode ends, when every agent is done (the step
 an agent finished in still carries its last real observation, reward and info). This is
 what SuperSuit's ``pettingzoo_env_to_vec_env_v1`` needs (one vector slot per possible
@@ -92,8 +92,7 @@ class black_death(BaseParallelWrapper):  # noqa: N801 (PettingZoo's wrapper nami
 
     def __init__(self, env):
         super().__init__(env)
-        self._zeros = {a: np.zeros(env.observation_space(a).shape, env.observation_space(a).dtype)
-                       for a in env.possible_agents}
+        self._zeros = {a: _dead_observation(env.observation_space(a)) for a in env.possible_agents}
         self.agents: list[str] = []
 
     def reset(self, seed=None, options=None):
@@ -116,3 +115,9 @@ class black_death(BaseParallelWrapper):  # noqa: N801 (PettingZoo's wrapper nami
         if over:
             self.agents = []
         return out
+
+
+def _dead_observation(space) -> np.ndarray:
+    """Zeros, clipped into the space (a Box whose lane field starts at 1 does not hold 0)."""
+    zeros = np.zeros(space.shape, space.dtype)
+    return np.clip(zeros, space.low, space.high).astype(space.dtype) if hasattr(space, "low") else zeros

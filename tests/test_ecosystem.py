@@ -17,7 +17,9 @@ def test_black_death_keeps_every_agent_until_the_episode_ends(kind):
     env = black_death(marl_highway.parallel_env("multi-ego-3", observation={"kind": kind},
                                                 episode={"on_collision": "terminate"}))
     obs, _ = env.reset(seed=0)
-    zero = np.zeros_like(obs["ego_0"])
+    space = env.observation_space("ego_0")
+    zero = np.clip(np.zeros_like(obs["ego_0"]), space.low, space.high) if kind == "kinematic" else \
+        np.zeros_like(obs["ego_0"])  # the dead observation is zeros, clipped into the space
     dead: set[str] = set()
     while env.agents:
         assert env.agents == env.possible_agents

@@ -95,7 +95,7 @@ def test_max_steps_truncates_everyone():
 
 
 def test_finish_line_terminates_the_ego_and_ends_the_episode():
-    env = marl_highway.parallel_env("paper-n5", road={"finish_m": 100.0})
+    env = marl_highway.parallel_env("paper-n5", road={"finish_m": 100.0}, traffic={"placement": "platoon"})
     env.reset(seed=0, options={"initial_state": {"ego_0": {"x": 90.0, "v": 20.0, "lane": 2}}})
     obs, rew, term, trunc, info = env.step({a: KEEP_L2 if a == "ego_0" else KEEP_L1 for a in env.agents})
     assert term["ego_0"] and all(trunc.values())  # the last ego's finish ends the episode for everyone
@@ -191,3 +191,23 @@ def test_runner_drives_every_vehicle():
     assert summary.steps > 0 and set(summary.returns) == set(env.possible_agents)
     with pytest.raises(ValueError, match="unknown agents"):
         run_episode(env, {"ego_7": lambda obs: 0})
+
+
+def test_a_learning_traffic_vehicle_that_crashes_is_terminated_like_an_ego():
+    """Under on_collision = "terminate" every vehicle that crashes is done and leaves the road;
+    under "continue" it drives on. (A learning traffic vehicle used to drive through the car
+    ahead, taking -100 every step.)"""
+    def crash(on_collision):
+        env = marl_highway.parallel_env("paper-n5", episode={"on_collision": on_collision},
+                                        traffic={"placement": "platoon"})
+        env.reset(seed=0, options={"initial_state": {"veh_0": {"x": 100.0, "v": 25.0, "lane": 1},
+                                                     "veh_1": {"x": 110.0, "v": 0.0, "lane": 1},
+                                                     "ego_0": {"x": 0.0, "v": 0.0, "lane": 2}}})
+        return env, env.step({a: ACCEL_L1 if a == "veh_0" else DECEL_L2 if a == "ego_0" else KEEP_L1
+                              for a in env.agents})
+
+    env, (obs, rew, term, trunc, info) = crash("terminate")
+    assert info["veh_0"]["collision"] and term["veh_0"] and rew["veh_0"] == -100.0
+    assert "veh_0" not in env.agents and "ego_0" in env.agents
+    env, (obs, rew, term, trunc, info) = crash("continue")
+    assert info["veh_0"]["collision"] and not term["veh_0"] and "veh_0" in env.agents

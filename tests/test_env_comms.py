@@ -8,7 +8,9 @@ from pettingzoo.test import parallel_api_test
 import marl_highway
 import scenarios
 
-ENDLESS = {"road": {"finish_m": 1e6, "length_m": 1e6}, "episode": {"on_collision": "continue", "max_steps": 120}}
+# A road without an end: traffic in a platoon (spread traffic would spread over the whole 1000 km).
+ENDLESS = {"road": {"finish_m": 1e6, "length_m": 1e6}, "traffic.placement": "platoon",
+           "episode": {"on_collision": "continue", "max_steps": 120}}
 
 
 def rollout(comms, kind="paper", seed=0, scenario="paper-n10"):

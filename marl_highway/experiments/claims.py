@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
+from .stats import ALPHA, compare_independent, compare_paired
+
 WINDOW = 10      # collision-free episodes in a row that count as "learnt to avoid collisions"
 EARLY = 20       # "at first": the first episodes
 LATE = 50        # the last episodes, where a learnt policy is judged
-ALPHA = 0.05     # significance level of every test
-PERMUTATIONS = 20_000
 
 
 def convergence_episode(collision: np.ndarray) -> np.ndarray:
@@ -43,38 +42,6 @@ def late_mean(values: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         return np.where(counts > 0, np.nansum(v, axis=1) / np.maximum(counts, 1), np.nan)
 
 
-def paired_test(a: np.ndarray, b: np.ndarray) -> tuple[float, float, int]:
-    """Sign-flip permutation test of mean(a - b) = 0 over seeds present in both (two-sided).
-
-    Exact (every sign pattern) up to 16 pairs, else PERMUTATIONS seeded draws.
-    Returns (mean difference, p, pairs used).
-    """
-    d = a - b
-    d = d[~np.isnan(d)]
-    if d.size == 0:
-        return float("nan"), float("nan"), 0
-    observed = abs(d.mean())
-    if d.size <= 16:
-        signs = np.array(list(itertools.product([1, -1], repeat=d.size)))
-    else:
-        signs = np.random.default_rng(0).choice([1, -1], size=(PERMUTATIONS, d.size))
-    stats = np.abs((signs * d).mean(axis=1))
-    return float(d.mean()), float(np.mean(stats >= observed - 1e-12)), int(d.size)
-
-
-def two_sample_test(a: np.ndarray, b: np.ndarray) -> tuple[float, float, int]:
-    """Permutation test of mean(a) = mean(b) for independent samples (two-sided, seeded)."""
-    a, b = a[~np.isnan(a)], b[~np.isnan(b)]
-    if a.size == 0 or b.size == 0:
-        return float("nan"), float("nan"), 0
-    pooled = np.concatenate([a, b])
-    observed = abs(a.mean() - b.mean())
-    rng = np.random.default_rng(0)
-    perms = np.array([rng.permutation(pooled) for _ in range(PERMUTATIONS)])
-    stats = np.abs(perms[:, :a.size].mean(axis=1) - perms[:, a.size:].mean(axis=1))
-    return float(a.mean() - b.mean()), float(np.mean(stats >= observed - 1e-12)), int(min(a.size, b.size))
-
-
 @dataclass
 class Claim:
     """One of the paper's statements, the numbers measured for it, and the verdict."""
@@ -89,21 +56,17 @@ class Claim:
     paired: bool = True
 
     def evaluate(self) -> dict:
-        test = paired_test if self.paired else two_sample_test
-        diff, p, pairs = test(self.left_values, self.right_values)
-        if pairs == 0 or np.isnan(p):
+        c = (compare_paired if self.paired else compare_independent)(self.left_values, self.right_values)
+        if c.n < 2 or np.isnan(c.p):
             verdict = "inconclusive (no data)"
-        elif diff == 0 or p >= ALPHA:
+        elif c.difference == 0 or c.p >= ALPHA:
             verdict = "inconclusive"
-        elif np.sign(diff) == self.direction:
+        elif np.sign(c.difference) == self.direction:
             verdict = "holds"
         else:
             verdict = "does not hold"
-        name = "paired sign-flip permutation test" if self.paired else "two-sample permutation test"
         return {"claim": self.text, "measure": self.measure, "left": self.left, "right": self.right,
-                "left_mean": float(np.nanmean(self.left_values)) if pairs else float("nan"),
-                "right_mean": float(np.nanmean(self.right_values)) if pairs else float("nan"),
-                "difference": diff, "p": p, "n": pairs, "test": name, "verdict": verdict}
+                **c.as_dict(), "paired": self.paired, "verdict": verdict}
 
 
 def paper_claims(results) -> list[dict]:
@@ -142,15 +105,23 @@ def paper_claims(results) -> list[dict]:
 
 
 def learning_checks(results, kinematic_minimum_s: float) -> list[dict]:
-    """Per configuration: collision rate of the first vs last 50 episodes, and learnt travel time."""
+    """Per configuration: collision rate of the first vs last LATE training episodes, the
+    greedy evaluations' late collision rate, the share of seeds that converge, and the
+    learnt travel time."""
     rows = []
     for lab in _labels(results):
         coll = results.matrix("collision", lab)
         first, last = coll[:, :LATE].mean(axis=1), coll[:, -LATE:].mean(axis=1)
-        diff, p, n = paired_test(last, first)
+        c = compare_paired(last, first)
         tt = late_mean(results.matrix("travel_time_s", lab), results.matrix("reached", lab))
+        greedy = results.matrix("collision", lab, phase="eval")
+        late_eval = greedy[:, -max(1, greedy.shape[1] // 4):].mean(axis=1) if greedy.size else np.full(1, np.nan)
         rows.append({"label": lab, "collision_first": float(first.mean()), "collision_last": float(last.mean()),
-                     "p": p, "improved": bool(diff < 0 and p < ALPHA),
+                     "difference": c.difference, "difference_lo": c.difference_lo, "difference_hi": c.difference_hi,
+                     "effect": c.effect, "p": c.p, "improved": bool(c.difference < 0 and c.p < ALPHA),
+                     "converged": float(np.mean(convergence_episode(coll) <= coll.shape[1])),
+                     "eval_collision_last": float(np.nanmean(late_eval)) if np.isfinite(late_eval).any()
+                     else float("nan"),
                      "travel_time_s": float(np.nanmean(tt)) if np.isfinite(tt).any() else float("nan"),
                      "vs_minimum": float(np.nanmean(tt) / kinematic_minimum_s) if np.isfinite(tt).any()
                      else float("nan")})

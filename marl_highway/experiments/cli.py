@@ -9,10 +9,6 @@ from pathlib import Path
 
 from .io import write_atomic, write_csv
 
-SENSITIVITY_VARIANTS = [{}, {"epsilon_per": "step"}, {"on_collision": "continue"}, {"speed_units": "mps"},
-                        {"traffic": "redraw"}, {"relative_speed": "signed"}]
-
-
 def _command(args: argparse.Namespace) -> str:
     return "marl-highway " + " ".join(shlex.quote(a) for a in args.argv)
 
@@ -42,31 +38,12 @@ def _cmd_replicate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_sensitivity(args: argparse.Namespace) -> int:
-    from .claims import paper_claims
-    from .replicate import replicate
+def _cmd_readings(args: argparse.Namespace) -> int:
+    from .reading_map import run
 
-    out = Path(args.out)
-    names, table = [], {}
-    for variant in SENSITIVITY_VARIANTS:
-        name = ",".join(f"{k}={v}" for k, v in variant.items()) or "defaults"
-        names.append(name)
-        sub = out / (name.replace("=", "-").replace(",", "_"))
-        results = replicate(sub, seeds=args.seeds, episodes=args.episodes, variants=variant, workers=args.workers,
-                            progress=not args.quiet, command=_command(args))
-        for c in paper_claims(results):
-            table.setdefault(c["claim"], {})[name] = c["verdict"]
-        print(f"{name}: done in {results.meta['wall_s']} s")
-    rows = [[claim] + [table[claim][n] for n in names] for claim in table]
-    write_csv(out / "sensitivity.csv", ["claim"] + names, rows)
-    md = ["# Which of the paper's claims hold under which reading", "",
-          f"Command: `{_command(args)}`; {args.seeds} seeds x {args.episodes} episodes per configuration. "
-          "Each column changes one reading from the defaults (README, interpretation table); each cell is "
-          "the verdict computed in that column's `report.md`.", "",
-          "| claim | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
-    md += ["| " + " | ".join(r) + " |" for r in rows]
-    write_atomic(out / "sensitivity.md", "\n".join(md) + "\n")
-    print(f"-> {out}/sensitivity.md")
+    path = run(Path(args.out), seeds=args.seeds, episodes=args.episodes, quick=args.quick, backend=args.backend,
+               workers=args.workers, progress=not args.quiet, command=_command(args))
+    print(f"-> {path} (readings.csv, readings.png, readings.json, readings.sqlite)")
     return 0
 
 
@@ -112,7 +89,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     agents = HighwayEnv.agent_names(scenarios.load(args.scenario, **overrides))
     mapping = parse_learners(args.learner, args.everyone, agents)
     settings = LearnerSettings(alpha=args.alpha, discount=args.discount, epsilon=Epsilon.parse(args.epsilon),
-                               planning_steps=args.planning_steps)
+                               planning_steps=args.planning_steps, q_init=args.q_init)
     run = MultiRun(scenario=args.scenario, overrides=overrides, learners=mapping, share=args.share,
                    settings=settings, seed=args.seed, episodes=args.episodes, traffic=args.traffic,
                    checkpoint_every=args.checkpoint_every)
@@ -155,6 +132,8 @@ def register(sub) -> None:
     p.add_argument("--epsilon", default="0.1*0.99^t", help="exploration: a number or START*DECAY^t, t in episodes "
                                                           "(default 0.1*0.99^t, the paper's)")
     p.add_argument("--planning-steps", type=int, default=5, help="Dyna-Q planning updates per step (default 5)")
+    p.add_argument("--q-init", type=float, default=0.0, help="initial Q value of every table (default 0, as the "
+                                                             "MDP toolbox; negative is pessimistic)")
     p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
                    help="override a scenario field, e.g. --set traffic.policy=idm_mobil (repeatable)")
     p.add_argument("--out", default="results/train", help="output folder (default results/train)")
@@ -173,11 +152,17 @@ def register(sub) -> None:
                         "on_collision=terminate|continue, speed_units=normalised|mps, "
                         "relative_speed=absolute|signed, or any scenario field section.field=value (repeatable)")
     p.set_defaults(func=_cmd_replicate)
-    p = sub.add_parser("sensitivity", help="run the claims under each main reading of the paper",
-                       description="Replicate under the defaults and under each alternative reading "
-                                   "(one at a time); write sensitivity.md/.csv: which claims hold where.")
-    _common(p, "results/sensitivity")
-    p.set_defaults(func=_cmd_sensitivity)
+    p = sub.add_parser("readings", aliases=["sensitivity"], help="the rule's default reading, and the claims "
+                       "under every reading of the paper",
+                       description="Apply the rule that picks the default reading (README, 'Readings'), then run "
+                                   "the replication under every alternative reading one at a time and under the "
+                                   "full cross of the choices that move the baseline most. Resumable (one SQLite "
+                                   "store); writes readings.md, readings.csv, readings.json and readings.png.")
+    _common(p, "results/readings")
+    p.add_argument("--quick", action="store_true", help="3 seeds x 40 episodes, 4 candidates, a 2-choice cross "
+                                                       "(what CI runs)")
+    p.add_argument("--backend", default="local", choices=["local", "ray"], help="local process pool or Ray")
+    p.set_defaults(func=_cmd_readings)
     p = sub.add_parser("sweep", help="a resumable sweep over scenario fields, into SQLite",
                        description="Train over the cross product of every --set x algorithms x seeds; one "
                                    "row per episode into an SQLite database. Rerun with the same arguments to "
@@ -215,7 +200,10 @@ def register(sub) -> None:
 
 
 def _common(p, out: str) -> None:
-    p.add_argument("--seeds", type=int, default=10, help="seeds per configuration (default 10)")
+    from .replicate import DEFAULT_SEEDS
+
+    p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS,
+                   help=f"seeds per configuration (default {DEFAULT_SEEDS}: power 0.8 for a medium paired effect)")
     p.add_argument("--episodes", type=int, default=200, help="episodes per run (default 200)")
     p.add_argument("--out", default=out, help=f"output folder (default {out})")
     p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")

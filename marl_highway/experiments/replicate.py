@@ -19,14 +19,16 @@ import scenarios
 from .. import __version__
 from ..learners import Epsilon
 from .io import write_csv, write_json
+from .stats import MEDIUM, seeds_for
 from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, run
 
 
-def configurations(episodes: int, epsilon_per: str = "episode") -> list[RunSpec]:
-    """Figures 2-6 and Dyna-Q beside them; the last episode of each run is traced (Fig. 5)."""
+def configurations(episodes: int, epsilon_per: str = "step") -> list[RunSpec]:
+    """Figures 2-6 and Dyna-Q beside them; the last episode of each run is traced (Fig. 5), and
+    every EVAL_EVERY episodes the learner drives one greedy evaluation episode."""
     decay = Epsilon(0.1, 0.99, epsilon_per)
     last = (episodes - 1,)
-    return [
+    specs = [
         RunSpec("qlearning-n5", "qlearning", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
         RunSpec("sarsa-n5", "sarsa", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
         RunSpec("sarsa-n10", "sarsa", "paper-n10", epsilon=decay, episodes=episodes, trace_episodes=last),
@@ -36,10 +38,17 @@ def configurations(episodes: int, epsilon_per: str = "episode") -> list[RunSpec]
                 episodes=episodes, trace_episodes=last),
         RunSpec("dyna_q-n5", "dyna_q", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
     ]
+    return [replace(s, eval_every=EVAL_EVERY) for s in specs]
 
 
-# Readings of the paper that `--variant KEY=VALUE` selects: run options, or any scenario field.
-RUN_OPTIONS = {"epsilon_per": ("episode", "step"), "traffic": ("fixed", "redraw")}
+EVAL_EVERY = 10  # training episodes between greedy evaluation episodes
+# The fewest seeds with which a paired comparison finds a medium effect (d_z = 0.5) with power 0.8.
+DEFAULT_SEEDS = seeds_for(MEDIUM, paired=True)
+
+
+# Readings of the paper that `--variant KEY=VALUE` selects: run options (their allowed values;
+# None: any finite number), or any scenario field.
+RUN_OPTIONS = {"epsilon_per": ("episode", "step"), "traffic": ("fixed", "redraw"), "q_init": None}
 VARIANT_SHORTHANDS = {"on_collision": "episode.on_collision", "speed_units": "reward.speed_units",
                       "relative_speed": "observation.relative_speed"}
 
@@ -50,6 +59,11 @@ def apply_variants(specs: list[RunSpec], variants: dict[str, Any]) -> list[RunSp
     overrides: dict[str, Any] = {}
     for key, value in variants.items():
         if key in RUN_OPTIONS:
+            if RUN_OPTIONS[key] is None:
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+                    raise ValueError(f"variant {key} = {value!r}: expected a finite number")
+                out = [replace(s, **{key: float(value)}) for s in out]
+                continue
             if value not in RUN_OPTIONS[key]:
                 raise ValueError(f"variant {key} = {value!r}: allowed values are {', '.join(RUN_OPTIONS[key])}")
             if key == "traffic":
@@ -73,16 +87,19 @@ class Results:
     traces: list[tuple]
     meta: dict[str, Any]
 
-    def matrix(self, name: str, label: str) -> np.ndarray:
-        """(seeds, episodes) array of one column for one configuration, seeds ascending."""
-        rows = [r for r in self.episodes if r[0] == label]
+    def matrix(self, name: str, label: str, phase: str = "train") -> np.ndarray:
+        """(seeds, episodes) array of one column for one configuration, seeds ascending;
+        ``phase = "eval"``: the greedy evaluation episodes, one column per evaluation."""
+        rows = [r for r in self.episodes if r[0] == label and r[-1] == phase]
+        if not rows:
+            return np.full((0, 0), np.nan)
         seeds = sorted({r[5] for r in rows})
-        n_ep = max(r[6] for r in rows)
-        out = np.full((len(seeds), n_ep), np.nan)
+        numbers = sorted({r[6] for r in rows})
+        out = np.full((len(seeds), len(numbers)), np.nan)
         idx = EPISODE_COLUMNS.index(name)
-        pos = {s: k for k, s in enumerate(seeds)}
+        pos, col = {s: k for k, s in enumerate(seeds)}, {e: k for k, e in enumerate(numbers)}
         for r in rows:
-            out[pos[r[5]], r[6] - 1] = r[idx]
+            out[pos[r[5]], col[r[6]]] = r[idx]
         return out
 
 
@@ -114,14 +131,14 @@ def run_all(specs: list[RunSpec], seeds: list[int], workers: int | None = None,
     return [r for res in results for r in res["episodes"]], [r for res in results for r in res["traces"]]
 
 
-def replicate(out_dir: Path, seeds: int = 10, episodes: int = 200, variants: dict[str, Any] | None = None,
+def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, variants: dict[str, Any] | None = None,
               workers: int | None = None, progress: bool = True, command: str = "") -> Results:
     """Run the paper's experiments, then write episodes.csv, traces.csv, run.json, figures and report.md."""
     from ..plots.paper import all_figures
     from .report import write_report
 
     variants = variants or {}
-    specs = apply_variants(configurations(episodes, variants.get("epsilon_per", "episode")), variants)
+    specs = apply_variants(configurations(episodes, variants.get("epsilon_per", "step")), variants)
     seed_list = list(range(seeds))
     t0 = time.perf_counter()
     episode_rows, trace_rows = run_all(specs, seed_list, workers, progress)

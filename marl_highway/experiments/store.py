@@ -18,7 +18,7 @@ from pathlib import Path
 from .train import EPISODE_COLUMNS
 
 _INTEGER = {"collision", "reached", "stalled", "seed", "episode", "steps", "n"}
-_TEXT = {"label", "algorithm", "scenario", "epsilon_schedule"}
+_TEXT = {"label", "algorithm", "scenario", "epsilon_schedule", "phase"}
 
 
 def _sql_type(column: str) -> str:

@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from .claims import ALPHA, convergence_episode, two_sample_test
+from .claims import convergence_episode
+from .stats import ALPHA, MEDIUM, compare_paired, detectable_effect, power, t_interval
 from .io import write_atomic, write_json
 from .store import Store, column_name
 from .sweep import Sweep, execute
@@ -131,17 +132,21 @@ def summarise(data, grids, study) -> dict:
 
 
 def _ci(values: np.ndarray) -> tuple[float, float]:
-    v = values[np.isfinite(values)]
-    if v.size == 0:
-        return float("nan"), float("nan")
-    half = 1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else float("nan")
-    return float(v.mean()), float(half)
+    """Mean over seeds and the half-width of its t interval (95 %)."""
+    mean, lo, hi = t_interval(values)
+    return mean, (hi - mean if np.isfinite(hi) else float("nan"))
 
 
 def _fmt(mean: float, half: float) -> str:
     if not np.isfinite(mean):
         return "n/a"
     return f"{mean:.2f}" + (f" +- {half:.2f}" if np.isfinite(half) else "")
+
+
+def _diff(c) -> str:
+    """A paired comparison in words: the difference with its interval, the effect, p."""
+    return (f"difference {c.difference:+.2f} [{c.difference_lo:+.2f}, {c.difference_hi:+.2f}], "
+            f"d_z = {c.effect:.2f}, p = {c.p:.3f}, {c.n} paired seeds")
 
 
 def report(summary, grids, study, meta) -> str:
@@ -151,8 +156,12 @@ def report(summary, grids, study, meta) -> str:
              f"{meta['episodes']} episodes per cell; wall time {meta['wall_s']} s",
              f"- every measure is per seed over the last {_late(study['episodes'])} episodes, then mean +- 95 % "
              "interval over seeds (1.96 standard errors); TTC is to the vehicle ahead in the ego's lane; age of "
-             "information and position error are over the table entries present (entries older than "
-             "comms.max_age_s expire), delivery ratio over all links in range", ""]
+             "information is over every neighbour in range (heard or not, expired or not), position error over "
+             "the table entries present, delivery ratio over all links in range",
+             f"- comparisons are paired over seeds (seed s gives every cell the same traffic and exploration "
+             f"stream): sign-flip permutation tests with bootstrap intervals; with {meta['seeds']} seeds a paired "
+             f"test finds a medium effect (d_z = {MEDIUM}) with power {power(meta['seeds']):.2f} at "
+             f"alpha = {ALPHA}, and an effect of d_z = {detectable_effect(meta['seeds']):.2f} with power 0.8", ""]
     lines += ["## Findings", ""]
     for sc in study["scenarios"]:
         for algorithm in study["algorithms"]:
@@ -160,20 +169,20 @@ def report(summary, grids, study, meta) -> str:
             sensors = summary.get((sc, "bracket_sensors_only", algorithm))
             loss = summary.get((sc, "loss", algorithm))
             if perfect and sensors:
-                d, p, _ = two_sample_test(sensors[0][1]["collision"], perfect[0][1]["collision"])
+                c = compare_paired(sensors[0][1]["collision"], perfect[0][1]["collision"])
                 lines.append(f"- **{sc}, {algorithm}**: late collision rate with sensors only "
                              f"{_fmt(*_ci(sensors[0][1]['collision']))} vs perfect communication "
-                             f"{_fmt(*_ci(perfect[0][1]['collision']))} (difference {d:+.2f}, p = {p:.3f}).")
+                             f"{_fmt(*_ci(perfect[0][1]['collision']))} ({_diff(c)}).")
             if perfect and loss:
                 broken = None
                 for params, seeds in loss:
-                    d, p, _ = two_sample_test(seeds["collision"], perfect[0][1]["collision"])
-                    if d > 0 and p < ALPHA:
-                        broken = (params, d, p)
+                    c = compare_paired(seeds["collision"], perfect[0][1]["collision"])
+                    if c.difference > 0 and c.p < ALPHA:
+                        broken = (params, c)
                         break
                 lines.append("  - decisions break down (late collision rate above perfect communication, "
-                             f"p < {ALPHA}) " + (f"from {broken[0]} on (+{broken[1]:.2f}, p = {broken[2]:.3f})"
-                                                 if broken else "nowhere within the swept loss range"))
+                             f"p < {ALPHA}) " + (f"from {broken[0]} on ({_diff(broken[1])})" if broken else
+                                                 "nowhere within the swept loss range"))
             spreads = []
             for g in grids:
                 if g.startswith("bracket_") or (sc, g, algorithm) not in summary:

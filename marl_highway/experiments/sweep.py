@@ -105,18 +105,26 @@ def _run_cell(spec: RunSpec) -> tuple[str, Any, float]:
 def execute(sweep: Sweep, db: str | Path, backend: str = "local", workers: int | None = None,
             ray_address: str | None = None, append: bool = False, progress: bool = True) -> dict[str, int]:
     """Run every cell not yet done; returns counts of done, failed and skipped cells."""
+    return run_cells(sweep.cells(), db, sweep.fingerprint, list(sweep.grid), backend=backend, workers=workers,
+                     ray_address=ray_address, append=append, progress=progress)
+
+
+def run_cells(cells: list[dict], db: str | Path, fingerprint: dict, params: list[str], backend: str = "local",
+              workers: int | None = None, ray_address: str | None = None, append: bool = False,
+              progress: bool = True) -> dict[str, int]:
+    """Run the cells (dicts as ``Sweep.cells`` makes them) not yet done in ``db``, which is
+    bound to ``fingerprint`` and has a column per name in ``params``; returns counts."""
     if backend not in ("local", "ray"):
         raise ValueError(f"--backend {backend!r}: allowed values are local, ray")
     submit = _ray_backend(ray_address, workers) if backend == "ray" else None  # fails before any work
     store = Store(db)
     try:
-        cells = sweep.cells()
-        store.claim(sweep.fingerprint, list(sweep.grid), append)
+        store.claim(fingerprint, params, append)
         store.add_cells(cells)
         status = store.status()
         todo = [c for c in cells if status.get(c["cell_key"]) != "done"]
         counts = {"done": 0, "failed": 0, "skipped": len(cells) - len(todo)}
-        bar = tqdm(total=len(todo), desc="cells", unit="cell", disable=not progress, file=sys.stderr)
+        bar = tqdm(total=len(todo), desc="cells", unit="cell", disable=not progress or not todo, file=sys.stderr)
 
         def record(cell, outcome):
             state, payload, wall = outcome

@@ -24,7 +24,9 @@ class RunSpec:
     ``traffic = "fixed"`` replays the seed's one predefined scenario every episode (the
     paper's "predefined driving scenario"); ``"redraw"`` draws a new one each episode.
     Either way the traffic of episode k depends on the seed alone, so algorithms
-    compared on a seed meet the same traffic.
+    compared on a seed meet the same traffic. Every ``eval_every`` training episodes
+    the learner drives one greedy episode (epsilon 0, no updates) on an env of its own:
+    the seed's scenario under fixed traffic, held-out traffic under redraw.
     """
 
     label: str
@@ -35,9 +37,11 @@ class RunSpec:
     alpha: float = 0.9
     discount: float = 0.2
     planning_steps: int = 5
+    q_init: float = 0.0
     seed: int = 0
     episodes: int = 200
     traffic: str = "fixed"
+    eval_every: int = 0
     trace_episodes: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
@@ -45,9 +49,12 @@ class RunSpec:
             raise ValueError(f"traffic = {self.traffic!r}: allowed values are fixed, redraw")
         if self.episodes < 1:
             raise ValueError(f"episodes = {self.episodes!r}: must be at least 1")
+        if self.eval_every < 0:
+            raise ValueError(f"eval_every = {self.eval_every!r}: must be at least 0 (0: no evaluation)")
 
     def learner_kwargs(self) -> dict[str, Any]:
-        return LearnerSettings(self.alpha, self.discount, self.epsilon, self.planning_steps).kwargs(self.algorithm)
+        return LearnerSettings(self.alpha, self.discount, self.epsilon, self.planning_steps,
+                               self.q_init).kwargs(self.algorithm)
 
 
 @dataclass(frozen=True)
@@ -58,9 +65,11 @@ class LearnerSettings:
     discount: float = 0.2
     epsilon: Epsilon = PAPER_EPSILON
     planning_steps: int = 5
+    q_init: float = 0.0
 
     def kwargs(self, algorithm: str) -> dict[str, Any]:
-        kw: dict[str, Any] = {"alpha": self.alpha, "discount": self.discount, "epsilon": self.epsilon}
+        kw: dict[str, Any] = {"alpha": self.alpha, "discount": self.discount, "epsilon": self.epsilon,
+                              "q_init": self.q_init}
         if algorithm == "dyna_q":
             kw["planning_steps"] = self.planning_steps
         return kw
@@ -72,10 +81,18 @@ def seed_streams(seed: int) -> tuple[np.random.SeedSequence, int]:
     return learner_seed, int(traffic_seed.generate_state(1)[0])
 
 
+def eval_seed(seed: int) -> int:
+    """The reset seed of held-out evaluation traffic (``traffic = "redraw"``), apart from the training streams."""
+    return int(np.random.SeedSequence(seed, spawn_key=(0x4556,)).generate_state(1)[0])  # "EV"
+
+
+# ``phase``: "train", or "eval" for a greedy evaluation episode (``episode`` is then the
+# number of training episodes before it). ``reached`` counts an episode once: a crash in
+# the step that crosses the finish line is a collision, not a finish.
 EPISODE_COLUMNS = ("label", "algorithm", "scenario", "n", "epsilon_schedule", "seed", "episode", "collision",
                    "reached", "stalled", "distance_m", "travel_time_s", "steps", "return", "epsilon",
                    "mean_speed_mps", "min_ttc_s", "share_ttc_below_3s", "delivery_ratio", "aoi_mean_s",
-                   "position_error_m")
+                   "position_error_m", "phase")
 TTC_THRESHOLD_S = 3.0
 
 
@@ -100,54 +117,73 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
     Communication measures not taken (no network, or ``comms.metrics`` off) are None.
     """
     env = parallel_env(spec.scenario, **spec.overrides)
-    sc = env.scenario
     learner_seed, traffic_seed = seed_streams(spec.seed)
     learner = make(spec.algorithm, env.n_actions, seed=learner_seed, **spec.learner_kwargs())
     driver = ScriptedDriver(env, {EGO})
-    ego = env.agent_index[EGO]
+    judge = None  # the evaluation env and its traffic, made at the first evaluation
     episodes, traces = [], []
-    traced = set(spec.trace_episodes)
-    n = sc.traffic.n_per_lane
     for episode in range(spec.episodes):
         fresh = spec.traffic == "fixed" or episode == 0
-        obs, info = env.reset(seed=traffic_seed if fresh else None)
-        driver.reset()
-        epsilon = learner.epsilon
-        state = obs[EGO]
-        action = learner.act(state)
-        total, speed_sum, steps, collided, done, stalled = 0.0, 0.0, 0, False, False, False
-        min_ttc, below = float("inf"), 0
-        world = env.world
-        x_start = world.x_m[ego]
-        while env.agents:
-            actions = driver.actions()
-            actions[EGO] = action
-            obs, rew, term, trunc, info = env.step(actions)
-            steps += 1
-            ttc = time_to_collision_s(world.f, world.i, ego)
-            min_ttc, below = min(min_ttc, ttc), below + (ttc < TTC_THRESHOLD_S)
-            nxt, reward, done = obs[EGO], rew[EGO], term[EGO]
-            nxt_action = None if done else learner.act(nxt)
-            learner.learn(state, action, reward, nxt, nxt_action, done)
-            total += reward
-            me = info[EGO]
-            speed_sum += me["v"]
-            collided |= me["collision"]
-            if episode in traced:
-                traces.append((spec.label, spec.algorithm, n, spec.seed, episode + 1, steps, steps * sc.dt_s,
-                               me["x"], me["v"], float(world.a_mps2[ego]), me["lane"]))
-            if done or trunc[EGO]:
-                stalled = trunc[EGO] and not done
-                break
-            state, action = nxt, nxt_action
-        learner.end_episode()
-        distance = float(me["x"] - x_start)
-        comm = env.comm_stats()
-        episodes.append((spec.label, spec.algorithm, sc.name, n, learner.schedule.label, spec.seed, episode + 1,
-                         int(collided), int(me["x"] >= sc.road.finish_m), int(stalled), distance,
-                         steps * sc.dt_s, steps, total, epsilon, speed_sum / steps, min_ttc, below / steps,
-                         comm.get("delivery_ratio"), comm.get("aoi_mean_s"), comm.get("position_error_mean_m")))
+        trace = [] if episode in spec.trace_episodes else None
+        episodes.append(_episode(spec, env, driver, learner, traffic_seed if fresh else None, episode + 1,
+                                 "train", trace))
+        if trace:
+            traces += [(spec.label, spec.algorithm, env.scenario.traffic.n_per_lane, spec.seed, *t) for t in trace]
+        if spec.eval_every and (episode + 1) % spec.eval_every == 0:
+            if judge is None:
+                judge = parallel_env(env.scenario)
+                judge = (judge, ScriptedDriver(judge, {EGO}), eval_seed(spec.seed))
+            held_out = traffic_seed if spec.traffic == "fixed" else (judge[2] if episode + 1 == spec.eval_every
+                                                                      else None)
+            episodes.append(_episode(spec, judge[0], judge[1], learner, held_out, episode + 1, "eval", None))
     return {"episodes": episodes, "traces": traces}
+
+
+def _episode(spec: RunSpec, env, driver: ScriptedDriver, learner, seed: int | None, number: int, phase: str,
+             trace: list | None) -> tuple:
+    """One episode of ``EGO`` driven by ``learner``: learning (``phase = "train"``) or greedy
+    without updates (``"eval"``); appends (episode, step, t, x, v, a, lane) to ``trace``."""
+    sc = env.scenario
+    greedy = phase == "eval"
+    obs, info = env.reset(seed=seed)
+    driver.reset()
+    epsilon = 0.0 if greedy else learner.epsilon
+    ego = env.agent_index[EGO]
+    state = obs[EGO]
+    action = learner.act(state, greedy)
+    total, speed_sum, steps, collided, stalled = 0.0, 0.0, 0, False, False
+    min_ttc, below = float("inf"), 0
+    world = env.world
+    x_start = world.x_m[ego]
+    while env.agents:
+        actions = driver.actions()
+        actions[EGO] = action
+        obs, rew, term, trunc, info = env.step(actions)
+        steps += 1
+        ttc = time_to_collision_s(world.f, world.i, ego)
+        min_ttc, below = min(min_ttc, ttc), below + (ttc < TTC_THRESHOLD_S)
+        nxt, reward, done = obs[EGO], rew[EGO], term[EGO]
+        nxt_action = None if done else learner.act(nxt, greedy)
+        if not greedy:
+            learner.learn(state, action, reward, nxt, nxt_action, done)
+        total += reward
+        me = info[EGO]
+        speed_sum += me["v"]
+        collided |= me["collision"]
+        if trace is not None:
+            trace.append((number, steps, steps * sc.dt_s, me["x"], me["v"], float(world.a_mps2[ego]), me["lane"]))
+        if done or trunc[EGO]:
+            stalled = trunc[EGO] and not done
+            break
+        state, action = nxt, nxt_action
+    if not greedy:
+        learner.end_episode()
+    comm = env.comm_stats()
+    reached = me["x"] >= sc.road.finish_m and not collided
+    return (spec.label, spec.algorithm, sc.name, sc.traffic.n_per_lane, learner.schedule.label, spec.seed, number,
+            int(collided), int(reached), int(stalled), float(me["x"] - x_start), steps * sc.dt_s, steps, total,
+            epsilon, speed_sum / steps, min_ttc, below / steps, comm.get("delivery_ratio"), comm.get("aoi_mean_s"),
+            comm.get("position_error_mean_m"), phase)
 
 
 def kinematic_minimum_s(scenario) -> float:

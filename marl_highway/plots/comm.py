@@ -13,16 +13,16 @@ import numpy as np
 import comms
 
 from ..experiments.io import save_figure
+from ..experiments.stats import t_interval
 from .paper import smooth
 
 LINESTYLES = ["-", "--", "-.", ":"]
 
 
 def _mean_ci(v):
-    v = v[np.isfinite(v)]
-    if not v.size:
-        return np.nan, np.nan
-    return v.mean(), (1.96 * v.std(ddof=1) / np.sqrt(v.size) if v.size > 1 else 0.0)
+    """Mean and the t interval's half-width over seeds."""
+    mean, lo, hi = t_interval(v)
+    return mean, (hi - mean if np.isfinite(hi) else 0.0)
 
 
 def metrics_vs_loss(summary, study):

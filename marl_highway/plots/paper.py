@@ -1,7 +1,8 @@
-"""The paper's Figures 2-6, recomputed: mean over seeds with a 95 % band (the paper shows single runs)."""
+"""The paper's Figures 2-6, recomputed: mean over seeds with a 95 % t band (the paper shows single runs)."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..experiments.io import save_figure
+from ..experiments.stats import t_half_width
 
 SMOOTH = 5  # episodes in the moving average drawn
 COLOURS = {"qlearning-n5": "tab:blue", "sarsa-n5": "tab:orange", "sarsa-n10": "tab:red",
@@ -33,11 +35,12 @@ def smooth(x: np.ndarray) -> np.ndarray:
 
 
 def _band(ax, values: np.ndarray, label: str, bounds: tuple[float, float] | None = None) -> None:
-    """Mean over seeds of the smoothed per-episode values, with mean +- 1.96 standard errors."""
+    """Mean over seeds of the smoothed per-episode values, with the t interval of the mean (95 %)."""
     v = smooth(values)
-    n = np.sum(np.isfinite(v), axis=0)
-    mean = np.nanmean(v, axis=0)
-    half = 1.96 * np.nanstd(v, axis=0, ddof=1) / np.sqrt(n) if v.shape[0] > 1 else np.zeros_like(mean)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an episode no seed has a value for
+        mean = np.nanmean(v, axis=0)
+    half = np.nan_to_num(t_half_width(v, axis=0))
     lo, hi = mean - half, mean + half
     if bounds:
         lo, hi = np.clip(lo, *bounds), np.clip(hi, *bounds)

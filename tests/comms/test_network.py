@@ -235,3 +235,31 @@ def test_the_beacon_steps_road_order_is_a_stable_sort_step_after_step(seed, n, t
         order, m = flight._road_order(state, x, on)
         idx = np.flatnonzero(on)
         assert order[:m].tolist() == idx[np.argsort(x[idx], kind="stable")].tolist()
+
+
+def test_age_of_information_counts_neighbours_never_heard():
+    """Nothing arrives (loss 1): every neighbour's age is the episode's, so the mean over K
+    steps at dt is (K - 1) dt / 2, and an out-of-range neighbour is not counted."""
+    dt, k = 0.5, 41
+    t = np.arange(k) * dt
+    x = np.tile([0.0, 10.0, 500.0], (k, 1))
+    net = Network(3, make_channel("bernoulli", loss=1.0), dt, np.random.default_rng(0), track_metrics=True,
+                  aoi_range_m=100.0)
+    list(run(net, t, x, np.zeros(3)))
+    assert net.metrics.summary()["aoi_mean_s"] == pytest.approx((k - 1) * dt / 2)
+    assert net.metrics.entries == 2 * k  # the pair 0 <-> 1, both ways, every step
+
+
+def test_age_of_information_rises_with_burst_length():
+    """At the same mean loss, longer bursts leave longer silences: AoI must rise with the burst
+    length, even though stale entries expire and leave the tables (max_age 2 s)."""
+    dt = 0.1
+    t = np.arange(4000) * dt
+    x = np.tile([0.0, 10.0], (t.size, 1))
+    aoi = []
+    for burst in (1.0, 5.0, 20.0):
+        net = Network(2, make_channel("gilbert_elliott", loss=0.3, burst_length=burst), dt,
+                      np.random.default_rng(2), max_age_s=2.0, track_metrics=True)
+        list(run(net, t, x, np.zeros(2)))
+        aoi.append(net.metrics.summary()["aoi_mean_s"])
+    assert aoi[0] < aoi[1] < aoi[2]

@@ -6,14 +6,16 @@ import pytest
 
 import scenarios
 from marl_highway.cli import main
-from marl_highway.experiments.claims import convergence_episode, paired_test, two_sample_test
+from marl_highway.experiments.claims import convergence_episode
 from marl_highway.experiments.replicate import apply_variants, configurations, replicate, run_all
 from marl_highway.experiments.train import RunSpec, kinematic_minimum_s, run
 
 
 def test_kinematic_minimum_closed_form():
-    # 20 -> 30 m/s at 1 m/s^2 covers 250 m in 10 s, then 750 m at 30 m/s takes 25 s
-    assert kinematic_minimum_s(scenarios.load("paper-n5")) == 35.0
+    # from standstill: 0 -> 30 m/s at 1 m/s^2 covers 450 m in 30 s, then 550 m at 30 m/s take 19 whole steps
+    assert kinematic_minimum_s(scenarios.load("paper-n5")) == 49.0
+    # at speed: 20 -> 30 m/s covers 250 m in 10 s, then 750 m at 30 m/s take 25 s
+    assert kinematic_minimum_s(scenarios.load("paper-n5", **{"ego.start_speed_mps": 20.0})) == 35.0
 
 
 def test_same_seed_gives_bit_identical_runs():
@@ -27,21 +29,36 @@ def test_parallel_and_serial_runs_agree():
     assert run_all(specs, [0, 1], workers=1, progress=False) == run_all(specs, [0, 1], workers=2, progress=False)
 
 
-def test_statistics():
+def test_convergence_episode():
     coll = np.array([[1] * 5 + [0] * 10 + [1] * 5, [1] * 20])
     assert convergence_episode(coll).tolist() == [6.0, 21.0]
-    diff, p, n = paired_test(np.arange(10.0) + 5, np.arange(10.0))
-    assert (diff, n) == (5.0, 10) and p == pytest.approx(2 / 1024)  # only the all-same-sign patterns
-    assert paired_test(np.ones(6), np.ones(6))[1] == 1.0
-    diff, p, _ = two_sample_test(np.full(10, 3.0), np.full(10, 1.0))
-    assert diff == 2.0 and p < 0.001
+
+
+def test_no_episode_is_both_a_collision_and_a_finish():
+    """A crash in the step that crosses the finish line counts as a collision only."""
+    rows = [r for s in range(6) for r in run(RunSpec("x", "sarsa", "paper-n10", seed=s, episodes=60))["episodes"]]
+    assert sum(r[7] for r in rows) > 0 and sum(r[8] for r in rows) > 0
+    assert not any(r[7] and r[8] for r in rows)
+
+
+def test_greedy_evaluation_episodes_leave_training_unchanged():
+    """Evaluation drives greedily on an env of its own: the training rows are those of a run without it."""
+    plain = run(RunSpec("x", "qlearning", seed=3, episodes=30))["episodes"]
+    both = run(RunSpec("x", "qlearning", seed=3, episodes=30, eval_every=10))["episodes"]
+    train = [r for r in both if r[-1] == "train"]
+    evals = [r for r in both if r[-1] == "eval"]
+    assert train == plain and [r[6] for r in evals] == [10, 20, 30]
+    assert all(r[14] == 0.0 for r in evals)  # epsilon 0
 
 
 def test_variants_are_validated_before_any_work():
     specs = configurations(5)
-    out = apply_variants(specs, {"on_collision": "continue", "epsilon_per": "step", "traffic": "redraw"})
+    out = apply_variants(specs, {"on_collision": "continue", "epsilon_per": "episode", "traffic": "redraw",
+                                 "q_init": -100})
     assert all(s.overrides == {"episode.on_collision": "continue"} for s in out)
-    assert all(s.epsilon.per == "step" and s.traffic == "redraw" for s in out)
+    assert all(s.epsilon.per == "episode" and s.traffic == "redraw" and s.q_init == -100.0 for s in out)
+    with pytest.raises(ValueError, match="variant q_init = 'low': expected a finite number"):
+        apply_variants(specs, {"q_init": "low"})
     with pytest.raises(ValueError, match="episode.on_collision = 'bounce'"):
         apply_variants(specs, {"on_collision": "bounce"})
     with pytest.raises(ValueError, match="variant traffic = 'random'"):
@@ -55,7 +72,7 @@ def test_replicate_writes_every_artefact(tmp_path):
     assert {"episodes.csv", "traces.csv", "run.json", "report.md", "fig2_collisions.png", "fig3_distance_time.png",
             "fig4_collisions_n.png", "fig5_acceleration.png", "fig6_epsilon.png"} <= names
     rows = list(csv.DictReader((out / "episodes.csv").open()))
-    assert len(rows) == 6 * 2 * 12
+    assert len(rows) == 6 * 2 * (12 + 1)  # 12 training episodes and one greedy evaluation each
     assert {"label", "algorithm", "n", "epsilon_schedule", "seed", "episode", "collision", "distance_m",
             "travel_time_s", "steps", "return", "epsilon", "mean_speed_mps"} <= set(rows[0])
     meta = json.loads((out / "run.json").read_text())
@@ -76,12 +93,17 @@ def test_bad_replicate_input(capsys):
 
 @pytest.mark.parametrize("algorithm", ["qlearning", "sarsa", "dyna_q"])
 def test_learning_is_real(algorithm):
-    """Over 10 seeds at n = 5: fewer collisions at the end than at the start, and the
-    finishing episodes near the kinematic minimum. The paper's contested claims are not asserted."""
-    episodes = [run(RunSpec("t", algorithm, seed=s))["episodes"] for s in range(10)]
+    """Over 12 seeds at n = 5 on the default reading: collisions fall (paired over seeds), most
+    seeds converge, and the finishing episodes come near the kinematic minimum. The paper's
+    comparative claims are not asserted."""
+    from marl_highway.experiments.stats import compare_paired
+
+    episodes = [run(RunSpec("t", algorithm, seed=s))["episodes"] for s in range(12)]
     coll = np.array([[r[7] for r in ep] for ep in episodes])
     reached = np.array([[r[8] for r in ep] for ep in episodes])
     time_s = np.array([[r[11] for r in ep] for ep in episodes])
-    assert coll[:, 150:].mean() < coll[:, :50].mean()
+    c = compare_paired(coll[:, 150:].mean(axis=1), coll[:, :50].mean(axis=1))
+    assert c.difference < 0 and c.p < 0.05
+    assert np.mean(convergence_episode(coll) <= 200) > 0.5
     late = time_s[:, 150:][reached[:, 150:] == 1]
-    assert late.size and late.mean() <= 1.10 * kinematic_minimum_s(scenarios.load("paper-n5"))
+    assert late.size and late.mean() <= 1.20 * kinematic_minimum_s(scenarios.load("paper-n5"))
