@@ -1,6 +1,10 @@
 """Train the paper's Sarsa agent on paper-n5 through the plain PettingZoo loop.
 
     python examples/train_sarsa.py
+
+On the default reading the ego starts from standstill behind traffic spread along the road;
+in some seeds' scenarios (7 of the replication's 34 at n = 5) the traffic drives away and the
+ego never comes within x_max of anyone. Seed 0's scenario has traffic to overtake.
 """
 
 import marl_highway
@@ -12,7 +16,7 @@ agent = Sarsa(env.n_actions, alpha=0.9, discount=0.2, epsilon="0.1*0.99^t", seed
 traffic = ScriptedDriver(env, learners={"ego_0"})  # everyone else: random predefined speeds
 
 for episode in range(100):
-    obs, infos = env.reset(seed=7)  # the same predefined scenario every episode
+    obs, infos = env.reset(seed=0)  # the same predefined scenario every episode
     traffic.reset()
     state, action = obs["ego_0"], agent.act(obs["ego_0"])
     while env.agents:

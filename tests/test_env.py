@@ -134,7 +134,8 @@ def test_eq6_reward_closed_form():
 
 
 def test_only_egos_leave_so_multi_ego_episode_goes_on():
-    env = marl_highway.parallel_env("multi-ego-3", road={"finish_m": 70.0})
+    env = marl_highway.parallel_env("multi-ego-3", road={"finish_m": 70.0}, traffic={"placement": "platoon"},
+                                    ego={"start_speed_mps": 20.0})
     env.reset(seed=0)
     _, _, term, _, _ = env.step({a: (ACCEL_L1 if a.startswith("ego") else KEEP_L1 if a < "veh_5" else KEEP_L2)
                                  for a in env.agents})
@@ -177,7 +178,8 @@ def test_bad_actions_are_named():
 
 
 def test_action_for_a_finished_agent_is_refused():
-    env = marl_highway.parallel_env("multi-ego-3", road={"finish_m": 70.0})
+    env = marl_highway.parallel_env("multi-ego-3", road={"finish_m": 70.0}, traffic={"placement": "platoon"},
+                                    ego={"start_speed_mps": 20.0})
     env.reset(seed=0)
     act = {a: (ACCEL_L1 if a.startswith("ego") else KEEP_L1 if a < "veh_5" else KEEP_L2) for a in env.agents}
     env.step(act)

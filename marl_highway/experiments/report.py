@@ -8,7 +8,8 @@ from pathlib import Path
 
 import scenarios
 
-from .claims import ALPHA, LATE, WINDOW, learning_checks, paper_claims, per_seed
+from .claims import LATE, WINDOW, learning_checks, paper_claims, per_seed
+from .stats import ALPHA, MEDIUM, detectable_effect, power
 from .io import write_atomic
 from .train import kinematic_minimum_s
 
@@ -29,6 +30,10 @@ def render(results) -> str:
         f"- package version: {meta['package_version']}",
         f"- seeds: {meta['seeds']}; episodes per run: {meta['episodes']}; variants: {meta['variants'] or 'none'}",
         f"- wall time: {meta['wall_s']} s on {meta['workers']} worker processes",
+        f"- power: with {len(meta['seeds'])} seeds a paired comparison finds a medium effect (d_z = {MEDIUM}) with "
+        f"probability {_f(power(len(meta['seeds'])))} at alpha = {ALPHA} (an effect of "
+        f"{_f(detectable_effect(len(meta['seeds'])))} with 0.8); an unpaired one (n = 5 vs 10) with "
+        f"{_f(power(len(meta['seeds']), paired=False))}",
         "- configurations (scenario configs in full in `run.json`):", "",
         "| run | algorithm | epsilon | alpha | discount | traffic | scenario |", "|---|---|---|---|---|---|---|",
     ]
@@ -41,25 +46,33 @@ def render(results) -> str:
         f"{holds} of {len(claims)} claims hold in this run. Verdicts: *holds* when the difference has the "
         f"paper's sign and p < {ALPHA}; *does not hold* when it has the opposite sign and p < {ALPHA}; "
         "*inconclusive* otherwise. Means are over seeds; the same seed gives every algorithm the same "
-        "traffic, so algorithm comparisons are paired.", "",
-        "| claim | measure | left | right | left mean | right mean | difference | p | n | test | verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "traffic, so algorithm comparisons are paired (n = 5 against n = 10 is not). Intervals are 95 % "
+        "percentile bootstraps over seeds; the effect is d_z (paired) or Hedges' g (unpaired).", "",
+        "| claim | measure | left | right | left mean | right mean | difference [95 % CI] | effect [95 % CI] | p | n "
+        "| test | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in claims:
         lines.append(f"| {c['claim']} | {c['measure']} | {c['left']} | {c['right']} | {_f(c['left_mean'])} | "
-                     f"{_f(c['right_mean'])} | {_f(c['difference'])} | {_f(c['p'], 3)} | {c['n']} | "
-                     f"{c['test']} | **{c['verdict']}** |")
+                     f"{_f(c['right_mean'])} | {_f(c['difference'])} [{_f(c['difference_lo'])}, "
+                     f"{_f(c['difference_hi'])}] | {_f(c['effect'])} [{_f(c['effect_lo'])}, {_f(c['effect_hi'])}] | "
+                     f"{_f(c['p'], 3)} | {c['n']} | {c['test']} | **{c['verdict']}** |")
     lines += [
         "", "## Does learning happen?", "",
-        f"Collision rate in the first vs the last {LATE} episodes (paired over seeds), and the mean travel "
-        f"time of finishing episodes among the last {LATE} against the kinematic minimum "
+        f"Collision rate in the first vs the last {LATE} training episodes (paired over seeds), the share of "
+        f"seeds that converge ({WINDOW} collision-free episodes in a row), the collision rate of the last quarter "
+        "of the greedy evaluation episodes (epsilon 0, no updates, one every 10 training episodes), and the "
+        f"mean travel time of finishing episodes among the last {LATE} against the kinematic minimum "
         f"({_f(kin_min, 1)} s: accelerating whenever possible on an empty road).", "",
-        "| run | collisions, first 50 | collisions, last 50 | p | fewer collisions? | travel time [s] | / minimum |",
-        "|---|---|---|---|---|---|---|",
+        "| run | collisions, first 50 | collisions, last 50 | last - first [95 % CI] | p | fewer collisions? | "
+        "seeds converged | greedy collisions, late | travel time [s] | / minimum |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in checks:
-        lines.append(f"| {c['label']} | {_f(c['collision_first'])} | {_f(c['collision_last'])} | {_f(c['p'], 3)} | "
-                     f"{'yes' if c['improved'] else 'no'} | {_f(c['travel_time_s'], 1)} | {_f(c['vs_minimum'])} |")
+        lines.append(f"| {c['label']} | {_f(c['collision_first'])} | {_f(c['collision_last'])} | "
+                     f"{_f(c['difference'])} [{_f(c['difference_lo'])}, {_f(c['difference_hi'])}] | {_f(c['p'], 3)} | "
+                     f"{'yes' if c['improved'] else 'no'} | {_f(c['converged'])} | {_f(c['eval_collision_last'])} | "
+                     f"{_f(c['travel_time_s'], 1)} | {_f(c['vs_minimum'])} |")
     lines += ["", "## Convergence per seed", "",
               f"Convergence episode: the first of {WINDOW} collision-free episodes in a row.", ""]
     for lab in dict.fromkeys(r[0] for r in results.episodes):
