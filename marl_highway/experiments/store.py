@@ -72,6 +72,9 @@ class Store:
         cols = ", ".join(f'"{c}" {_sql_type(c)}' for c in EPISODE_COLUMNS)
         self.db.execute(f"CREATE TABLE IF NOT EXISTS episodes (cell_id INTEGER NOT NULL, {cols})")
         have = {r[1] for r in self.db.execute("PRAGMA table_info(episodes)")}
+        for c in EPISODE_COLUMNS:  # a database of an older version lacks the newer columns (e.g. phase)
+            if c not in have:
+                self.db.execute(f'ALTER TABLE episodes ADD COLUMN "{c}" {_sql_type(c)}')
         for p in params:
             if column_name(p) not in have:
                 self.db.execute(f'ALTER TABLE episodes ADD COLUMN "{column_name(p)}"')

@@ -171,3 +171,23 @@ def test_a_worker_that_dies_fails_its_cell_and_the_sweep_goes_on(tmp_path, monke
     again = execute(small(episodes=3), db, workers=2, progress=False)
     assert again["failed"] == 0 and again["done"] == counts["failed"]
     assert set(cell_table(db)[0].values()) == {"done"}
+
+
+def test_a_database_of_an_older_version_gains_the_new_columns(tmp_path):
+    """A sweep database written before the phase column existed resumes: the column is added."""
+    import sqlite3
+
+    from marl_highway.experiments.store import Store
+    from marl_highway.experiments.train import EPISODE_COLUMNS
+
+    db = tmp_path / "old.sqlite"
+    old = [c for c in EPISODE_COLUMNS if c != "phase"]
+    con = sqlite3.connect(db)
+    con.execute("CREATE TABLE episodes (cell_id INTEGER NOT NULL, " + ", ".join(f'"{c}"' for c in old) + ")")
+    con.commit()
+    con.close()
+    store = Store(db)
+    store.claim({"x": 1}, ["comms.loss"], append=False)
+    cols = {r[1] for r in store.db.execute("PRAGMA table_info(episodes)")}
+    store.close()
+    assert "phase" in cols and "comms_loss" in cols
