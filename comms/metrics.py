@@ -76,9 +76,12 @@ class Metrics:
             self._heard_key, self._heard_t = keys[last], times[last]
         s, r, _ = links_in_range(x_m, listening, listening, self.aoi_range_m)
         keys = r * n + s
-        pos = np.minimum(np.searchsorted(self._heard_key, keys), max(self._heard_key.size - 1, 0))
-        found = self._heard_key[pos] == keys if self._heard_key.size else np.zeros(keys.size, bool)
-        age = now_s - np.where(found, self._heard_t[pos] if self._heard_key.size else 0.0, self._t0)
+        heard_t = np.full(keys.size, self._t0)  # never heard: the episode's age
+        if self._heard_key.size:
+            pos = np.minimum(np.searchsorted(self._heard_key, keys), self._heard_key.size - 1)
+            found = self._heard_key[pos] == keys
+            heard_t[found] = self._heard_t[pos[found]]
+        age = now_s - heard_t
         self.age_sum_s += float(age.sum())
         self.entries += age.size
         self.age_hist += np.bincount(np.minimum(np.rint(age / AGE_BIN_S).astype(np.int64), self.age_hist.size - 1),

@@ -23,7 +23,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from . import parallel_env
     from .runner import ScriptedDriver, run_episode
 
-    overrides = parse_sets(args.set)
+    overrides = scenarios.parse_sets(args.set)
     overrides.setdefault("episode.max_steps", args.steps)
     env = parallel_env(args.scenario, **overrides)
     scripted_egos = {}  # every vehicle, egos included, drives by the scripted policy
@@ -46,27 +46,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"  {summary.steps / wall:,.0f} env steps/s, {summary.steps * dist.size / wall:,.0f} vehicle-steps/s "
           f"(wall {wall:.3f} s)")
     return 0
-
-
-def parse_value(raw: str) -> object:
-    """A command-line value read as a TOML scalar (number, boolean, quoted string); a bare word is a string."""
-    import tomllib
-
-    try:
-        return tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        return raw
-
-
-def parse_sets(pairs: list[str]) -> dict[str, object]:
-    """``section.field=value`` pairs."""
-    out: dict[str, object] = {}
-    for pair in pairs or []:
-        key, eq, raw = pair.partition("=")
-        if not eq or "." not in key:
-            raise ValueError(f"--set {pair!r}: expected section.field=value, e.g. traffic.n_per_lane=10")
-        out[key] = parse_value(raw)
-    return out
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -23,7 +23,7 @@ from .config import (
 )
 
 __all__ = ["SECTIONS", "Comms", "Ego", "Episode", "Idm", "Mobil", "Observation", "Reward", "Road", "Scenario",
-           "Traffic", "describe", "load", "names"]
+           "Traffic", "describe", "load", "names", "parse_sets", "parse_value"]
 
 _DATA = resources.files(__package__) / "data"
 
@@ -64,3 +64,23 @@ def load(name_or_path: str | Path | Scenario = "paper-n5", **overrides: Any) -> 
 def describe(name: str) -> str:
     """The one-line description of a built-in scenario."""
     return load(name).description
+
+
+def parse_value(raw: str) -> object:
+    """A value given as text (``--set``, ``--variant``) read as a TOML scalar (number, boolean,
+    quoted string); a bare word is a string."""
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+def parse_sets(pairs: list[str]) -> dict[str, object]:
+    """``section.field=value`` pairs (``--set``) as overrides for ``load``."""
+    out: dict[str, object] = {}
+    for pair in pairs or []:
+        key, eq, raw = pair.partition("=")
+        if not eq or "." not in key:
+            raise ValueError(f"--set {pair!r}: expected section.field=value, e.g. traffic.n_per_lane=10")
+        out[key] = parse_value(raw)
+    return out

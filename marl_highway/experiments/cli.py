@@ -14,7 +14,7 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def _variants(pairs: list[str] | None) -> dict:
-    from ..cli import parse_value
+    from scenarios import parse_value
 
     out = {}
     for pair in pairs or []:
@@ -80,12 +80,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     import scenarios
 
-    from ..cli import parse_sets
     from ..env import HighwayEnv
     from ..learners import Epsilon
     from .multi import LearnerSettings, MultiRun, Trainer, parse_learners
 
-    overrides = parse_sets(args.set)
+    overrides = scenarios.parse_sets(args.set)
     agents = HighwayEnv.agent_names(scenarios.load(args.scenario, **overrides))
     mapping = parse_learners(args.learner, args.everyone, agents)
     settings = LearnerSettings(alpha=args.alpha, discount=args.discount, epsilon=Epsilon.parse(args.epsilon),

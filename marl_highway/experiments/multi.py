@@ -295,7 +295,7 @@ class Trainer:
         meta = {**self._manifest(), "wall_s": round(wall_s, 2), "files": ["agents.csv", "learning_curves.png",
                                                                           "checkpoints/"]}
         write_json(self.out / "run.json", meta)
-        learning_curves(self.rows, self.out / "learning_curves.png")
+        learning_curves(self.rows, AGENT_COLUMNS, self.out / "learning_curves.png")
 
 
 def train(scenario: str = "multi-ego-3", learners: Mapping[str, Any] | None = None, *, episodes: int = 200,

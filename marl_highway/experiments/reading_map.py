@@ -12,10 +12,13 @@ from typing import Any
 
 import numpy as np
 
+import scenarios
+
 from .. import __version__
 from . import readings as R
-from .claims import learning_checks, paper_claims
+from .claims import WINDOW, learning_checks, paper_claims
 from .io import save_figure, write_atomic, write_csv, write_json
+from .report import fmt
 from .replicate import Results
 from .stats import ALPHA, MEDIUM, detectable_effect, power
 from .store import Store
@@ -42,7 +45,7 @@ class Runner:
         self.fingerprint = {"kind": "readings", "seeds": seeds, "episodes": episodes, "package_version": __version__}
 
     def run(self, readings: list[R.Reading], only: str | None = None) -> dict[str, list[tuple]]:
-        """Run (or find done) every reading's cells; rows of every reading in the store."""
+        """Run (or find done) every reading's cells; their rows, by reading."""
         todo = []
         for reading in readings:
             name = R.reading_name(reading, self.choices)
@@ -54,7 +57,7 @@ class Runner:
                              "run the command again to retry them")
         store = Store(self.db)
         try:
-            return R.rows_by_reading(*store.episodes())
+            return R.rows_by_reading(*store.episodes("reading", {c["params"]["reading"] for c in todo}))
         finally:
             store.close()
 
@@ -80,7 +83,8 @@ class Runner:
         oat = [base] + [{**base, c.name: a.name} for c in self.choices for a in c.alternatives if not a.default]
         if rows is None:
             return oat
-        late = {name: R.fig2_behaviour(_collisions(r))["late"] for name, r in rows.items()}
+        w = R.windows(self.episodes)
+        late = {name: float(_collisions(r)[:, -w:].mean()) for name, r in rows.items()}  # fig2_behaviour's "late"
         base_late = late[R.reading_name(base, self.choices)]
         effect = {c.name: max(abs(late[R.reading_name({**base, c.name: a.name}, self.choices)] - base_late)
                               for a in c.alternatives if not a.default) for c in self.choices}
@@ -101,15 +105,14 @@ def run(out: Path, seeds: int, episodes: int, quick: bool = False, backend: str 
     selected, tried = runner.select(limit)
     oat = runner.readings_to_map(cross)
     rows = runner.run(oat)
-    mapped = runner.readings_to_map(cross, {R.reading_name(r, runner.choices): rows[R.reading_name(r, runner.choices)]
-                                            for r in oat})
-    rows = runner.run(mapped)
+    mapped = runner.readings_to_map(cross, rows)  # the one-at-a-time readings, then the cross's new ones
+    rows.update(runner.run(mapped[len(oat):]))
     wall = time.perf_counter() - t0
     table = [_evaluate(r, rows[R.reading_name(r, runner.choices)], runner.choices) for r in mapped]
     meta = {"command": command, "package_version": __version__, "seeds": seeds, "episodes": episodes,
             "quick": quick, "wall_s": round(wall, 1), "database": runner.db.name,
             "selected": R.reading_name(selected, runner.choices) if selected else None,
-            "shipped_default": "default", "tried": tried,
+            "tried": tried,
             "readings": {t["reading"]: R.variants(r, runner.choices) for t, r in zip(table, mapped)}}
     write_json(out / "readings.json", {**meta, "table": table})
     claims = [c["claim"] for c in table[0]["claims"]]
@@ -123,13 +126,9 @@ def run(out: Path, seeds: int, episodes: int, quick: bool = False, backend: str 
 
 
 def _evaluate(reading: R.Reading, rows: list[tuple], choices: list[R.Choice]) -> dict[str, Any]:
-    name = R.reading_name(reading, choices)
     results = Results(rows, [], {})
-    import scenarios
-
-    sc = scenarios.load("paper-n5", **{k: v for k, v in R.variants(reading, choices).items()
-                                       if k not in ("epsilon_per", "traffic", "q_init")})
-    return {"reading": name, "departure": R.departure(reading, choices),
+    sc = scenarios.load("paper-n5", **R.scenario_fields(reading, choices))
+    return {"reading": R.reading_name(reading, choices), "departure": R.departure(reading, choices),
             "baseline": R.fig2_behaviour(_collisions(rows)), "claims": paper_claims(results),
             "learning": learning_checks(results, kinematic_minimum_s(sc))}
 
@@ -160,10 +159,6 @@ def _figure(table: list[dict], claims: list[str]):
     return fig
 
 
-def _f(x, digits=2) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
-
-
 def _report(meta: dict, table: list[dict], claims: list[str], choices: list[R.Choice]) -> str:
     s = meta["seeds"]
     lines = ["# Readings of the paper: the rule's pick and the map of the claims", "",
@@ -171,20 +166,20 @@ def _report(meta: dict, table: list[dict], claims: list[str], choices: list[R.Ch
              f"- {s} seeds x {meta['episodes']} episodes per configuration{' (quick)' if meta['quick'] else ''}; "
              f"wall time {meta['wall_s']} s; every cell in `{meta['database']}`",
              f"- power: with {s} seeds a paired comparison finds a medium effect (d_z = {MEDIUM}) with probability "
-             f"{_f(power(s))} at alpha = {ALPHA} (an effect of {_f(detectable_effect(s))} with 0.8); an unpaired one "
-             f"(n = 5 vs 10) with {_f(power(s, paired=False))}", "",
+             f"{fmt(power(s))} at alpha = {ALPHA} (an effect of {fmt(detectable_effect(s))} with 0.8); an unpaired one "
+             f"(n = 5 vs 10) with {fmt(power(s, paired=False))}", "",
              "## The rule", "",
              f"The default is the first reading in literal order whose baseline ({R.BASELINE}) shows Fig. 2's "
              f"behaviour: its collisions fall (the collision rate of the last {R.windows(meta['episodes'])} "
              f"episodes below that of the first {R.windows(meta['episodes'])}, paired permutation test over seeds, "
-             f"p < {ALPHA}) and more than {R.MOST:.0%} of the seeds converge ({10} collision-free episodes in a "
+             f"p < {ALPHA}) and more than {R.MOST:.0%} of the seeds converge ({WINDOW} collision-free episodes in a "
              "row). Candidates in the order tried:", "",
              "| reading | departure | early | late | late - early [95 % CI] | p | converged | Fig. 2? |",
              "|---|---|---|---|---|---|---|---|"]
     for t in meta["tried"]:
-        lines.append(f"| {t['reading']} | {t['departure']} | {_f(t['early'])} | {_f(t['late'])} | "
-                     f"{_f(t['difference'])} [{_f(t['difference_lo'])}, {_f(t['difference_hi'])}] | {_f(t['p'], 3)} | "
-                     f"{_f(t['converged'])} | {'yes' if t['passes'] else 'no'} |")
+        lines.append(f"| {t['reading']} | {t['departure']} | {fmt(t['early'])} | {fmt(t['late'])} | "
+                     f"{fmt(t['difference'])} [{fmt(t['difference_lo'])}, {fmt(t['difference_hi'])}] | {fmt(t['p'], 3)} | "
+                     f"{fmt(t['converged'])} | {'yes' if t['passes'] else 'no'} |")
     sel = meta["selected"]
     if sel is None:
         lines += ["", f"**No reading among the {len(meta['tried'])} tried shows Fig. 2's behaviour** in this run."]
@@ -199,7 +194,7 @@ def _report(meta: dict, table: list[dict], claims: list[str], choices: list[R.Ch
     lines += ["", "| reading | departure | baseline late collisions | Fig. 2? | "
               + " | ".join(f"C{k + 1}" for k in range(len(claims))) + " |", "|---" * (4 + len(claims)) + "|"]
     for t in table:
-        lines.append(f"| {t['reading']} | {t['departure']} | {_f(t['baseline']['late'])} | "
+        lines.append(f"| {t['reading']} | {t['departure']} | {fmt(t['baseline']['late'])} | "
                      f"{'yes' if t['baseline']['passes'] else 'no'} | "
                      + " | ".join(c["verdict"] for c in t["claims"]) + " |")
     lines += ["", "## How robust each claim is", "",

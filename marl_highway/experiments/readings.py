@@ -123,6 +123,11 @@ def variants(reading: Reading, choices: list[Choice]) -> dict[str, Any]:
     return out
 
 
+def scenario_fields(reading: Reading, choices: list[Choice]) -> dict[str, Any]:
+    """What a reading sets in the scenario (its variants less the run options)."""
+    return {k: v for k, v in variants(reading, choices).items() if k not in RUN_OPTIONS}
+
+
 def departure(reading: Reading, choices: list[Choice]) -> int:
     return sum(c.alternative(reading[c.name]).departure for c in choices)
 
@@ -158,8 +163,7 @@ def fig2_behaviour(collision: np.ndarray) -> dict[str, Any]:
 
 def specs(reading: Reading, choices: list[Choice], episodes: int, only: str | None = None) -> list[RunSpec]:
     """The replication's configurations under a reading (``only``: one of them)."""
-    var = variants(reading, choices)
-    out = apply_variants(configurations(episodes, var.get("epsilon_per", "step")), var)
+    out = apply_variants(configurations(episodes), variants(reading, choices))
     return [s for s in out if only is None or s.label == only]
 
 

@@ -22,6 +22,8 @@ from .io import write_csv, write_json
 from .stats import MEDIUM, seeds_for
 from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, run
 
+PHASE = EPISODE_COLUMNS.index("phase")
+
 
 def configurations(episodes: int, epsilon_per: str = "step") -> list[RunSpec]:
     """Figures 2-6 and Dyna-Q beside them; the last episode of each run is traced (Fig. 5), and
@@ -90,7 +92,7 @@ class Results:
     def matrix(self, name: str, label: str, phase: str = "train") -> np.ndarray:
         """(seeds, episodes) array of one column for one configuration, seeds ascending;
         ``phase = "eval"``: the greedy evaluation episodes, one column per evaluation."""
-        rows = [r for r in self.episodes if r[0] == label and r[-1] == phase]
+        rows = [r for r in self.episodes if r[0] == label and r[PHASE] == phase]
         if not rows:
             return np.full((0, 0), np.nan)
         seeds = sorted({r[5] for r in rows})
@@ -138,7 +140,7 @@ def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, va
     from .report import write_report
 
     variants = variants or {}
-    specs = apply_variants(configurations(episodes, variants.get("epsilon_per", "step")), variants)
+    specs = apply_variants(configurations(episodes), variants)  # sets epsilon_per too
     seed_list = list(range(seeds))
     t0 = time.perf_counter()
     episode_rows, trace_rows = run_all(specs, seed_list, workers, progress)

@@ -14,7 +14,8 @@ from .io import write_atomic
 from .train import kinematic_minimum_s
 
 
-def _f(x: float, digits: int = 2) -> str:
+def fmt(x: float, digits: int = 2) -> str:
+    """A number for a report table; "n/a" for None or NaN."""
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
@@ -31,9 +32,9 @@ def render(results) -> str:
         f"- seeds: {meta['seeds']}; episodes per run: {meta['episodes']}; variants: {meta['variants'] or 'none'}",
         f"- wall time: {meta['wall_s']} s on {meta['workers']} worker processes",
         f"- power: with {len(meta['seeds'])} seeds a paired comparison finds a medium effect (d_z = {MEDIUM}) with "
-        f"probability {_f(power(len(meta['seeds'])))} at alpha = {ALPHA} (an effect of "
-        f"{_f(detectable_effect(len(meta['seeds'])))} with 0.8); an unpaired one (n = 5 vs 10) with "
-        f"{_f(power(len(meta['seeds']), paired=False))}",
+        f"probability {fmt(power(len(meta['seeds'])))} at alpha = {ALPHA} (an effect of "
+        f"{fmt(detectable_effect(len(meta['seeds'])))} with 0.8); an unpaired one (n = 5 vs 10) with "
+        f"{fmt(power(len(meta['seeds']), paired=False))}",
         "- configurations (scenario configs in full in `run.json`):", "",
         "| run | algorithm | epsilon | alpha | discount | traffic | scenario |", "|---|---|---|---|---|---|---|",
     ]
@@ -53,26 +54,26 @@ def render(results) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in claims:
-        lines.append(f"| {c['claim']} | {c['measure']} | {c['left']} | {c['right']} | {_f(c['left_mean'])} | "
-                     f"{_f(c['right_mean'])} | {_f(c['difference'])} [{_f(c['difference_lo'])}, "
-                     f"{_f(c['difference_hi'])}] | {_f(c['effect'])} [{_f(c['effect_lo'])}, {_f(c['effect_hi'])}] | "
-                     f"{_f(c['p'], 3)} | {c['n']} | {c['test']} | **{c['verdict']}** |")
+        lines.append(f"| {c['claim']} | {c['measure']} | {c['left']} | {c['right']} | {fmt(c['left_mean'])} | "
+                     f"{fmt(c['right_mean'])} | {fmt(c['difference'])} [{fmt(c['difference_lo'])}, "
+                     f"{fmt(c['difference_hi'])}] | {fmt(c['effect'])} [{fmt(c['effect_lo'])}, {fmt(c['effect_hi'])}] | "
+                     f"{fmt(c['p'], 3)} | {c['n']} | {c['test']} | **{c['verdict']}** |")
     lines += [
         "", "## Does learning happen?", "",
         f"Collision rate in the first vs the last {LATE} training episodes (paired over seeds), the share of "
         f"seeds that converge ({WINDOW} collision-free episodes in a row), the collision rate of the last quarter "
         "of the greedy evaluation episodes (epsilon 0, no updates, one every 10 training episodes), and the "
         f"mean travel time of finishing episodes among the last {LATE} against the kinematic minimum "
-        f"({_f(kin_min, 1)} s: accelerating whenever possible on an empty road).", "",
+        f"({fmt(kin_min, 1)} s: accelerating whenever possible on an empty road).", "",
         "| run | collisions, first 50 | collisions, last 50 | last - first [95 % CI] | p | fewer collisions? | "
         "seeds converged | greedy collisions, late | travel time [s] | / minimum |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in checks:
-        lines.append(f"| {c['label']} | {_f(c['collision_first'])} | {_f(c['collision_last'])} | "
-                     f"{_f(c['difference'])} [{_f(c['difference_lo'])}, {_f(c['difference_hi'])}] | {_f(c['p'], 3)} | "
-                     f"{'yes' if c['improved'] else 'no'} | {_f(c['converged'])} | {_f(c['eval_collision_last'])} | "
-                     f"{_f(c['travel_time_s'], 1)} | {_f(c['vs_minimum'])} |")
+        lines.append(f"| {c['label']} | {fmt(c['collision_first'])} | {fmt(c['collision_last'])} | "
+                     f"{fmt(c['difference'])} [{fmt(c['difference_lo'])}, {fmt(c['difference_hi'])}] | {fmt(c['p'], 3)} | "
+                     f"{'yes' if c['improved'] else 'no'} | {fmt(c['converged'])} | {fmt(c['eval_collision_last'])} | "
+                     f"{fmt(c['travel_time_s'], 1)} | {fmt(c['vs_minimum'])} |")
     lines += ["", "## Convergence per seed", "",
               f"Convergence episode: the first of {WINDOW} collision-free episodes in a row.", ""]
     for lab in dict.fromkeys(r[0] for r in results.episodes):

@@ -140,8 +140,8 @@ def compare_independent(a: np.ndarray, b: np.ndarray) -> Comparison:
 
 def _empty(name: str, a: np.ndarray, b: np.ndarray) -> Comparison:
     nan = math.nan
-    mean = (lambda v: float(v.mean()) if v.size else nan)
-    return Comparison(name, int(min(a.size, b.size)), mean(a), mean(b), nan, nan, nan, nan, nan, nan, nan)
+    left, right = (float(v.mean()) if v.size else nan for v in (a, b))
+    return Comparison(name, int(min(a.size, b.size)), left, right, nan, nan, nan, nan, nan, nan, nan)
 
 
 def power(n: int, effect: float = MEDIUM, paired: bool = True, alpha: float = ALPHA) -> float:

@@ -111,8 +111,13 @@ class Store:
                             "WHERE cell_key = ?", (error, cell_key))
 
     # -- reading ----------------------------------------------------------------------------
-    def episodes(self) -> tuple[list[str], list[tuple]]:
-        """Every episode row with its cell's status columns, ordered by cell then episode."""
+    def episodes(self, param: str | None = None, values: Iterable = ()) -> tuple[list[str], list[tuple]]:
+        """Every episode row (only those whose ``param`` column is one of ``values``, if given)
+        with its cell's status columns, ordered by cell then episode."""
+        where, args = "", ()
+        if param is not None:
+            args = tuple(values)
+            where = f'WHERE e."{column_name(param)}" IN ({", ".join("?" * len(args))}) '
         cur = self.db.execute("SELECT e.*, c.cell_key, c.package_version FROM episodes e "
-                              "JOIN cells c USING (cell_id) ORDER BY e.cell_id, e.episode")
+                              f"JOIN cells c USING (cell_id) {where}ORDER BY e.cell_id, e.episode", args)
         return [d[0] for d in cur.description], cur.fetchall()

@@ -76,7 +76,7 @@ def run(name: str, out: Path, quick: bool = False, workers: int | None = None, b
     summary = summarise(data, grids, study)
     from ..plots.comm import all_figures
 
-    all_figures(summary, data, grids, study, out)
+    all_figures(summary, data, grids, study, MEASURES, out)
     meta = {"study": name, "quick": quick, "command": command, "package_version": __version__, "wall_s": round(wall, 1),
             "scenarios": study["scenarios"], "algorithms": study["algorithms"], "seeds": study["seeds"],
             "episodes": study["episodes"], "grids": grids}

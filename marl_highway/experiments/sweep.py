@@ -82,14 +82,12 @@ class Sweep:
 
 def parse_grid(pairs: list[str] | None) -> dict[str, list[Any]]:
     """``section.field=v1,v2`` pairs into a grid; values read as TOML scalars."""
-    from ..cli import parse_value
-
     grid: dict[str, list[Any]] = {}
     for pair in pairs or []:
         key, eq, raw = pair.partition("=")
         if not eq or "." not in key:
             raise ValueError(f"--set {pair!r}: expected section.field=v1,v2,..., e.g. comms.loss=0,0.3")
-        grid[key] = [parse_value(v) for v in raw.split(",") if v != ""]
+        grid[key] = [scenarios.parse_value(v) for v in raw.split(",") if v != ""]
     return grid
 
 

@@ -120,7 +120,7 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
     learner_seed, traffic_seed = seed_streams(spec.seed)
     learner = make(spec.algorithm, env.n_actions, seed=learner_seed, **spec.learner_kwargs())
     driver = ScriptedDriver(env, {EGO})
-    judge = None  # the evaluation env and its traffic, made at the first evaluation
+    judge = None  # the evaluation env and its driver, made at the first evaluation
     episodes, traces = [], []
     for episode in range(spec.episodes):
         fresh = spec.traffic == "fixed" or episode == 0
@@ -131,11 +131,12 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
             traces += [(spec.label, spec.algorithm, env.scenario.traffic.n_per_lane, spec.seed, *t) for t in trace]
         if spec.eval_every and (episode + 1) % spec.eval_every == 0:
             if judge is None:
-                judge = parallel_env(env.scenario)
-                judge = (judge, ScriptedDriver(judge, {EGO}), eval_seed(spec.seed))
-            held_out = traffic_seed if spec.traffic == "fixed" else (judge[2] if episode + 1 == spec.eval_every
-                                                                      else None)
-            episodes.append(_episode(spec, judge[0], judge[1], learner, held_out, episode + 1, "eval", None))
+                judge_env = parallel_env(env.scenario)
+                judge, first = (judge_env, ScriptedDriver(judge_env, {EGO})), True
+            # Fixed traffic: the seed's scenario; redrawn: held-out traffic, a stream of its own.
+            seed = traffic_seed if spec.traffic == "fixed" else (eval_seed(spec.seed) if first else None)
+            episodes.append(_episode(spec, *judge, learner, seed, episode + 1, "eval", None))
+            first = False
     return {"episodes": episodes, "traces": traces}
 
 

@@ -14,12 +14,10 @@ from ..experiments.io import save_figure
 from .paper import smooth
 
 
-def learning_curves(rows: list[tuple], path: Path) -> None:
+def learning_curves(rows: list[tuple], columns: tuple[str, ...], path: Path) -> None:
     """Return, cumulative collisions and travel time per episode for each agent (rows of
-    ``multi.AGENT_COLUMNS``); returns and times are moving means."""
-    from ..experiments.multi import AGENT_COLUMNS
-
-    col = {c: k for k, c in enumerate(AGENT_COLUMNS)}
+    ``columns``, as ``multi.AGENT_COLUMNS``); returns and times are moving means."""
+    col = {c: k for k, c in enumerate(columns)}
     agents = list(dict.fromkeys(r[col["agent"]] for r in rows))
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     for agent in agents:

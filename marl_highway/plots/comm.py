@@ -25,9 +25,8 @@ def _mean_ci(v):
     return mean, (hi - mean if np.isfinite(hi) else 0.0)
 
 
-def metrics_vs_loss(summary, study):
-    from ..experiments.study import MEASURES
-
+def metrics_vs_loss(summary, study, measures):
+    """``measures``: (column, how summarised, label) per panel, as ``study.MEASURES``."""
     fig, axes = plt.subplots(2, 4, figsize=(16, 7))
     k = 0
     for sc in study["scenarios"]:
@@ -37,7 +36,7 @@ def metrics_vs_loss(summary, study):
                 continue
             x = np.array([p["comms.loss"] for p, _ in levels])
             colour = f"C{k}"
-            for ax, (m, _, label) in zip(axes.flat, MEASURES):
+            for ax, (m, _, label) in zip(axes.flat, measures):
                 stats = np.array([_mean_ci(s[m]) for _, s in levels])
                 ax.plot(x, stats[:, 0], color=colour, label=f"{sc}, {algorithm}")
                 ax.fill_between(x, stats[:, 0] - stats[:, 1], stats[:, 0] + stats[:, 1], color=colour, alpha=0.2)
@@ -166,8 +165,8 @@ def measure_aoi(steps: int = 300) -> dict:
     return out
 
 
-def all_figures(summary, data, grids, study, out: Path) -> None:
-    figures = {"metrics_vs_loss.png": lambda: metrics_vs_loss(summary, study),
+def all_figures(summary, data, grids, study, measures, out: Path) -> None:
+    figures = {"metrics_vs_loss.png": lambda: metrics_vs_loss(summary, study, measures),
                "heatmap_loss_latency.png": lambda: heatmap_loss_latency(summary, study),
                "pdr_vs_distance.png": lambda: pdr_vs_distance(measure_channels()),
                "aoi_cdf.png": lambda: aoi_cdf(measure_aoi()),
