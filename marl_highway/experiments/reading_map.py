@@ -19,7 +19,7 @@ from . import readings as R
 from .claims import WINDOW, learning_checks, paper_claims
 from .io import save_figure, write_atomic, write_csv, write_json
 from .report import fmt
-from .replicate import Results
+from .replicate import Results, check_size
 from .stats import ALPHA, MEDIUM, detectable_effect, power
 from .store import Store
 from .sweep import run_cells
@@ -99,6 +99,7 @@ def run(out: Path, seeds: int, episodes: int, quick: bool = False, backend: str 
         workers: int | None = None, progress: bool = True, command: str = "") -> Path:
     if quick:
         seeds, episodes = QUICK["seeds"], QUICK["episodes"]
+    check_size(seeds, episodes)
     limit, cross = (QUICK["candidates"], QUICK["cross"]) if quick else (FULL_CANDIDATES, CROSS)
     runner = Runner(out, seeds, episodes, backend, workers, progress)
     t0 = time.perf_counter()

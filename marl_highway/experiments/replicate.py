@@ -111,6 +111,12 @@ def warm_up() -> None:
     run(RunSpec("warm-up", "sarsa", episodes=2))
 
 
+def check_size(seeds: int, episodes: int) -> None:
+    """Seeds and episodes of a run, refused up front when there would be nothing to run."""
+    if seeds < 1 or episodes < 1:
+        raise ValueError(f"--seeds {seeds}, --episodes {episodes}: both must be at least 1")
+
+
 def run_all(specs: list[RunSpec], seeds: list[int], workers: int | None = None,
             progress: bool = True) -> tuple[list[tuple], list[tuple]]:
     """Every spec x seed; seeds are paired: seed s gives every configuration the same traffic."""
@@ -139,6 +145,7 @@ def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, va
     from ..plots.paper import all_figures
     from .report import write_report
 
+    check_size(seeds, episodes)
     variants = variants or {}
     specs = apply_variants(configurations(episodes), variants)  # sets epsilon_per too
     seed_list = list(range(seeds))

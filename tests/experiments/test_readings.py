@@ -95,3 +95,10 @@ def test_sensitivity_is_an_alias_of_readings():
 
     args = build_parser().parse_args(["sensitivity", "--quick"])
     assert args.func.__name__ == "_cmd_readings" and args.quick
+
+
+@pytest.mark.parametrize("command", ["readings", "replicate"])
+def test_nothing_to_run_is_refused_before_any_work(command, tmp_path, capsys):
+    assert main([command, "--seeds", "0", "--episodes", "4", "--out", str(tmp_path / "x"), "--quiet"]) == 2
+    assert "--seeds 0, --episodes 4: both must be at least 1" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
