@@ -27,6 +27,7 @@ class NeighbourTable:
         self.n = n_vehicles
         self.count = np.zeros(n_vehicles, dtype=np.int64)
         self._cursor = np.zeros(n_vehicles, dtype=np.int64)  # where each row's last lookup matched
+        self._all_read = np.ones(n_vehicles, dtype=bool)  # every row is kept up to date
         if capacity is None:  # a small road's rows have room for everyone at once; others grow as needed
             capacity = n_vehicles if n_vehicles <= SMALL_ROAD else 16
         self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), 6))
@@ -58,7 +59,7 @@ class NeighbourTable:
         deliver = deliver_in_range_parallel if x_m.size >= PARALLEL_MIN_VEHICLES else deliver_in_range
         while True:
             links = deliver(self.data, self.count, self._cursor, x_m, v_mps, lane, a_mps2, senders, on, range_m,
-                            now_s, max_age_s, gone)
+                            now_s, max_age_s, gone, self._all_read)
             if links >= 0:
                 return links
             self.grow()
@@ -136,12 +137,15 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
     return receiver.size
 
 
-def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone):
+def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers):
     """The deterministic channel without latency, in one compiled pass: every sender's
     current state into the table of every receiver on the road within ``range_m``, and
     each receiver's older entries expired. Returns the number of links, or -1 if some row
     would not fit (that row then holds only its unexpired entries of senders not heard
     now, which the next call delivers): grow the table and call again.
+
+    Only the rows of ``readers`` (a mask) are written: a caller that reads some tables
+    (a learner's, say) spares the writes nobody reads; links count every receiver.
 
     Positions are sorted once; a receiver's senders are the window [x - range, x + range],
     so the work is O(N log N + links) and no list of links is ever built. Every sender in
@@ -167,6 +171,9 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
     for k in numba.prange(n):
         r = order[k]
         heard = on_air_before[hi[k] + 1] - on_air_before[lo[k]] - on_air[k]
+        if not readers[r]:
+            links += heard
+            continue
         # Entries of senders not heard now that are still fresh enough, compacted to the front...
         n_kept = 0
         for e in range(count[r]):
@@ -203,7 +210,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
         cursor[r] = 0
         links += heard
     for r in range(count.size):  # receivers off the road: their rows age too
-        if not on[r]:
+        if not on[r] and readers[r]:
             _expire_row(data, count, cursor, r, now, max_age, gone)
     return -1 if overflow.any() else links
 

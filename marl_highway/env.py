@@ -261,6 +261,15 @@ class HighwayEnv(ParallelEnv):
             return MODE_BEACONS
         return MODE_DIRECT if net.every_step_direct and small else MODE_SCORE
 
+    @property
+    def comms_path(self) -> str:
+        """How this scenario's steps deliver and observe, as the first ``reset`` chose:
+        ``truth`` (no network), ``direct`` or ``beacons`` (inside the step's compiled call), or
+        ``network`` (the network's own call)."""
+        if self.world is None:
+            self.reset()
+        return {MODE_TRUTH: "truth", MODE_DIRECT: "direct", MODE_BEACONS: "beacons"}.get(self._mode, "network")
+
     def _on_road(self) -> np.ndarray:
         return self.world.lane != OFF_ROAD
 

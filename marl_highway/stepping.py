@@ -77,7 +77,7 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
             on[i] = ints[LANE, i] != OFF_ROAD and not gone[i]
         if mode == MODE_DIRECT:
             links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P_RANGE],
-                                     p[P_NOW], p[P_MAX_AGE], gone)
+                                     p[P_NOW], p[P_MAX_AGE], gone, np.ones(on.size, np.bool_))
         else:
             links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P_RANGE],
                                 p[P_RECEIVE], p[P_DRAWS] != 0, p[P_LATENCY], p[P_NOW], p[P_MAX_AGE], gone, data,

@@ -6,13 +6,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from .. import parallel_env
+from ..engine import training
+from ..engine.fields import Outcome as O
+from ..engine.highway import time_to_collision_s
 from ..learners import PAPER_EPSILON, Epsilon, make
 from ..runner import ScriptedDriver
 from ..world.kinematics import displacement_m, speed_update
-from ..world.world import LEADER, LENGTH, V, X
 
 EGO = "ego_0"
 
@@ -96,28 +97,26 @@ EPISODE_COLUMNS = ("label", "algorithm", "scenario", "n", "epsilon_schedule", "s
 TTC_THRESHOLD_S = 3.0
 
 
-@njit(cache=True)
-def time_to_collision_s(f, ints, i: int) -> float:
-    """Gap to the vehicle ahead in the lane over the closing speed; inf when not closing
-    (``f``, ``ints``: a world's packed rows)."""
-    j = ints[LEADER, i]
-    if j < 0:
-        return np.inf
-    closing = f[V, i] - f[V, j]
-    gap = f[X, j] - f[LENGTH, j] - f[X, i]
-    return max(gap, 0.0) / closing if closing > 0 else np.inf
-
-
 TRACE_COLUMNS = ("label", "algorithm", "n", "seed", "episode", "step", "t_s", "x_m", "v_mps", "a_mps2", "lane")
 
 
-def run(spec: RunSpec) -> dict[str, list[tuple]]:
+ENGINES = ("auto", "compiled", "env")
+
+
+def run(spec: RunSpec, engine: str = "auto") -> dict[str, list[tuple]]:
     """Train for ``spec.episodes`` episodes; rows of ``EPISODE_COLUMNS`` and ``TRACE_COLUMNS``.
 
+    ``engine``: ``env`` steps the PettingZoo env and the learner classes; ``compiled`` runs
+    the whole run in one compiled call (``engine.training``), which gives the same bits and
+    refuses what it does not cover; ``auto`` takes the compiled run wherever it applies.
     Communication measures not taken (no network, or ``comms.metrics`` off) are None.
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r}: allowed values are {', '.join(ENGINES)}")
     env = parallel_env(spec.scenario, **spec.overrides)
     learner_seed, traffic_seed = seed_streams(spec.seed)
+    if engine == "compiled" or (engine == "auto" and training.unsupported(spec, env) is None):
+        return _run_compiled(spec, env, learner_seed, traffic_seed)
     learner = make(spec.algorithm, env.n_actions, seed=learner_seed, **spec.learner_kwargs())
     driver = ScriptedDriver(env, {EGO})
     judge = None  # the evaluation env and its driver, made at the first evaluation
@@ -138,6 +137,30 @@ def run(spec: RunSpec) -> dict[str, list[tuple]]:
             episodes.append(_episode(spec, *judge, learner, seed, episode + 1, "eval", None))
             first = False
     return {"episodes": episodes, "traces": traces}
+
+
+def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[str, list[tuple]]:
+    """``run`` through ``engine.training``: its outcome arrays as the rows ``_episode`` makes."""
+    sc = env.scenario
+    outcomes, traces, labels = training.run(spec, env, learner_seed, traffic_seed, eval_seed(spec.seed))
+    n, dt = sc.traffic.n_per_lane, sc.dt_s
+    episodes = []
+    for (phase, number), o in zip(labels, outcomes.tolist()):
+        ratio = None if sc.comms.model == "ground_truth" else (1.0 if o[O.LINKS] else float("nan"))
+        steps = int(o[O.STEPS])
+        episodes.append((spec.label, spec.algorithm, sc.name, n, spec.epsilon.label, spec.seed, number,
+                         int(o[O.COLLIDED]), int(o[O.REACHED]), int(o[O.STALLED]), o[O.DISTANCE_M], steps * dt, steps,
+                         o[O.RETURN], o[O.EPSILON], o[O.MEAN_SPEED_MPS], o[O.MIN_TTC_S], o[O.SHARE_TTC_BELOW], ratio,
+                         None, None, phase))
+    rows = []
+    train_steps = {number: int(o[O.STEPS]) for (phase, number), o in zip(labels, outcomes) if phase == "train"}
+    for slot, episode in enumerate(sorted(set(spec.trace_episodes))):
+        if episode >= spec.episodes:
+            continue
+        for k, (x, v, a, lane) in enumerate(traces[slot, :train_steps[episode + 1]].tolist()):
+            rows.append((spec.label, spec.algorithm, n, spec.seed, episode + 1, k + 1, (k + 1) * dt, x, v, a,
+                         int(lane)))
+    return {"episodes": episodes, "traces": rows}
 
 
 def _episode(spec: RunSpec, env, driver: ScriptedDriver, learner, seed: int | None, number: int, phase: str,

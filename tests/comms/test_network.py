@@ -153,7 +153,7 @@ def test_parallel_and_serial_direct_delivery_write_the_same_tables():
         t = NeighbourTable(n, capacity=4)
         for step in range(3):  # vehicles move: rows keep unexpired entries of senders now out of range
             while deliver(t.data, t.count, t._cursor, x + 5.0 * v * step, v, lane, a, on, on, 300.0, 0.1 * step,
-                          0.15, gone) < 0:
+                          0.15, gone, np.ones(n, bool)) < 0:
                 t.grow()
         tables.append(t)
     s, p = tables

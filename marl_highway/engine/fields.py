@@ -1,0 +1,85 @@
+"""Named rows of the engine's packed arrays: numba reads IntEnum members as constants."""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+
+class HighwayParam(IntEnum):
+    """One highway's constants, packed in a float array (compiled calls pay per argument)."""
+
+    DT_S = 0
+    FINISH_M = 1
+    TERMINATE_ON_COLLISION = 2
+    COLLISION_REWARD = 3
+    SPEED_WEIGHT = 4
+    NORMALISED = 5
+    N_D = 6
+    N_V = 7
+    X_MAX_M = 8
+    SIGNED = 9
+    COMMS = 10  # Comms member
+    RANGE_M = 11
+    MAX_AGE_S = 12
+    SENSOR_RANGE_M = 13
+    DEAD_RECKONING = 14
+    MIN_GAP_M = 15
+    MAX_STEPS = 16
+
+
+class Comms(IntEnum):
+    """How a highway's agents observe: the truth, or tables filled by a lossless,
+    instantaneous broadcast to everyone in range every step."""
+
+    TRUTH = 0
+    DIRECT = 1
+
+
+class LearnerParam(IntEnum):
+    ALGORITHM = 0  # Algorithm member
+    ALPHA = 1
+    DISCOUNT = 2
+    EPSILON_START = 3
+    EPSILON_DECAY = 4
+    EPSILON_PER_STEP = 5
+    Q_INIT = 6
+    PLANNING_STEPS = 7
+    N_ACTIONS = 8
+
+
+class Algorithm(IntEnum):
+    QLEARNING = 0
+    SARSA = 1
+    DYNA_Q = 2
+    EXPECTED_SARSA = 3
+
+
+class Outcome(IntEnum):
+    """Columns of an episode's outcome as the compiled run writes it."""
+
+    COLLIDED = 0
+    REACHED = 1
+    STALLED = 2
+    DISTANCE_M = 3
+    STEPS = 4
+    RETURN = 5
+    EPSILON = 6
+    MEAN_SPEED_MPS = 7
+    MIN_TTC_S = 8
+    SHARE_TTC_BELOW = 9
+    LINKS = 10
+
+
+def pack(enum: type[IntEnum], **values: float) -> np.ndarray:
+    """The float array of ``enum``'s rows; a missing or unknown name is an error."""
+    names = {m.name.lower() for m in enum}
+    given = set(values)
+    if given != names:
+        missing, unknown = sorted(names - given), sorted(given - names)
+        raise ValueError(f"{enum.__name__}: missing {missing}, unknown {unknown}")
+    out = np.empty(len(enum))
+    for m in enum:
+        out[m] = values[m.name.lower()]
+    return out

@@ -1,0 +1,111 @@
+"""One highway's reset and step on its packed arrays, as compiled functions.
+
+These are the ParallelEnv's step (``stepping.step_kernel`` and the env around it) for the
+cases the engine covers: every agent scored by eq. (6), finished and crashed vehicles
+taken off the road, then one delivery of the direct channel (``Comms.DIRECT``) or none
+(``Comms.TRUTH``), in the order the env does them, so that both give the same bits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from comms.table import deliver_in_range
+
+from ..observations import _observe_table_paper, observe_truth_paper
+from ..rewards import reward
+from ..world.world import (A, ACTION, COLLISION, IS_EGO, LANE, LEADER, LENGTH, OFF_ROAD, V, V_MAX, X, X_PREV, _sort,
+                           step_world)
+from .fields import Comms
+from .fields import HighwayParam as P
+
+MAINTAIN_LANE_1 = 2  # Table I "maintain" in lane 1: every vehicle's action before its first
+
+
+@njit(cache=True)
+def communicate(f, ints, data, count, cursor, gone, readers, p, now_s):
+    """Every vehicle on the road (and not forgotten) beacons to all in range; the links
+    made. Only the tables of ``readers`` (a mask) are written."""
+    if int(p[P.COMMS]) != Comms.DIRECT:
+        return 0
+    on = np.empty(gone.size, np.bool_)
+    for k in range(on.size):
+        on[k] = ints[LANE, k] != OFF_ROAD and not gone[k]
+    return deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
+                            p[P.MAX_AGE_S], gone, readers)
+
+
+@njit(cache=True)
+def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone, readers, p, x0_m, v0_mps,
+                  lane0):
+    """Start an episode from the given vehicles (``World.__init__`` then the env's first
+    delivery); the scripted targets are the initial speeds. Returns the links made."""
+    for k in range(x0_m.size):
+        f[X, k], f[V, k], f[A, k] = x0_m[k], v0_mps[k], 0.0
+        ints[LANE, k], ints[ACTION, k], ints[COLLISION, k] = lane0[k], MAINTAIN_LANE_1, 0
+        target_mps[k] = v0_mps[k]
+        alive[k], gone[k] = True, False
+        count[k] = cursor[k] = 0
+    f[X_PREV] = f[X]
+    _sort(f, ints, sorted_)
+    return communicate(f, ints, data, count, cursor, gone, readers, p, 0.0)
+
+
+@njit(cache=True)
+def step_highway(f, ints, sorted_, alive, action, data, count, cursor, gone, readers, p, now_s, reward_out,
+                 done_out, v_out, lane_out):
+    """One step of the alive vehicles under ``action`` (Table I, one per vehicle; checked
+    by the caller). ``now_s`` is the time after the step. For the alive vehicles
+    ``reward_out`` gets eq. (6), ``done_out`` who is done, ``v_out`` and ``lane_out`` the
+    speed and lane reached (before those done leave the road). Returns (egos still on the road, vehicles done,
+    links)."""
+    act = ints[ACTION]
+    for k in range(alive.size):
+        if alive[k]:
+            act[k] = action[k]
+    step_world(f, ints, sorted_, act, p[P.DT_S])
+    finish_m, terminate_on_collision = p[P.FINISH_M], p[P.TERMINATE_ON_COLLISION] != 0
+    egos_left = n_done = 0
+    for k in range(alive.size):
+        if not alive[k]:
+            continue
+        hit = ints[COLLISION, k] != 0
+        ego = ints[IS_EGO, k] != 0
+        done = (ego and f[X, k] >= finish_m) or (terminate_on_collision and hit)  # as stepping.step_kernel
+        reward_out[k] = reward(f[V, k], f[V_MAX, k], hit, p[P.COLLISION_REWARD], p[P.SPEED_WEIGHT],
+                               p[P.NORMALISED] != 0)
+        done_out[k], v_out[k], lane_out[k] = done, f[V, k], ints[LANE, k]
+        egos_left += ego and not done
+        n_done += done
+    if n_done:  # they leave the road (``World.remove``) and fall silent (``Network.forget``)
+        for k in range(alive.size):
+            if alive[k] and done_out[k]:
+                ints[LANE, k], f[V, k] = OFF_ROAD, 0.0
+                alive[k], gone[k] = False, True
+        f[X_PREV] = f[X]
+        _sort(f, ints, sorted_)
+    return egos_left, n_done, communicate(f, ints, data, count, cursor, gone, readers, p, now_s)
+
+
+@njit(cache=True)
+def observe(f, ints, sorted_, observers, data, count, p, now_s, out):
+    """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``."""
+    n_d, n_v, x_max, signed = int(p[P.N_D]), int(p[P.N_V]), p[P.X_MAX_M], p[P.SIGNED] != 0
+    if int(p[P.COMMS]) == Comms.TRUTH:
+        observe_truth_paper(sorted_, f, ints, observers, n_d, n_v, x_max, signed, out)
+    else:
+        _observe_table_paper(sorted_, f, ints, observers, data, count, now_s, p[P.SENSOR_RANGE_M],
+                             p[P.DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, out)
+
+
+@njit(cache=True)
+def time_to_collision_s(f, ints, i: int) -> float:
+    """Gap to the vehicle ahead in the lane over the closing speed; inf when not closing
+    (``f``, ``ints``: a world's packed rows)."""
+    j = ints[LEADER, i]
+    if j < 0:
+        return np.inf
+    closing = f[V, i] - f[V, j]
+    gap = f[X, j] - f[LENGTH, j] - f[X, i]
+    return max(gap, 0.0) / closing if closing > 0 else np.inf

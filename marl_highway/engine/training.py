@@ -1,0 +1,222 @@
+"""A whole tabular learning run (``experiments.train.RunSpec``) in one compiled call.
+
+``run(spec)`` gives the rows ``experiments.train.run`` gives through the PettingZoo env,
+bit for bit, wherever ``unsupported(spec)`` finds nothing in the way: one learning ego
+among scripted random-speed traffic with fixed target speeds, paper observations of the
+truth or of the direct channel, and the learners of the paper. Initial states are placed
+in Python by the env's own code and stream, the exploration stream is the learner's
+Generator, so the two paths draw the same numbers in the same order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium.utils import seeding
+from numba import njit
+
+from comms.table import NeighbourTable
+
+from ..env import HighwayEnv
+from ..learners import Epsilon
+from ..policies.random_speed import _choose
+from ..world.placement import place_egos, place_traffic
+from ..world.world import A, COLLISION, X, World, _fixed_rows
+from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
+from .highway import observe, reset_highway, step_highway, time_to_collision_s
+from .tabular import act, epsilon, grown, grown_flags, new_keys, pack_key, plan, update
+
+ALGORITHMS = {"qlearning": Algorithm.QLEARNING, "sarsa": Algorithm.SARSA, "dyna_q": Algorithm.DYNA_Q}
+EGO = 0  # ego_0: the first vehicle
+TTC_THRESHOLD_S = 3.0
+TRAIN, EVAL = 0, 1
+PLAN_PHASE, PLAN_START, PLAN_TRACE = range(3)  # columns of a run's plan of episodes
+TRACE_X, TRACE_V, TRACE_A, TRACE_LANE = range(4)
+
+
+def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
+    """Why ``spec`` needs the PettingZoo path, or None when the compiled run gives its bits."""
+    if spec.algorithm not in ALGORITHMS:
+        return f"algorithm {spec.algorithm}"
+    env = env or HighwayEnv(spec.scenario, **spec.overrides)
+    sc = env.scenario
+    if sc.ego.count != 1:
+        return "more than one ego"
+    if sc.traffic.policy != "random_speed" or sc.traffic.speed_change_hz != 0:
+        return "traffic other than random speeds held fixed"
+    if sc.observation.kind != "paper":
+        return "observations other than the paper's"
+    if env.comms_path not in ("truth", "direct"):
+        return f"comms {sc.comms.model} (not lossless and instantaneous every step)"
+    if _key_bits(env) * 4 * sc.road.lanes > 63:
+        return "observations too fine to pack in 64 bits"
+    return None
+
+
+def _key_bits(env: HighwayEnv) -> int:
+    return int(np.max(env.observation_model.space.nvec) - 1).bit_length()
+
+
+def highway_params(env: HighwayEnv) -> np.ndarray:
+    sc = env.scenario
+    o, c = sc.observation, sc.comms
+    return pack(HighwayParam, dt_s=sc.dt_s, finish_m=sc.road.finish_m,
+                terminate_on_collision=sc.episode.on_collision == "terminate",
+                collision_reward=sc.reward.collision_reward, speed_weight=sc.reward.speed_weight,
+                normalised=sc.reward.speed_units == "normalised", n_d=o.n_d, n_v=o.n_v, x_max_m=o.x_max_m,
+                signed=o.relative_speed == "signed", comms=Comms.TRUTH if env.comms_path == "truth" else Comms.DIRECT,
+                range_m=c.range_m, max_age_s=c.max_age_s, sensor_range_m=c.sensor_range_m,
+                dead_reckoning=c.dead_reckoning, min_gap_m=sc.traffic.min_gap_m, max_steps=sc.episode.max_steps)
+
+
+def learner_params(spec, n_actions: int) -> np.ndarray:
+    e: Epsilon = spec.epsilon
+    return pack(LearnerParam, algorithm=ALGORITHMS[spec.algorithm], alpha=spec.alpha, discount=spec.discount,
+                epsilon_start=e.start, epsilon_decay=e.decay, epsilon_per_step=e.per == "step", q_init=spec.q_init,
+                planning_steps=spec.planning_steps if spec.algorithm == "dyna_q" else 0, n_actions=n_actions)
+
+
+def _starts(env: HighwayEnv, rng: np.random.Generator, count: int) -> np.ndarray:
+    """(count, 3, N): x, v, lane of ``count`` episodes placed one after another from ``rng``
+    (``World.from_scenario``, as ``HighwayEnv.reset`` calls it)."""
+    sc = env.scenario
+    ex, ev, el = place_egos(sc)
+    out = np.empty((count, 3, sc.n_vehicles))
+    for k in range(count):
+        tx, tv, tl = place_traffic(sc, rng)
+        out[k] = np.concatenate([ex, tx]), np.concatenate([ev, tv]), np.concatenate([el, tl])
+    return out
+
+
+def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int) -> tuple[np.ndarray, np.ndarray, list]:
+    """The run's episodes in order: (phase, start, trace slot) rows, the starts, and
+    (phase, number) of each row. The starts follow ``train.run``'s seeding: fixed traffic
+    resets every episode with the traffic seed; redrawn traffic seeds the first training
+    and the first evaluation episode and continues their streams."""
+    fixed = spec.traffic == "fixed"
+    n_eval = spec.episodes // spec.eval_every if spec.eval_every else 0
+    if fixed:
+        starts = _starts(env, seeding.np_random(traffic_seed)[0], 1)
+        train_start, eval_start = np.zeros(spec.episodes, np.int64), np.zeros(n_eval, np.int64)
+    else:
+        starts = np.concatenate([_starts(env, seeding.np_random(traffic_seed)[0], spec.episodes),
+                                 _starts(env, seeding.np_random(eval_seed)[0], n_eval)])
+        train_start, eval_start = np.arange(spec.episodes), spec.episodes + np.arange(n_eval)
+    rows, labels = [], []
+    traced = {e: k for k, e in enumerate(sorted(set(spec.trace_episodes)))}
+    for episode in range(spec.episodes):
+        rows.append((TRAIN, train_start[episode], traced.get(episode, -1)))
+        labels.append(("train", episode + 1))
+        if spec.eval_every and (episode + 1) % spec.eval_every == 0:
+            rows.append((EVAL, eval_start[(episode + 1) // spec.eval_every - 1], -1))
+            labels.append(("eval", episode + 1))
+    return np.array(rows, np.int64), starts, labels
+
+
+def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_seed: int,
+        eval_seed: int) -> tuple[np.ndarray, np.ndarray, list]:
+    """(outcomes, traces, labels): one ``Outcome`` row per episode of the plan, the traced
+    episodes' (step, ``TRACE_*``) arrays, and each row's (phase, number). ``env``: the
+    run's env (read, not stepped)."""
+    why = unsupported(spec, env)
+    if why:
+        raise ValueError(f"run {spec.label!r}: the compiled engine does not cover {why}")
+    plan_rows, starts, labels = plan_episodes(spec, env, traffic_seed, eval_seed)
+    world = World(env.scenario, *starts[0, :2], starts[0, 2].astype(np.int64), *_fixed(env))
+    table = NeighbourTable(world.n)
+    n = world.n
+    outcomes = np.zeros((len(plan_rows), len(Outcome)))
+    traces = np.zeros((len(set(spec.trace_episodes)), env.scenario.episode.max_steps, 4))
+    _train(world.f, world.i, world.sorted, table.data, table.count, np.zeros(n, np.int64), np.zeros(n, bool),
+           highway_params(env), learner_params(spec, env.n_actions), plan_rows, starts, _key_bits(env),
+           np.random.default_rng(learner_seed), np.empty((1, 4 * env.scenario.road.lanes), np.int64), outcomes,
+           traces)
+    return outcomes, traces, labels
+
+
+def _fixed(env: HighwayEnv):
+    _, _, _, length, v_max, accel, is_ego = _fixed_rows(env.scenario)
+    return length, v_max, accel, is_ego
+
+
+@njit(cache=True, nogil=True)
+def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, bits, gen, obs, outcomes, traces):
+    """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step."""
+    n, n_actions = f.shape[1], int(lp[LearnerParam.N_ACTIONS])
+    dyna = int(lp[LearnerParam.ALGORITHM]) == Algorithm.DYNA_Q
+    keys, cap = new_keys(), 1024
+    q = np.empty((cap, n_actions))
+    model_r, model_next = np.empty(cap * n_actions), np.empty(cap * n_actions, np.int64)
+    model_done, seen = np.full(cap * n_actions, -1, np.int8), np.empty(cap * n_actions, np.int64)
+    n_rows, n_seen = np.zeros(1, np.int64), np.zeros(1, np.int64)
+    episode = steps = 0  # the learner's counters: epsilon's t
+    alive, target = np.ones(n, np.bool_), np.empty(n)
+    actions, scripted_act, scripted = np.empty(n, np.int64), np.empty(n - 1, np.int64), np.arange(1, n)
+    reward_out, done_out, v_out, lane_out = np.zeros(n), np.zeros(n, np.bool_), np.zeros(n), np.zeros(n, np.int64)
+    ego = np.zeros(1, np.int64)
+    readers = np.zeros(n, np.bool_)  # only the ego reads its table: the others' are not written
+    readers[EGO] = True
+    dt, min_gap = p[HighwayParam.DT_S], p[HighwayParam.MIN_GAP_M]
+    max_steps, finish_m = p[HighwayParam.MAX_STEPS], p[HighwayParam.FINISH_M]
+    for row in range(plan_rows.shape[0]):
+        greedy, trace = plan_rows[row, PLAN_PHASE] == EVAL, plan_rows[row, PLAN_TRACE]
+        s = plan_rows[row, PLAN_START]
+        links = reset_highway(f, ints, sorted_, alive, target, data, count, cursor, gone, readers, p, starts[s, 0],
+                              starts[s, 1], starts[s, 2].astype(np.int64))
+        t_s = 0.0
+        observe(f, ints, sorted_, ego, data, count, p, t_s, obs)
+        key = pack_key(obs[0], bits)
+        eps_start = 0.0 if greedy else epsilon(lp, episode, steps)
+        x_start = x_m = f[X, EGO]
+        total = speed_sum = 0.0
+        n_steps = below = 0
+        collided = stalled = False
+        min_ttc = np.inf
+        action = -1
+        while True:
+            if n_rows[0] + 4 > cap:  # room for the rows a step can create
+                cap *= 2
+                q, model_r, model_next, seen = grown(q, cap), grown(model_r, cap * n_actions), \
+                    grown(model_next, cap * n_actions), grown(seen, cap * n_actions)
+                model_done = grown_flags(model_done, cap * n_actions)
+            if action < 0:
+                action = act(keys, q, n_rows, lp, episode, steps, key, greedy, gen)
+            _choose(scripted, target, f, ints, dt, min_gap, scripted_act)  # the traffic acts first
+            actions[1:] = scripted_act
+            actions[EGO] = action
+            t_s += dt
+            egos_left, _, new_links = step_highway(f, ints, sorted_, alive, actions, data, count, cursor, gone,
+                                                   readers, p, t_s, reward_out, done_out, v_out, lane_out)
+            links += new_links
+            n_steps += 1
+            ttc = time_to_collision_s(f, ints, EGO)
+            min_ttc = min(min_ttc, ttc)
+            below += ttc < TTC_THRESHOLD_S
+            r, done, x_m = reward_out[EGO], done_out[EGO], f[X, EGO]
+            next_key, next_action = key, -1
+            if not done:
+                observe(f, ints, sorted_, ego, data, count, p, t_s, obs)
+                next_key = pack_key(obs[0], bits)
+                next_action = act(keys, q, n_rows, lp, episode, steps, next_key, greedy, gen)
+            if not greedy:
+                steps += 1
+                update(keys, q, n_rows, lp, key, action, r, next_key, next_action, done)
+                if dyna:
+                    plan(keys, q, n_rows, lp, key, action, r, next_key, done, model_r, model_next, model_done,
+                         seen, n_seen, gen)
+            total += r
+            speed_sum += v_out[EGO]
+            collided |= ints[COLLISION, EGO] != 0
+            if trace >= 0:
+                tr = traces[trace, n_steps - 1]
+                tr[TRACE_X], tr[TRACE_V], tr[TRACE_A], tr[TRACE_LANE] = x_m, v_out[EGO], f[A, EGO], lane_out[EGO] + 1
+            if done or n_steps >= max_steps or egos_left == 0:
+                stalled = not done
+                break
+            key, action = next_key, next_action
+        if not greedy:
+            episode += 1
+        o = outcomes[row]
+        o[Outcome.COLLIDED], o[Outcome.REACHED] = collided, x_m >= finish_m and not collided
+        o[Outcome.STALLED], o[Outcome.DISTANCE_M], o[Outcome.STEPS] = stalled, x_m - x_start, n_steps
+        o[Outcome.RETURN], o[Outcome.EPSILON], o[Outcome.MEAN_SPEED_MPS] = total, eps_start, speed_sum / n_steps
+        o[Outcome.MIN_TTC_S], o[Outcome.SHARE_TTC_BELOW], o[Outcome.LINKS] = min_ttc, below / n_steps, links

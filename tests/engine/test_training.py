@@ -1,0 +1,99 @@
+"""The compiled run is the PettingZoo env's run, bit for bit (its slow, obvious twin)."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from marl_highway import parallel_env
+from marl_highway.engine import training
+from marl_highway.engine.fields import HighwayParam, pack
+from marl_highway.experiments.train import RunSpec, run
+from marl_highway.learners import Epsilon
+
+
+def _same(a, b):
+    return type(a) is type(b) and (a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b)))
+
+
+def assert_same_rows(expected, got):
+    assert len(expected) == len(got)
+    for e, g in zip(expected, got):
+        assert all(_same(x, y) for x, y in zip(e, g)), (e, g)
+
+
+CASES = {
+    "qlearning-n5": RunSpec("q", "qlearning", "paper-n5", episodes=25, eval_every=10, trace_episodes=(24,)),
+    "dyna_q-traced-twice": RunSpec("d", "dyna_q", "paper-n5", episodes=25, eval_every=10, trace_episodes=(0, 24)),
+    "sarsa-n10": RunSpec("s", "sarsa", "paper-n10", episodes=25, eval_every=7, trace_episodes=(24,)),
+    "redraw": RunSpec("r", "sarsa", "paper-n5", episodes=25, traffic="redraw", eval_every=5),
+    "per-episode-q_init": RunSpec("e", "qlearning", "paper-n5", episodes=20, q_init=-5.0,
+                                  epsilon=Epsilon(0.3, 0.9, "episode")),
+    "continue": RunSpec("c", "sarsa", "paper-n5", episodes=20, overrides={"episode.on_collision": "continue"}),
+    "truth-signed": RunSpec("t", "dyna_q", "paper-n5", episodes=20, overrides={
+        "comms.model": "ground_truth", "observation.relative_speed": "signed"}),
+    "platoon-normalised": RunSpec("p", "qlearning", "paper-n5", episodes=20, overrides={
+        "ego.start_speed_mps": 20.0, "traffic.placement": "platoon", "reward.speed_units": "normalised"}),
+    "short-range-dead-reckoning": RunSpec("i", "sarsa", "paper-n5", episodes=20, overrides={
+        "comms.range_m": 60.0, "comms.max_age_s": 3.0, "comms.dead_reckoning": True}),
+    "sensors": RunSpec("j", "sarsa", "paper-n5", episodes=20, overrides={"comms.range_m": 80.0,
+                                                                          "comms.sensor_range_m": 30.0}),
+}
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_compiled_run_gives_the_env_runs_bits(case, seed):
+    spec = replace(CASES[case], seed=seed)
+    expected, got = run(spec, engine="env"), run(spec, engine="compiled")
+    assert_same_rows(expected["episodes"], got["episodes"])
+    assert_same_rows(expected["traces"], got["traces"])
+    assert len(expected["traces"]) == sum(r[12] for r in expected["episodes"] if r[6] - 1 in spec.trace_episodes
+                                          and r[-1] == "train")
+
+
+def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
+    spec = RunSpec("x", "sarsa", "paper-n5", episodes=3, seed=2)
+    assert training.unsupported(spec) is None
+    lossy = replace(spec, overrides={"comms.model": "bernoulli", "comms.loss": 0.3})
+    assert "comms bernoulli" in training.unsupported(lossy)
+    assert_same_rows(run(lossy, engine="env")["episodes"], run(lossy)["episodes"])
+    with pytest.raises(ValueError, match="does not cover comms bernoulli"):
+        run(lossy, engine="compiled")
+
+
+@pytest.mark.parametrize("change, reason", [
+    ({"algorithm": "double_q"}, "algorithm double_q"),
+    ({"overrides": {"ego.count": 2}}, "more than one ego"),
+    ({"overrides": {"traffic.policy": "idm_mobil"}}, "traffic other than"),
+    ({"overrides": {"traffic.speed_change_hz": 0.1}}, "traffic other than"),
+    ({"overrides": {"observation.kind": "kinematic"}}, "observations other than"),
+    ({"overrides": {"comms.latency_s": 0.5}}, "not lossless and instantaneous"),
+])
+def test_what_the_compiled_run_does_not_cover_is_named(change, reason):
+    assert reason in training.unsupported(replace(RunSpec("x"), **change))
+
+
+def test_an_unknown_engine_is_refused():
+    with pytest.raises(ValueError, match="engine = 'gpu': allowed values are auto, compiled, env"):
+        run(RunSpec("x", episodes=1), engine="gpu")
+
+
+def test_packed_parameters_are_built_by_name_and_refuse_a_missing_one():
+    env = parallel_env("paper-n5")
+    p = training.highway_params(env)
+    assert p[HighwayParam.FINISH_M] == env.scenario.road.finish_m and p[HighwayParam.DT_S] == env.scenario.dt_s
+    with pytest.raises(ValueError, match=r"missing \['finish_m'"):
+        pack(HighwayParam, **{m.name.lower(): 0.0 for m in HighwayParam if m is not HighwayParam.FINISH_M})
+
+
+def test_greedy_acting_on_an_unseen_state_takes_the_first_action_and_draws_nothing():
+    from marl_highway.engine.fields import LearnerParam
+    from marl_highway.engine.tabular import act, new_keys
+
+    lp = np.zeros(len(LearnerParam))
+    gen = np.random.default_rng(0)
+    before = gen.bit_generator.state
+    assert act(new_keys(), np.zeros((4, 6)), np.zeros(1, np.int64), lp, 0, 0, 123, True, gen) == 0
+    assert gen.bit_generator.state == before
