@@ -27,6 +27,11 @@ class HighwayParam(IntEnum):
     DEAD_RECKONING = 14
     MIN_GAP_M = 15
     MAX_STEPS = 16
+    P_SPEED_CHANGE = 17  # a scripted driver's chance per step of a new wanted speed
+    SPEED_MIN_MPS = 18
+    SPEED_MAX_MPS = 19
+    LANES = 20
+    N_PER_LANE = 21  # scripted traffic vehicles per lane
 
 
 class Comms(IntEnum):

@@ -17,10 +17,38 @@ from ..observations import _observe_table_paper, observe_truth_paper
 from ..rewards import reward
 from ..world.world import (A, ACTION, COLLISION, IS_EGO, LANE, LEADER, LENGTH, OFF_ROAD, V, V_MAX, X, X_PREV, _sort,
                            step_world)
-from .fields import Comms
+from .fields import Comms, HighwayParam, pack
 from .fields import HighwayParam as P
 
 MAINTAIN_LANE_1 = 2  # Table I "maintain" in lane 1: every vehicle's action before its first
+
+
+def uncovered(env) -> str | None:
+    """What of a ``HighwayEnv``'s scenario the compiled highway does not cover, or None."""
+    sc = env.scenario
+    if sc.traffic.policy != "random_speed":
+        return "traffic other than random speeds"
+    if sc.observation.kind != "paper":
+        return "observations other than the paper's"
+    if env.comms_path not in ("truth", "direct"):
+        return f"comms {sc.comms.model} (not lossless and instantaneous every step)"
+    return None
+
+
+def highway_params(env) -> np.ndarray:
+    """A ``HighwayEnv``'s constants as the compiled highway takes them (``HighwayParam``)."""
+    sc = env.scenario
+    o, c = sc.observation, sc.comms
+    return pack(HighwayParam, dt_s=sc.dt_s, finish_m=sc.road.finish_m,
+                terminate_on_collision=sc.episode.on_collision == "terminate",
+                collision_reward=sc.reward.collision_reward, speed_weight=sc.reward.speed_weight,
+                normalised=sc.reward.speed_units == "normalised", n_d=o.n_d, n_v=o.n_v, x_max_m=o.x_max_m,
+                signed=o.relative_speed == "signed", comms=Comms.TRUTH if env.comms_path == "truth" else Comms.DIRECT,
+                range_m=c.range_m, max_age_s=c.max_age_s, sensor_range_m=c.sensor_range_m,
+                dead_reckoning=c.dead_reckoning, min_gap_m=sc.traffic.min_gap_m, max_steps=sc.episode.max_steps,
+                p_speed_change=-np.expm1(-sc.traffic.speed_change_hz * sc.dt_s),
+                speed_min_mps=sc.traffic.speed_min_mps, speed_max_mps=sc.traffic.speed_max_mps, lanes=sc.road.lanes,
+                n_per_lane=sc.traffic.n_per_lane)
 
 
 @njit(cache=True)
@@ -53,13 +81,11 @@ def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone
 
 
 @njit(cache=True)
-def step_highway(f, ints, sorted_, alive, action, data, count, cursor, gone, readers, p, now_s, reward_out,
-                 done_out, v_out, lane_out):
-    """One step of the alive vehicles under ``action`` (Table I, one per vehicle; checked
-    by the caller). ``now_s`` is the time after the step. For the alive vehicles
-    ``reward_out`` gets eq. (6), ``done_out`` who is done, ``v_out`` and ``lane_out`` the
-    speed and lane reached (before those done leave the road). Returns (egos still on the road, vehicles done,
-    links)."""
+def move_and_score(f, ints, sorted_, alive, action, p, reward_out, done_out, v_out, lane_out):
+    """One physical step of the alive vehicles under ``action`` (Table I, one per vehicle;
+    checked by the caller), then eq. (6) into ``reward_out``, who is done into
+    ``done_out`` and the speed and 0-based lane reached into ``v_out``, ``lane_out``, for
+    the alive vehicles. Returns (egos still on the road, vehicles done)."""
     act = ints[ACTION]
     for k in range(alive.size):
         if alive[k]:
@@ -78,14 +104,19 @@ def step_highway(f, ints, sorted_, alive, action, data, count, cursor, gone, rea
         done_out[k], v_out[k], lane_out[k] = done, f[V, k], ints[LANE, k]
         egos_left += ego and not done
         n_done += done
-    if n_done:  # they leave the road (``World.remove``) and fall silent (``Network.forget``)
-        for k in range(alive.size):
-            if alive[k] and done_out[k]:
-                ints[LANE, k], f[V, k] = OFF_ROAD, 0.0
-                alive[k], gone[k] = False, True
-        f[X_PREV] = f[X]
-        _sort(f, ints, sorted_)
-    return egos_left, n_done, communicate(f, ints, data, count, cursor, gone, readers, p, now_s)
+    return egos_left, n_done
+
+
+@njit(cache=True)
+def leave(f, ints, sorted_, alive, gone, done_out):
+    """The alive vehicles that are done leave the road (``World.remove``) and fall silent
+    (``Network.forget``)."""
+    for k in range(alive.size):
+        if alive[k] and done_out[k]:
+            ints[LANE, k], f[V, k] = OFF_ROAD, 0.0
+            alive[k], gone[k] = False, True
+    f[X_PREV] = f[X]
+    _sort(f, ints, sorted_)
 
 
 @njit(cache=True)

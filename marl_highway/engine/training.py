@@ -21,8 +21,8 @@ from ..learners import Epsilon
 from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, _fixed_rows
-from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
-from .highway import observe, reset_highway, step_highway, time_to_collision_s
+from .fields import Algorithm, HighwayParam, LearnerParam, Outcome, pack
+from .highway import communicate, highway_params, uncovered, leave, move_and_score, observe, reset_highway, time_to_collision_s
 from .tabular import act, epsilon, grown, grown_flags, new_keys, pack_key, plan, update
 
 ALGORITHMS = {"qlearning": Algorithm.QLEARNING, "sarsa": Algorithm.SARSA, "dyna_q": Algorithm.DYNA_Q}
@@ -41,31 +41,16 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
     sc = env.scenario
     if sc.ego.count != 1:
         return "more than one ego"
-    if sc.traffic.policy != "random_speed" or sc.traffic.speed_change_hz != 0:
+    if sc.traffic.speed_change_hz != 0:
         return "traffic other than random speeds held fixed"
-    if sc.observation.kind != "paper":
-        return "observations other than the paper's"
-    if env.comms_path not in ("truth", "direct"):
-        return f"comms {sc.comms.model} (not lossless and instantaneous every step)"
-    if _key_bits(env) * 4 * sc.road.lanes > 63:
+    why = uncovered(env)
+    if why is None and _key_bits(env) * 4 * sc.road.lanes > 63:
         return "observations too fine to pack in 64 bits"
-    return None
+    return why
 
 
 def _key_bits(env: HighwayEnv) -> int:
     return int(np.max(env.observation_model.space.nvec) - 1).bit_length()
-
-
-def highway_params(env: HighwayEnv) -> np.ndarray:
-    sc = env.scenario
-    o, c = sc.observation, sc.comms
-    return pack(HighwayParam, dt_s=sc.dt_s, finish_m=sc.road.finish_m,
-                terminate_on_collision=sc.episode.on_collision == "terminate",
-                collision_reward=sc.reward.collision_reward, speed_weight=sc.reward.speed_weight,
-                normalised=sc.reward.speed_units == "normalised", n_d=o.n_d, n_v=o.n_v, x_max_m=o.x_max_m,
-                signed=o.relative_speed == "signed", comms=Comms.TRUTH if env.comms_path == "truth" else Comms.DIRECT,
-                range_m=c.range_m, max_age_s=c.max_age_s, sensor_range_m=c.sensor_range_m,
-                dead_reckoning=c.dead_reckoning, min_gap_m=sc.traffic.min_gap_m, max_steps=sc.episode.max_steps)
 
 
 def learner_params(spec, n_actions: int) -> np.ndarray:
@@ -184,9 +169,11 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             actions[1:] = scripted_act
             actions[EGO] = action
             t_s += dt
-            egos_left, _, new_links = step_highway(f, ints, sorted_, alive, actions, data, count, cursor, gone,
-                                                   readers, p, t_s, reward_out, done_out, v_out, lane_out)
-            links += new_links
+            egos_left, n_done = move_and_score(f, ints, sorted_, alive, actions, p, reward_out, done_out, v_out,
+                                               lane_out)
+            if n_done:
+                leave(f, ints, sorted_, alive, gone, done_out)
+            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s)
             n_steps += 1
             ttc = time_to_collision_s(f, ints, EGO)
             min_ttc = min(min_ttc, ttc)

@@ -30,7 +30,7 @@ def _cmd_replicate(args: argparse.Namespace) -> int:
     from .replicate import replicate
 
     results = replicate(Path(args.out), seeds=args.seeds, episodes=args.episodes, variants=_variants(args.variant),
-                        workers=args.workers, progress=not args.quiet, command=_command(args))
+                        workers=args.workers, progress=not args.quiet, command=_command(args), engine=args.engine)
     print(f"{len(results.episodes)} episodes in {results.meta['wall_s']} s -> {args.out}/ "
           "(episodes.csv, traces.csv, run.json, fig2..fig6, report.md)")
     for c in paper_claims(results):
@@ -150,6 +150,9 @@ def register(sub) -> None:
                    help="one reading of the paper: epsilon_per=episode|step, traffic=fixed|redraw, "
                         "on_collision=terminate|continue, speed_units=normalised|mps, "
                         "relative_speed=absolute|signed, or any scenario field section.field=value (repeatable)")
+    p.add_argument("--engine", default="auto", choices=["auto", "compiled", "env"],
+                   help="compiled: each run in one compiled call; env: through the PettingZoo env (the same "
+                        "bits, slower); auto (default): compiled wherever it applies")
     p.set_defaults(func=_cmd_replicate)
     p = sub.add_parser("readings", aliases=["sensitivity"], help="the rule's default reading, and the claims "
                        "under every reading of the paper",
@@ -205,7 +208,7 @@ def _common(p, out: str) -> None:
                    help=f"seeds per configuration (default {DEFAULT_SEEDS}: power 0.8 for a medium paired effect)")
     p.add_argument("--episodes", type=int, default=200, help="episodes per run (default 200)")
     p.add_argument("--out", default=out, help=f"output folder (default {out})")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--workers", type=int, default=None, help="threads for compiled runs, else processes (default: one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

@@ -6,8 +6,9 @@ import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ from tqdm import tqdm
 import scenarios
 
 from .. import __version__
+from ..engine import training
 from ..learners import Epsilon
 from .io import write_csv, write_json
 from .stats import MEDIUM, seeds_for
@@ -117,30 +119,44 @@ def check_size(seeds: int, episodes: int) -> None:
         raise ValueError(f"--seeds {seeds}, --episodes {episodes}: both must be at least 1")
 
 
-def run_all(specs: list[RunSpec], seeds: list[int], workers: int | None = None,
-            progress: bool = True) -> tuple[list[tuple], list[tuple]]:
-    """Every spec x seed; seeds are paired: seed s gives every configuration the same traffic."""
+def run_all(specs: list[RunSpec], seeds: list[int], workers: int | None = None, progress: bool = True,
+            engine: str = "auto") -> tuple[list[tuple], list[tuple]]:
+    """Every spec x seed; seeds are paired: seed s gives every configuration the same traffic.
+
+    Runs the compiled engine covers go to threads (its call releases the GIL and no thread
+    ever spins waiting for another, so a busy core costs no more than running serially);
+    the others to processes. ``engine``: as ``train.run`` takes it."""
     jobs = [replace(s, seed=seed) for s in specs for seed in seeds]
+    one = partial(run, engine=engine)
     workers = workers or min(os.cpu_count() or 1, len(jobs))
     bar = tqdm(total=len(jobs), desc="runs", unit="run", disable=not progress, file=sys.stderr)
     results = []
     if workers == 1:
         for job in jobs:
-            results.append(run(job))
+            results.append(one(job))
             bar.update()
     else:
         warm_up()
-        ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
-        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            for res in pool.map(run, jobs, chunksize=1):
+        if engine != "env" and all(training.unsupported(s) is None for s in specs):
+            pool = ThreadPoolExecutor(workers)
+        else:
+            ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
+            pool = ProcessPoolExecutor(workers, mp_context=ctx)
+        with pool:
+            for res in pool.map(one, jobs):
                 results.append(res)
                 bar.update()
     bar.close()
     return [r for res in results for r in res["episodes"]], [r for res in results for r in res["traces"]]
 
 
+def _engine_of(spec: RunSpec, engine: str) -> str:
+    why = None if engine == "env" else training.unsupported(spec)
+    return "env" if engine == "env" else ("compiled" if why is None else f"env ({why})")
+
+
 def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, variants: dict[str, Any] | None = None,
-              workers: int | None = None, progress: bool = True, command: str = "") -> Results:
+              workers: int | None = None, progress: bool = True, command: str = "", engine: str = "auto") -> Results:
     """Run the paper's experiments, then write episodes.csv, traces.csv, run.json, figures and report.md."""
     from ..plots.paper import all_figures
     from .report import write_report
@@ -150,13 +166,13 @@ def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, va
     specs = apply_variants(configurations(episodes), variants)  # sets epsilon_per too
     seed_list = list(range(seeds))
     t0 = time.perf_counter()
-    episode_rows, trace_rows = run_all(specs, seed_list, workers, progress)
+    episode_rows, trace_rows = run_all(specs, seed_list, workers, progress, engine)
     wall = time.perf_counter() - t0
     meta = {
         "command": command, "package_version": __version__, "seeds": seed_list, "episodes": episodes,
         "variants": variants, "wall_s": round(wall, 2),
         "workers": workers or min(os.cpu_count() or 1, len(specs) * seeds),
-        "runs": [{"label": s.label, "algorithm": s.algorithm, "epsilon": s.epsilon.label, "alpha": s.alpha,
+        "runs": [{"label": s.label, "engine": _engine_of(s, engine), "algorithm": s.algorithm, "epsilon": s.epsilon.label, "alpha": s.alpha,
                   "discount": s.discount, "traffic": s.traffic, "planning_steps": s.planning_steps,
                   "scenario": scenarios.load(s.scenario, **s.overrides).to_dict()} for s in specs],
     }

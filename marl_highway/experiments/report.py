@@ -30,7 +30,8 @@ def render(results) -> str:
         f"- command: `{meta['command']}`",
         f"- package version: {meta['package_version']}",
         f"- seeds: {meta['seeds']}; episodes per run: {meta['episodes']}; variants: {meta['variants'] or 'none'}",
-        f"- wall time: {meta['wall_s']} s on {meta['workers']} worker processes",
+        f"- wall time: {meta['wall_s']} s on {meta['workers']} workers; engine: "
+        f"{', '.join(sorted({r.get('engine', 'env') for r in meta['runs']}))}",
         f"- power: with {len(meta['seeds'])} seeds a paired comparison finds a medium effect (d_z = {MEDIUM}) with "
         f"probability {fmt(power(len(meta['seeds'])))} at alpha = {ALPHA} (an effect of "
         f"{fmt(detectable_effect(len(meta['seeds'])))} with 0.8); an unpaired one (n = 5 vs 10) with "

@@ -35,37 +35,85 @@ def place_traffic(scenario: Scenario, rng: np.random.Generator) -> tuple[np.ndar
       the gaps, and the gaps added back in order (points with hard-core spacing).
     - ``platoon``: from ``spawn_start_m`` forwards, each vehicle the safe gap plus
       U(0, gap_extra_max_m) ahead of the one behind it.
+
+    The draws are 2 x lanes x n uniforms from ``rng``: the speeds, then the positions.
     """
     t, lanes = scenario.traffic, scenario.road.lanes
-    v = rng.uniform(t.speed_min_mps, t.speed_max_mps, size=(lanes, t.n_per_lane))
-    if t.placement == "spread":
-        gaps = t.length_m + t.min_gap_m + np.maximum(
-            0.0, stopping_distance_m(v[:, :-1], t.accel_mps2, scenario.dt_s)
-            - stopping_distance_m(v[:, 1:], t.accel_mps2, scenario.dt_s))
-        free = scenario.road.finish_m - t.spawn_start_m - gaps.sum(axis=1, keepdims=True)
-        at = np.sort(rng.random((lanes, t.n_per_lane)), axis=1) * free  # validated: free >= 0
-        extra = np.diff(at, axis=1, prepend=0.0)
-    else:
-        extra = rng.uniform(0.0, t.gap_extra_max_m, size=(lanes, t.n_per_lane))
-    x = _lane_positions(v, extra, t.accel_mps2, scenario.dt_s, t.length_m, t.min_gap_m, t.spawn_start_m)
-    lane = np.repeat(np.arange(lanes), t.n_per_lane)
-    return x.ravel(), v.ravel(), lane
+    u = rng.random((2, lanes, t.n_per_lane))
+    x, v = np.empty((lanes, t.n_per_lane)), np.empty((lanes, t.n_per_lane))
+    place_lanes(u, placement_params(scenario), x, v)
+    return x.ravel(), v.ravel(), np.repeat(np.arange(lanes), t.n_per_lane)
+
+
+def placement_params(scenario: Scenario) -> np.ndarray:
+    """What ``place_lanes`` takes: (speed_min, speed_max, spread, gap_extra_max, brake, dt,
+    length, min_gap, spawn_start, finish)."""
+    t = scenario.traffic
+    return np.array([t.speed_min_mps, t.speed_max_mps, t.placement == "spread", t.gap_extra_max_m, t.accel_mps2,
+                     scenario.dt_s, t.length_m, t.min_gap_m, t.spawn_start_m, scenario.road.finish_m])
 
 
 @njit(cache=True)
-def _lane_positions(v, extra, brake_mps2, dt_s, length_m, min_gap_m, start_m):
-    """x[l, j] = start + sum of extra[l, :j+1] + sum of the safe gaps behind j, each sum
-    taken in order (as numpy's cumsum does)."""
-    x = np.empty_like(v)
-    for lane in range(v.shape[0]):
-        extra_sum = gap_sum = 0.0
-        for j in range(v.shape[1]):
-            extra_sum += extra[lane, j]
-            x[lane, j] = start_m + extra_sum
-            if j > 0:
-                gap_sum += safe_gap_m(v[lane, j - 1], v[lane, j], brake_mps2, dt_s, length_m, min_gap_m)
-                x[lane, j] += gap_sum
-    return x
+def place_lanes(u, params, x, v):
+    """``place_traffic`` from its uniforms ``u`` (2, lanes, n) into ``x``, ``v`` (lanes, n)."""
+    v_min, v_max, spread, extra_max, brake, dt, length, min_gap, start, finish = params
+    lanes, n = v.shape
+    extra, gaps = np.empty(n), np.empty(max(n - 1, 0))
+    for lane in range(lanes):
+        for j in range(n):
+            v[lane, j] = v_min + (v_max - v_min) * u[0, lane, j]  # U[speed_min, speed_max]
+        if spread:
+            for j in range(n - 1):
+                gaps[j] = length + min_gap + max(0.0, stopping_distance_m(v[lane, j], brake, dt)
+                                                 - stopping_distance_m(v[lane, j + 1], brake, dt))
+            free = finish - start - pairwise_sum(gaps[:n - 1])
+            at = np.sort(u[1, lane]) * free  # validated: free >= 0
+            prev = 0.0
+            for j in range(n):
+                extra[j], prev = at[j] - prev, at[j]
+        else:
+            for j in range(n):
+                extra[j] = extra_max * u[1, lane, j]  # U(0, gap_extra_max)
+        _lane_positions(v[lane], extra, brake, dt, length, min_gap, start, x[lane])
+
+
+@njit(cache=True)
+def pairwise_sum(a):
+    """sum(a) added up as numpy's ``sum`` does (pairwise over blocks of 8), so a placement
+    is the same to the last bit whichever language computed it."""
+    n = a.size
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r = a[:8].copy()
+        i = 8
+        while i < n - n % 8:
+            for k in range(8):
+                r[k] += a[i + k]
+            i += 8
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        while i < n:
+            res += a[i]
+            i += 1
+        return res
+    half = n // 2
+    half -= half % 8
+    return pairwise_sum(a[:half]) + pairwise_sum(a[half:])
+
+
+@njit(cache=True)
+def _lane_positions(v, extra, brake_mps2, dt_s, length_m, min_gap_m, start_m, x):
+    """x[j] = start + sum of extra[:j+1] + sum of the safe gaps behind j, each sum taken in order."""
+    extra_sum = gap_sum = 0.0
+    for j in range(v.size):
+        extra_sum += extra[j]
+        x[j] = start_m + extra_sum
+        if j > 0:
+            gap_sum += safe_gap_m(v[j - 1], v[j], brake_mps2, dt_s, length_m, min_gap_m)
+            x[j] += gap_sum
 
 
 def place_egos(scenario: Scenario) -> tuple[np.ndarray, ...]:

@@ -1,0 +1,169 @@
+"""
+# marl_highway_batched_v0: B highways of one scenario as arrays, stepped in one compiled call
+
+| | |
+|---|---|
+| Agents | ``agents``: the N names of ``HighwayEnv.possible_agents``, in slot order |
+| Actions | ``step(actions)``: int (B, N), Table I codes; ignored for scripted and finished agents |
+| Observations | int64 (B, N, 4L): the paper's, as ``HighwayEnv`` gives them (``single_observation_space``) |
+| Rewards, terminations, truncations | (B, N), as ``HighwayEnv`` defines them; 0 / False for agents not alive |
+| Infos | ``x_m``, ``v_mps``, ``lane`` (1-based), ``collision`` (B, N); ``final_obs`` (B, N, 4L) with ``_final_obs`` (B,) |
+| Autoreset | same step: a highway whose episode ended starts the next inside the call; its last observations are in ``final_obs`` |
+| Version | v0: initial release |
+
+Finished agents keep their slot under ``alive`` (B, N). Agents named in ``scripted`` are
+driven inside the call by the scenario's random-speed policy (their actions are ignored).
+Episode k of highway b is placed from the counter-based stream (seed, b, k), so results do
+not depend on ``threads``. The arrays returned are the batch's own buffers, overwritten by
+the next call: copy what you keep.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, reset_batch, step_batch
+from .engine.highway import highway_params, uncovered
+from .env import HighwayEnv
+from .world.placement import place_egos, placement_params
+from .world.world import World, _fixed_rows
+
+MAX_SEED = 2**64 - 1
+
+
+class BatchedEnv:
+    """See the module docstring (env card)."""
+
+    metadata = {"name": "marl_highway_batched_v0", "autoreset_mode": "SameStep"}
+
+    def __init__(self, scenario: Any = "paper-n5", num_envs: int = 1, scripted: tuple[str, ...] | list[str] = (),
+                 observers: tuple[str, ...] | list[str] | None = None, focus: str | None = None, threads: int = 1,
+                 **overrides: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads:
+            raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
+        env = HighwayEnv(scenario, **overrides)  # the scenario, names and spaces, and its comms choice
+        why = uncovered(env)
+        if why:
+            raise ValueError(f"scenario {env.scenario.name!r}: the batched engine does not cover {why}; "
+                             "use parallel_env")
+        self.scenario, self.agents = env.scenario, list(env.possible_agents)
+        self.num_envs, n = int(num_envs), len(self.agents)
+        index = {a: i for i, a in enumerate(self.agents)}
+        self.roles = np.zeros((len(Role), n), dtype=bool)
+        self.roles[Role.SCRIPTED, [self._slot(index, a, "scripted") for a in scripted]] = True
+        self.roles[Role.OBSERVER] = True if observers is None else False
+        if observers is not None:
+            self.roles[Role.OBSERVER, [self._slot(index, a, "observers") for a in observers]] = True
+        self.focus = -1 if focus is None else self._slot(index, focus, "focus")
+        self.single_observation_space = env.observation_space(self.agents[0])
+        self.single_action_space = env.action_space(self.agents[0])
+        self.n_actions = env.n_actions
+        self._p = highway_params(env)
+        self._placement = placement_params(self.scenario)
+        self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
+        self._state = self._allocate(env)
+        self._threads = int(min(threads, self.num_envs))
+        self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 else None
+        self.seed: int | None = None
+
+    @staticmethod
+    def _slot(index: dict[str, int], agent: str, field: str) -> int:
+        if agent not in index:
+            names = list(index)
+            raise ValueError(f"{field}: unknown agent {agent!r}; agents are {names[0]} .. {names[-1]}")
+        return index[agent]
+
+    def _allocate(self, env: HighwayEnv) -> dict[str, np.ndarray]:
+        b, n, w = self.num_envs, len(self.agents), env.observation_model.n_slots * 2
+        one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *_fixed_rows(self.scenario)[3:])
+        return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
+                "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, 6)),
+                "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),
+                "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64),
+                "t_s": np.zeros(b), "obs": np.zeros((b, n, w), np.int64),
+                "final_obs": np.zeros((b, n, w), np.int64)}
+
+    # -- the batch -----------------------------------------------------------------------
+    @property
+    def alive(self) -> np.ndarray:
+        """(B, N): who is still on the road in each highway's episode."""
+        return self._state["flags"][:, Flag.ALIVE]
+
+    @property
+    def episodes(self) -> np.ndarray:
+        """(B,): each highway's episode number since the last seeded reset."""
+        return self._state["clock"][:, Clock.EPISODE]
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start episode 0 of every highway from ``seed`` (None: a fresh random seed)."""
+        if seed is None:
+            seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
+            raise ValueError(f"seed = {seed!r}: must be an integer in 0 .. 2^64 - 1, or None")
+        self.seed = int(seed)
+        self._run(lambda s, env0: reset_batch(s["f"], s["ints"], s["sorted"], s["data"], s["counts"], s["flags"],
+                                              s["out"], s["clock"], s["t_s"], self.roles, self._p, self._placement,
+                                              self._egos, np.uint64(self.seed), env0, s["obs"]))
+        return self._state["obs"], self._infos()
+
+    def step(self, actions):
+        if self.seed is None:
+            raise RuntimeError("step() called before reset()")
+        actions = self._actions(actions)
+        bad = self._run(lambda s, env0: step_batch(
+            s["f"], s["ints"], s["sorted"], s["data"], s["counts"], s["flags"], s["out"], s["clock"], s["t_s"],
+            self.roles, self._p, self._placement, self._egos, np.uint64(self.seed), env0,
+            actions[env0:env0 + len(s["t_s"])],
+            self.focus, s["obs"], s["final_obs"]))
+        if bad != BAD_NONE:
+            b, k = divmod(bad, len(self.agents))
+            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(actions[b, k])}: allowed values are "
+                             f"integers 0 .. {self.n_actions - 1} (Table I)")
+        s = self._state
+        flags = s["flags"]
+        return s["obs"], s["out"][:, Out.REWARD], flags[:, Flag.TERMINATED], flags[:, Flag.TRUNCATED], self._infos()
+
+    def _actions(self, actions) -> np.ndarray:
+        shape = (self.num_envs, len(self.agents))
+        arr = np.asarray(actions)
+        if arr.shape != shape:
+            raise ValueError(f"actions: shape {arr.shape}; this batch takes (num_envs, agents) = {shape}")
+        if arr.dtype != np.int64:
+            if arr.dtype.kind not in "iu":
+                raise ValueError(f"actions: dtype {arr.dtype}; expected integers 0 .. {self.n_actions - 1} (Table I)")
+            arr = arr.astype(np.int64)
+        return arr
+
+    def _run(self, call) -> int:
+        """``call(state slice, first env)`` over the batch: one call, or one per thread on
+        contiguous slices (each highway is independent, so the split changes no result).
+        Returns the first bad action's flat index in the whole batch, or BAD_NONE."""
+        s = self._state
+        if self._pool is None:
+            return call(s, 0)
+        bounds = np.linspace(0, self.num_envs, self._threads + 1).astype(int)
+        futures = [self._pool.submit(call, {k: a[lo:hi] for k, a in s.items()}, lo)
+                   for lo, hi in zip(bounds[:-1], bounds[1:])]
+        results = [f.result() for f in futures]
+        n = len(self.agents)
+        for lo, r in zip(bounds[:-1], results):
+            if r is not None and r != BAD_NONE:
+                return lo * n + r
+        return BAD_NONE
+
+    def _infos(self) -> dict[str, np.ndarray]:
+        s = self._state
+        out, flags = s["out"], s["flags"]
+        return {"x_m": out[:, Out.X_M], "v_mps": out[:, Out.V_MPS], "lane": out[:, Out.LANE],
+                "collision": flags[:, Flag.COLLIDED], "final_obs": s["final_obs"],
+                "_final_obs": s["clock"][:, Clock.ENDED] != 0}
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None

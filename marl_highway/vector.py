@@ -1,0 +1,71 @@
+"""
+# marl_highway_vector_v0: one agent of B highways as a Gymnasium ``VectorEnv``
+
+| | |
+|---|---|
+| Observations | (B, 4L) int64: ``agent``'s paper observation (``single_observation_space``) |
+| Actions | (B,) Table I codes (``single_action_space = Discrete(3L)``) |
+| Rewards, terminations, truncations | (B,): ``agent``'s, as ``single_agent_env`` gives them |
+| Autoreset | same step (``metadata["autoreset_mode"]``): ``infos["final_obs"]`` (B, 4L) with ``infos["_final_obs"]`` |
+| Version | v0: initial release |
+
+Every other vehicle is driven inside the compiled call by the scenario's random-speed
+policy (other egos too), and an episode ends when ``agent`` is done or the episode is
+truncated, as in ``single_agent_env``. Only ``agent``'s neighbour table is kept.
+The arrays returned are the env's own buffers, overwritten by the next step.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .batched import BatchedEnv
+
+
+class HighwayVectorEnv(VectorEnv):
+    """See the module docstring (env card)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, scenario: Any = "paper-n5", num_envs: int = 1, agent: str = "ego_0", threads: int = 1,
+                 **overrides: Any):
+        probe = BatchedEnv(scenario, 1, **overrides)
+        if agent not in probe.agents:
+            raise ValueError(f"agent = {agent!r}: allowed values are {probe.agents[0]} .. {probe.agents[-1]}")
+        others = [a for a in probe.agents if a != agent]
+        self.batch = BatchedEnv(probe.scenario, num_envs, scripted=others, observers=[agent], focus=agent,
+                                threads=threads)
+        self.agent, self._k = agent, probe.agents.index(agent)
+        self.num_envs = self.batch.num_envs
+        self.single_observation_space = self.batch.single_observation_space
+        self.single_action_space = self.batch.single_action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._actions = np.zeros((self.num_envs, len(probe.agents)), np.int64)
+        self.render_mode = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, infos = self.batch.reset(seed=seed, options=options)
+        return obs[:, self._k], self._infos(infos)
+
+    def step(self, actions):
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs,):
+            raise ValueError(f"actions: shape {a.shape}; this env takes ({self.num_envs},), one per highway")
+        self._actions[:, self._k] = a
+        obs, rew, term, trunc, infos = self.batch.step(self._actions)
+        k = self._k
+        return obs[:, k], rew[:, k], term[:, k], trunc[:, k], self._infos(infos)
+
+    def _infos(self, infos: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        k = self._k
+        return {"x_m": infos["x_m"][:, k], "v_mps": infos["v_mps"][:, k], "lane": infos["lane"][:, k],
+                "collision": infos["collision"][:, k], "final_obs": infos["final_obs"][:, k],
+                "_final_obs": infos["_final_obs"]}
+
+    def close_extras(self, **kwargs) -> None:
+        self.batch.close()

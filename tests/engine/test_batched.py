@@ -1,0 +1,155 @@
+"""The batched engine steps each highway as the ParallelEnv does, whatever the batch size
+or thread count; episodes reset inside it from counter-based streams."""
+
+import numpy as np
+import pytest
+
+import marl_highway
+from marl_highway.batched import BatchedEnv
+from marl_highway.runner import ScriptedDriver
+
+
+def _start(batch, b=0):
+    """Highway b's current vehicles as ``HighwayEnv.reset(options={"initial_state": ...})`` takes them."""
+    info = batch._infos()
+    return {a: {"x": float(info["x_m"][b, k]), "v": float(info["v_mps"][b, k]), "lane": int(info["lane"][b, k])}
+            for k, a in enumerate(batch.agents)}
+
+
+def _twins(scenario, scripted=(), **overrides):
+    batch = BatchedEnv(scenario, 1, scripted=scripted, **overrides)
+    batch.reset(seed=11)
+    env = marl_highway.parallel_env(scenario, **overrides)
+    obs, _ = env.reset(seed=0, options={"initial_state": _start(batch)})
+    return batch, env, obs
+
+
+@pytest.mark.parametrize("scenario, overrides", [
+    ("paper-n5", {}),
+    ("paper-n10", {}),
+    ("paper-n5", {"comms.model": "ground_truth", "observation.relative_speed": "signed"}),
+    ("paper-n5", {"episode.on_collision": "continue", "ego.start_speed_mps": 25.0}),
+    ("paper-n5", {"ego.count": 3, "comms.range_m": 70.0, "comms.max_age_s": 2.0}),
+])
+def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides):
+    batch, env, obs = _twins(scenario, **overrides)
+    np.testing.assert_array_equal(batch._state["obs"][0], np.stack([obs[a] for a in batch.agents]))
+    rng = np.random.default_rng(1)
+    steps = 0
+    while env.agents:
+        live = list(env.agents)
+        acts = rng.integers(0, env.n_actions, len(batch.agents))
+        o, r, te, tr, info = env.step({a: int(acts[k]) for k, a in enumerate(batch.agents) if a in live})
+        bo, br, bte, btr, binfo = batch.step(acts[None])
+        bo = binfo["final_obs"] if binfo["_final_obs"][0] else bo  # the next episode has begun
+        steps += 1
+        for a in live:
+            k = batch.agents.index(a)
+            assert (bo[0, k] == o[a]).all() and br[0, k] == r[a] and bte[0, k] == te[a] and btr[0, k] == tr[a], a
+            assert (binfo["x_m"][0, k], binfo["v_mps"][0, k], binfo["lane"][0, k], binfo["collision"][0, k]) == \
+                (info[a]["x"], info[a]["v"], info[a]["lane"], info[a]["collision"]), a
+        assert set(np.array(batch.agents)[batch.alive[0]]) == set(env.agents) or not env.agents
+    assert batch.episodes[0] == 1 and binfo["_final_obs"][0]  # it ended with the env, and began the next
+    assert steps > 1
+
+
+def test_scripted_traffic_inside_the_call_drives_as_the_scripted_driver():
+    traffic = [f"veh_{k}" for k in range(10)]
+    batch, env, _ = _twins("paper-n5", scripted=traffic, **{"ego.start_speed_mps": 20.0})
+    driver = ScriptedDriver(env, {"ego_0"})
+    driver.reset()
+    rng = np.random.default_rng(3)
+    while env.agents:
+        ego = int(rng.integers(0, 6))
+        acts = driver.actions()
+        acts["ego_0"] = ego
+        o, r, *_ = env.step(acts)
+        bo, br, _, _, binfo = batch.step(np.full((1, 11), ego))
+        bo = binfo["final_obs"] if binfo["_final_obs"][0] else bo
+        assert (bo[0, 0] == o["ego_0"]).all() and br[0, 0] == r["ego_0"]
+        assert np.array_equal(binfo["x_m"][0], env.world.x_m) or not env.agents
+
+
+def _rollout(threads, steps=300, **kw):
+    batch = BatchedEnv("paper-n5", 7, threads=threads, scripted=[f"veh_{k}" for k in range(10)], **kw)
+    batch.reset(seed=5)
+    rng = np.random.default_rng(0)
+    trail = []
+    for _ in range(steps):
+        obs, rew, term, trunc, info = batch.step(rng.integers(0, 6, (7, 11)))
+        trail.append((obs.copy(), rew.copy(), term.copy(), trunc.copy(), info["final_obs"].copy()))
+    return trail, batch.episodes.copy()
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    one, ep1 = _rollout(1, **{"traffic.speed_change_hz": 0.2})
+    two, ep2 = _rollout(2, **{"traffic.speed_change_hz": 0.2})
+    assert (ep1 == ep2).all() and ep1.sum() >= 3  # several episodes reset inside the call
+    for a, b in zip(one, two):
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_an_episode_reset_inside_the_call_keeps_its_last_observation_and_starts_afresh():
+    batch = BatchedEnv("paper-n5", 3)
+    obs, _ = batch.reset(seed=2)
+    first = obs.copy()
+    ended = False
+    rng = np.random.default_rng(4)
+    while not ended:
+        before = batch.alive.copy()
+        obs, _, term, trunc, info = batch.step(rng.integers(0, 6, (3, 11)))
+        ended = info["_final_obs"].any()
+    b = int(np.flatnonzero(info["_final_obs"])[0])
+    assert trunc[b][before[b]].all() and batch.alive[b].all() and batch.episodes[b] == 1
+    assert not np.array_equal(info["final_obs"][b], obs[b])
+    # Episode 0 of highway b is the same from the same seed, and another than episode 1.
+    again = BatchedEnv("paper-n5", 3)
+    assert np.array_equal(again.reset(seed=2)[0], first) and not np.array_equal(again.reset(seed=3)[0], first)
+
+
+def test_bad_input_is_named():
+    batch = BatchedEnv("paper-n5", 2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        batch.step(np.zeros((2, 11), int))
+    batch.reset(seed=0)
+    acts = np.zeros((2, 11), int)
+    acts[1, 3] = 6
+    with pytest.raises(ValueError, match=r"actions\[1, 3\] \(agent 'veh_2'\) = 6: allowed values are integers 0 .. 5"):
+        batch.step(acts)
+    with pytest.raises(ValueError, match=r"shape \(11,\); this batch takes \(num_envs, agents\) = \(2, 11\)"):
+        batch.step(np.zeros(11, int))
+    with pytest.raises(ValueError, match="dtype float64"):
+        batch.step(np.zeros((2, 11)))
+    with pytest.raises(ValueError, match="scripted: unknown agent 'car_1'"):
+        BatchedEnv("paper-n5", 2, scripted=["car_1"])
+    with pytest.raises(ValueError, match="num_envs = 0"):
+        BatchedEnv("paper-n5", 0)
+    with pytest.raises(ValueError, match="does not cover traffic other than random speeds; use parallel_env"):
+        BatchedEnv("paper-n5", 2, **{"traffic.policy": "idm_mobil"})
+    with pytest.raises(ValueError, match="does not cover comms bernoulli"):
+        BatchedEnv("paper-n5", 2, **{"comms.model": "bernoulli", "comms.loss": 0.2})
+    with pytest.raises(ValueError, match="seed = -1"):
+        batch.reset(seed=-1)
+
+
+def test_vector_env_is_the_single_agent_view_of_the_batch():
+    vec = marl_highway.vector_env("paper-n5", 4, **{"ego.start_speed_mps": 20.0})
+    assert vec.metadata["autoreset_mode"].value == "SameStep"
+    obs, info = vec.reset(seed=1)
+    assert obs.shape == (4, 8) and vec.observation_space.contains(obs) and vec.action_space.shape == (4,)
+    single = marl_highway.single_agent_env("paper-n5", **{"ego.start_speed_mps": 20.0})
+    o, _ = single.reset(seed=0, options={"initial_state": _start(vec.batch, 2)})
+    assert (o == obs[2]).all()
+    rng = np.random.default_rng(2)
+    done = False
+    while not done:
+        a = rng.integers(0, 6, 4)
+        obs, rew, term, trunc, info = vec.step(a)
+        o, r, te, tr, _ = single.step(int(a[2]))
+        done = te or tr
+        assert rew[2] == r and term[2] == te and trunc[2] == tr
+        assert (info["final_obs"][2] if done else obs[2]).tolist() == o.tolist()
+    assert info["_final_obs"][2]
+    with pytest.raises(ValueError, match=r"actions: shape \(3,\); this env takes \(4,\)"):
+        vec.step(np.zeros(3, int))
