@@ -10,8 +10,14 @@ from numba import njit
 def windows(xs, range_m):
     """For positions ``xs`` sorted ascending, the first and last index within ``range_m``
     of each (itself included), by two pointers that only move forwards: O(N)."""
-    n = xs.size
-    lo, hi = np.empty(n, np.int64), np.empty(n, np.int64)
+    lo, hi = np.empty(xs.size, np.int64), np.empty(xs.size, np.int64)
+    windows_into(xs, xs.size, range_m, lo, hi)
+    return lo, hi
+
+
+@njit(cache=True)
+def windows_into(xs, n, range_m, lo, hi):
+    """``windows`` of the first ``n`` of ``xs`` into ``lo``, ``hi``."""
     left = right = 0
     for k in range(n):
         while xs[k] - xs[left] > range_m:
@@ -21,7 +27,6 @@ def windows(xs, range_m):
         while right + 1 < n and xs[right + 1] - xs[k] <= range_m:
             right += 1
         lo[k], hi[k] = left, right
-    return lo, hi
 
 
 @njit(cache=True)

@@ -15,7 +15,7 @@ import numba
 import numpy as np
 from numba import njit
 
-from .links import windows
+from .links import windows_into
 
 
 SENDER, X, V, LANE, A, T_SENT = range(6)
@@ -137,7 +137,44 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
     return receiver.size
 
 
-def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers):
+@njit(cache=True)
+def delivery_scratch(n_vehicles: int):
+    """Buffers for ``deliver_in_range_into`` on a road of ``n_vehicles``: make them once,
+    pass them to every call (their contents do not carry over)."""
+    n = n_vehicles
+    return (np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64),
+            np.empty(n), np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
+            np.empty(n + 1, np.int64), np.empty(n, np.bool_))
+
+
+SMALL_SORT = 64  # vehicles on the road up to which an insertion sort beats numpy's
+
+
+@njit(cache=True)
+def _road_order(x, on, order):
+    """The vehicles ``on`` in ascending x, ties by index (a stable argsort), into the
+    front of ``order``; their number."""
+    n = 0
+    for i in range(x.size):
+        if on[i]:
+            order[n] = i
+            n += 1
+    if n > SMALL_SORT:
+        idx = order[:n].copy()
+        order[:n] = idx[np.argsort(x[idx], kind="mergesort")]
+        return n
+    for k in range(1, n):
+        j = order[k]
+        m = k - 1
+        while m >= 0 and x[order[m]] > x[j]:
+            order[m + 1] = order[m]
+            m -= 1
+        order[m + 1] = j
+    return n
+
+
+def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers,
+                    scratch):
     """The deterministic channel without latency, in one compiled pass: every sender's
     current state into the table of every receiver on the road within ``range_m``, and
     each receiver's older entries expired. Returns the number of links, or -1 if some row
@@ -152,21 +189,21 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
     the window is heard now, so a row is rewritten as the window in road order followed
     by the entries of senders out of range that have not expired yet: no lookups. Rows
     are independent, so the loop over receivers runs in parallel where compiled so.
+    ``scratch``: ``delivery_scratch(x.size)``.
     """
-    idx = np.flatnonzero(on)
-    order = idx[np.argsort(x[idx], kind="mergesort")]
-    n = order.size
-    rank = np.full(x.size, -1)  # each vehicle's place in the road order
+    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow = scratch
+    n = _road_order(x, on, order)  # (the buffers are used up to n, not sliced: slices compile slower)
+    rank[:] = -1  # each vehicle's place in the road order
+    on_air_before[0] = 0  # senders among the first k in road order
     for k in range(n):
-        rank[order[k]] = k
-    # What the senders send, in road order: the window loop then reads memory in sequence.
-    xs, vs, lanes, accs, on_air = x[order], v[order], lane[order], a[order], senders[order]
-    lo, hi = windows(xs, range_m)
-    on_air_before = np.zeros(n + 1, np.int64)  # senders among the first k in road order
-    for k in range(n):
+        # What the senders send, in road order: the window loop then reads memory in sequence.
+        j = order[k]
+        rank[j] = k
+        xs[k], vs[k], lanes[k], accs[k], on_air[k] = x[j], v[j], lane[j], a[j], senders[j]
         on_air_before[k + 1] = on_air_before[k] + on_air[k]
+    windows_into(xs, n, range_m, lo, hi)
     cap = data.shape[1]
-    overflow = np.zeros(n, np.bool_)
+    overflow[:n] = False
     links = 0
     for k in numba.prange(n):
         r = order[k]
@@ -212,7 +249,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
     for r in range(count.size):  # receivers off the road: their rows age too
         if not on[r] and readers[r]:
             _expire_row(data, count, cursor, r, now, max_age, gone)
-    return -1 if overflow.any() else links
+    return -1 if overflow[:n].any() else links
 
 
 def _renamed(fn, name: str):
@@ -224,9 +261,25 @@ def _renamed(fn, name: str):
 
 
 # One body, compiled twice: threads pay off only for many receivers (starting them costs
-# microseconds, more than a whole small road takes).
-deliver_in_range = njit(cache=True)(_deliver_window)
-deliver_in_range_parallel = njit(cache=True, parallel=True)(_renamed(_deliver_window, "_deliver_window_parallel"))
+# microseconds, more than a whole small road takes). ``deliver_in_range_into`` takes its
+# buffers (``delivery_scratch``) from a caller that delivers again and again.
+deliver_in_range_into = njit(cache=True)(_deliver_window)
+_deliver_parallel_into = njit(cache=True, parallel=True)(_renamed(_deliver_window, "_deliver_window_parallel"))
+
+
+@njit(cache=True)
+def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers):
+    """``_deliver_window`` with buffers of its own."""
+    return deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
+                                 readers, delivery_scratch(x.size))
+
+
+@njit(cache=True)
+def deliver_in_range_parallel(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
+                              readers):
+    """``deliver_in_range``, its receivers shared out over threads."""
+    return _deliver_parallel_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
+                                  readers, delivery_scratch(x.size))
 PARALLEL_MIN_VEHICLES = 2000
 
 

@@ -32,6 +32,7 @@ from .world.placement import place_egos, placement_params
 from .world.world import World, _fixed_rows
 
 MAX_SEED = 2**64 - 1
+SLICES_PER_THREAD = 4
 
 
 class BatchedEnv:
@@ -69,6 +70,16 @@ class BatchedEnv:
         self._state = self._allocate(env)
         self._threads = int(min(threads, self.num_envs))
         self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 else None
+        bounds = np.linspace(0, self.num_envs, min(self.num_envs, SLICES_PER_THREAD * self._threads) + 1).astype(int)
+        self._chunks = [(0, self.num_envs)] if self._pool is None else list(zip(bounds[:-1], bounds[1:]))
+        self._act = np.zeros((self.num_envs, n), np.int64)
+        st = self._state
+        out, flags = st["out"], st["flags"]
+        self._obs, self._reward = st["obs"], out[:, Out.REWARD]
+        self._terminated, self._truncated = flags[:, Flag.TERMINATED], flags[:, Flag.TRUNCATED]
+        self._info = {"x_m": out[:, Out.X_M], "v_mps": out[:, Out.V_MPS], "lane": out[:, Out.LANE],
+                      "collision": flags[:, Flag.COLLIDED], "final_obs": st["final_obs"],
+                      "_final_obs": st["ended"]}
         self.seed: int | None = None
 
     @staticmethod
@@ -84,7 +95,7 @@ class BatchedEnv:
         return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
                 "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, 6)),
                 "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),
-                "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64),
+                "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64), "ended": np.zeros(b, bool),
                 "t_s": np.zeros(b), "obs": np.zeros((b, n, w), np.int64),
                 "final_obs": np.zeros((b, n, w), np.int64)}
 
@@ -106,62 +117,49 @@ class BatchedEnv:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
             raise ValueError(f"seed = {seed!r}: must be an integer in 0 .. 2^64 - 1, or None")
         self.seed = int(seed)
-        self._run(lambda s, env0: reset_batch(s["f"], s["ints"], s["sorted"], s["data"], s["counts"], s["flags"],
-                                              s["out"], s["clock"], s["t_s"], self.roles, self._p, self._placement,
-                                              self._egos, np.uint64(self.seed), env0, s["obs"]))
-        return self._state["obs"], self._infos()
+        self._calls = [self._bind(lo, hi) for lo, hi in self._chunks]
+        self._run(reset_batch, [c[:16] + (c[18],) for c in self._calls])
+        return self._obs, self._info
 
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        actions = self._actions(actions)
-        bad = self._run(lambda s, env0: step_batch(
-            s["f"], s["ints"], s["sorted"], s["data"], s["counts"], s["flags"], s["out"], s["clock"], s["t_s"],
-            self.roles, self._p, self._placement, self._egos, np.uint64(self.seed), env0,
-            actions[env0:env0 + len(s["t_s"])],
-            self.focus, s["obs"], s["final_obs"]))
+        self._act[:] = self._actions(actions)
+        bad = self._run(step_batch, self._calls)
         if bad != BAD_NONE:
             b, k = divmod(bad, len(self.agents))
-            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(actions[b, k])}: allowed values are "
-                             f"integers 0 .. {self.n_actions - 1} (Table I)")
-        s = self._state
-        flags = s["flags"]
-        return s["obs"], s["out"][:, Out.REWARD], flags[:, Flag.TERMINATED], flags[:, Flag.TRUNCATED], self._infos()
+            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
+                             f"are integers 0 .. {self.n_actions - 1} (Table I)")
+        return self._obs, self._reward, self._terminated, self._truncated, self._info
 
     def _actions(self, actions) -> np.ndarray:
-        shape = (self.num_envs, len(self.agents))
         arr = np.asarray(actions)
-        if arr.shape != shape:
-            raise ValueError(f"actions: shape {arr.shape}; this batch takes (num_envs, agents) = {shape}")
-        if arr.dtype != np.int64:
-            if arr.dtype.kind not in "iu":
-                raise ValueError(f"actions: dtype {arr.dtype}; expected integers 0 .. {self.n_actions - 1} (Table I)")
-            arr = arr.astype(np.int64)
+        if arr.shape != self._act.shape:
+            raise ValueError(f"actions: shape {arr.shape}; this batch takes (num_envs, agents) = {self._act.shape}")
+        if arr.dtype.kind not in "iu":
+            raise ValueError(f"actions: dtype {arr.dtype}; expected integers 0 .. {self.n_actions - 1} (Table I)")
         return arr
 
-    def _run(self, call) -> int:
-        """``call(state slice, first env)`` over the batch: one call, or one per thread on
-        contiguous slices (each highway is independent, so the split changes no result).
-        Returns the first bad action's flat index in the whole batch, or BAD_NONE."""
-        s = self._state
+    def _bind(self, lo: int, hi: int) -> tuple:
+        """The compiled step's arguments for highways lo .. hi - 1 (views: bound once)."""
+        s = {k: a[lo:hi] for k, a in self._state.items()}
+        return (s["f"], s["ints"], s["sorted"], s["data"], s["counts"], s["flags"], s["out"], s["clock"], s["ended"],
+                s["t_s"], self.roles, self._p, self._placement, self._egos, np.uint64(self.seed), lo, self._act[lo:hi],
+                self.focus, s["obs"], s["final_obs"])
+
+    def _run(self, kernel, calls: list[tuple]) -> int:
+        """``kernel`` over the batch: one call, or slices shared out to the threads (each
+        highway is independent, so the split changes no result). Several slices a thread,
+        so that one held up by a busy core leaves its work to the other. Returns the
+        first bad action's flat index in the whole batch, or BAD_NONE."""
         if self._pool is None:
-            return call(s, 0)
-        bounds = np.linspace(0, self.num_envs, self._threads + 1).astype(int)
-        futures = [self._pool.submit(call, {k: a[lo:hi] for k, a in s.items()}, lo)
-                   for lo, hi in zip(bounds[:-1], bounds[1:])]
-        results = [f.result() for f in futures]
+            return kernel(*calls[0])
+        results = list(self._pool.map(lambda c: kernel(*c), calls))
         n = len(self.agents)
-        for lo, r in zip(bounds[:-1], results):
+        for (lo, _), r in zip(self._chunks, results):
             if r is not None and r != BAD_NONE:
                 return lo * n + r
         return BAD_NONE
-
-    def _infos(self) -> dict[str, np.ndarray]:
-        s = self._state
-        out, flags = s["out"], s["flags"]
-        return {"x_m": out[:, Out.X_M], "v_mps": out[:, Out.V_MPS], "lane": out[:, Out.LANE],
-                "collision": flags[:, Flag.COLLIDED], "final_obs": s["final_obs"],
-                "_final_obs": s["clock"][:, Clock.ENDED] != 0}
 
     def close(self) -> None:
         if self._pool is not None:

@@ -47,25 +47,23 @@ class HighwayVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._actions = np.zeros((self.num_envs, len(probe.agents)), np.int64)
         self.render_mode = None
+        # Views of the batch's buffers, made once: a step returns them as they are.
+        b, k = self.batch, self._k
+        self._obs, self._reward = b._obs[:, k], b._reward[:, k]
+        self._terminated, self._truncated = b._terminated[:, k], b._truncated[:, k]
+        self._info = {name: (a if name == "_final_obs" else a[:, k]) for name, a in b._info.items()}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        obs, infos = self.batch.reset(seed=seed, options=options)
-        return obs[:, self._k], self._infos(infos)
+        self.batch.reset(seed=seed, options=options)
+        return self._obs, self._info
 
     def step(self, actions):
         a = np.asarray(actions)
         if a.shape != (self.num_envs,):
             raise ValueError(f"actions: shape {a.shape}; this env takes ({self.num_envs},), one per highway")
         self._actions[:, self._k] = a
-        obs, rew, term, trunc, infos = self.batch.step(self._actions)
-        k = self._k
-        return obs[:, k], rew[:, k], term[:, k], trunc[:, k], self._infos(infos)
-
-    def _infos(self, infos: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        k = self._k
-        return {"x_m": infos["x_m"][:, k], "v_mps": infos["v_mps"][:, k], "lane": infos["lane"][:, k],
-                "collision": infos["collision"][:, k], "final_obs": infos["final_obs"][:, k],
-                "_final_obs": infos["_final_obs"]}
+        self.batch.step(self._actions)
+        return self._obs, self._reward, self._terminated, self._truncated, self._info
 
     def close_extras(self, **kwargs) -> None:
         self.batch.close()

@@ -13,11 +13,13 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from comms.table import delivery_scratch
+
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
 from ..world.world import COLLISION, X
 from .fields import HighwayParam as P
-from .highway import communicate, leave, move_and_score, observe, reset_highway
+from .highway import communicate, leave, move_and_score, observe, observe_scratch, reset_highway
 from .streams import episode_key, uniform
 
 
@@ -53,8 +55,7 @@ class Clock(IntEnum):
 
     EPISODE = 0
     STEPS = 1
-    ENDED = 2  # the episode ended in the last step (and a new one began)
-    FOCUS_DONE = 3
+    FOCUS_DONE = 2
 
 
 BAD_NONE = -1
@@ -76,7 +77,7 @@ def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, rol
             m = k + lane * n_per_lane + j
             x0[m], v0[m], lane0[m] = traffic_x[lane, j], traffic_v[lane, j], lane
     reset_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], data[b], counts[b, 0],
-                  counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p, x0, v0, lane0)
+                  counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p, x0, v0, lane0, scratch[2])
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
     observe_slots(f[b], ints[b], sorted_[b], _observers(roles, flags[b, Flag.ALIVE], slots), data[b], counts[b, 0], p,
@@ -86,9 +87,10 @@ def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, rol
 @njit(cache=True)
 def observe_slots(f, ints, sorted_, who, data, count, p, now_s, scratch, obs):
     """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L)."""
-    observe(f, ints, sorted_, who, data, count, p, now_s, scratch[:who.size])
+    rows, buffers, _ = scratch
+    observe(f, ints, sorted_, who, data, count, p, now_s, rows[:who.size], buffers)
     for r in range(who.size):
-        obs[who[r]] = scratch[r]
+        obs[who[r]] = rows[r]
 
 
 @njit(cache=True)
@@ -102,16 +104,18 @@ def _observers(roles, alive, out):
     return out[:k]
 
 
-@njit(cache=True)
-def reset_batch(f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed, env0, obs):
+@njit(cache=True, nogil=True)
+def reset_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, roles, p, placement, egos, seed, env0,
+                obs):
     n = f.shape[2]
     lanes, n_per_lane = int(p[P.LANES]), int(p[P.N_PER_LANE])
     u, x0, v0, lane0 = np.empty((2, lanes, n_per_lane)), np.empty(n), np.empty(n), np.empty(n, np.int64)
     tx, tv, slots = np.empty((lanes, n_per_lane)), np.empty((lanes, n_per_lane)), np.empty(n, np.int64)
-    scratch = np.empty(obs.shape[1:], np.int64)
+    scratch = np.empty(obs.shape[1:], np.int64), observe_scratch(n, obs.shape[2] // 2), delivery_scratch(n)
     for b in range(f.shape[0]):
         clock[b, Clock.EPISODE] = 0
-        clock[b, Clock.ENDED] = clock[b, Clock.FOCUS_DONE] = 0
+        clock[b, Clock.FOCUS_DONE] = 0
+        ended[b] = False
         flags[b, Flag.TERMINATED:] = False
         start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed,
                       env0, u, x0, v0, lane0, tx, tv, slots, scratch, obs)
@@ -119,8 +123,8 @@ def reset_batch(f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p
         out[b, Out.REWARD] = 0.0
 
 
-@njit(cache=True)
-def step_batch(f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed, env0,
+@njit(cache=True, nogil=True)
+def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, roles, p, placement, egos, seed, env0,
                actions, focus, obs, final_obs):
     """One step of every highway. Returns -1, or b * N + k of the first action of an alive
     agent outside 0 .. 3L - 1 (then nothing was stepped). ``focus`` >= 0: that agent's
@@ -136,7 +140,8 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p,
     tx, tv = np.empty((lanes, n_per_lane)), np.empty((lanes, n_per_lane))
     act, scripted_act, done = np.empty(n, np.int64), np.empty(n, np.int64), np.zeros(n, np.bool_)
     v_out, lane_out, was_alive = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_)
-    slots, leaving, scratch = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(obs.shape[1:], np.int64)
+    slots, leaving = np.empty(n, np.int64), np.empty(n, np.int64)
+    scratch = np.empty(obs.shape[1:], np.int64), observe_scratch(n, obs.shape[2] // 2), delivery_scratch(n)
     scripted = np.flatnonzero(roles[Role.SCRIPTED])
     dt, max_steps, min_gap = p[P.DT_S], p[P.MAX_STEPS], p[P.MIN_GAP_M]
     p_change = p[P.P_SPEED_CHANGE]
@@ -174,7 +179,7 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p,
             observe_slots(fb, ib, sb, leaving[:m], data[b], counts[b, 0], p, t_s[b], scratch, obs[b])
             leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
         communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p,
-                    t_s[b])
+                    t_s[b], scratch[2])
         observe_slots(fb, ib, sb, _observers(roles, alive, slots), data[b], counts[b, 0], p, t_s[b], scratch, obs[b])
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
         over = clock[b, Clock.STEPS] >= max_steps or egos_left == 0 or focus_done
@@ -182,7 +187,7 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p,
         for k in range(n):
             # The step that ends the episode truncates everyone in it, finishers too (as the env).
             flags[b, Flag.TRUNCATED, k] = over and was_alive[k]
-        clock[b, Clock.ENDED] = over
+        ended[b] = over
         if over:
             final_obs[b] = obs[b]
             clock[b, Clock.EPISODE] += 1

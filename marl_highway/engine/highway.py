@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from comms.table import deliver_in_range
+from comms.table import deliver_in_range_into
 
-from ..observations import _observe_table_paper, observe_truth_paper
+from ..observations import _encode_paper, _table_slots, _truth_slots
 from ..rewards import reward
 from ..world.world import (A, ACTION, COLLISION, IS_EGO, LANE, LEADER, LENGTH, OFF_ROAD, V, V_MAX, X, X_PREV, _sort,
                            step_world)
@@ -52,21 +52,22 @@ def highway_params(env) -> np.ndarray:
 
 
 @njit(cache=True)
-def communicate(f, ints, data, count, cursor, gone, readers, p, now_s):
+def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, scratch):
     """Every vehicle on the road (and not forgotten) beacons to all in range; the links
-    made. Only the tables of ``readers`` (a mask) are written."""
+    made. Only the tables of ``readers`` (a mask) are written. ``scratch``:
+    ``comms.table.delivery_scratch`` of the road's vehicles."""
     if int(p[P.COMMS]) != Comms.DIRECT:
         return 0
     on = np.empty(gone.size, np.bool_)
     for k in range(on.size):
         on[k] = ints[LANE, k] != OFF_ROAD and not gone[k]
-    return deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
-                            p[P.MAX_AGE_S], gone, readers)
+    return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
+                                 p[P.MAX_AGE_S], gone, readers, scratch)
 
 
 @njit(cache=True)
 def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone, readers, p, x0_m, v0_mps,
-                  lane0):
+                  lane0, scratch):
     """Start an episode from the given vehicles (``World.__init__`` then the env's first
     delivery); the scripted targets are the initial speeds. Returns the links made."""
     for k in range(x0_m.size):
@@ -77,7 +78,7 @@ def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone
         count[k] = cursor[k] = 0
     f[X_PREV] = f[X]
     _sort(f, ints, sorted_)
-    return communicate(f, ints, data, count, cursor, gone, readers, p, 0.0)
+    return communicate(f, ints, data, count, cursor, gone, readers, p, 0.0, scratch)
 
 
 @njit(cache=True)
@@ -120,14 +121,31 @@ def leave(f, ints, sorted_, alive, gone, done_out):
 
 
 @njit(cache=True)
-def observe(f, ints, sorted_, observers, data, count, p, now_s, out):
-    """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``."""
+def observe_scratch(n, slots):
+    """Buffers for ``observe`` of up to ``n`` observers of ``slots`` slots each, made once."""
+    return np.empty((n, slots)), np.empty((n, slots)), np.empty((n, slots)), np.empty(n), np.empty(n), \
+        np.empty(n, np.int64)
+
+
+@njit(cache=True)
+def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch):
+    """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``: the slots of the
+    truth, or of each observer's table (and sensors), then the encoding, as
+    ``observations.observe_truth_paper`` and ``_observe_table_paper`` make them."""
+    dx, vs, inv, own_x, own_v, own_lane = scratch
+    m = observers.size
+    dx, vs, inv, own_x, own_v, own_lane = dx[:m], vs[:m], inv[:m], own_x[:m], own_v[:m], own_lane[:m]
+    for r in range(m):
+        i = observers[r]
+        own_x[r], own_v[r], own_lane[r] = f[X, i], f[V, i], ints[LANE, i]
     n_d, n_v, x_max, signed = int(p[P.N_D]), int(p[P.N_V]), p[P.X_MAX_M], p[P.SIGNED] != 0
-    if int(p[P.COMMS]) == Comms.TRUTH:
-        observe_truth_paper(sorted_, f, ints, observers, n_d, n_v, x_max, signed, out)
-    else:
-        _observe_table_paper(sorted_, f, ints, observers, data, count, now_s, p[P.SENSOR_RANGE_M],
-                             p[P.DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, out)
+    sensor_range = p[P.SENSOR_RANGE_M]
+    truth = int(p[P.COMMS]) == Comms.TRUTH
+    if truth or sensor_range > 0:  # (without sensors the table fills every slot)
+        _truth_slots(sorted_, own_x, own_lane, dx, vs, inv)
+    if not truth:
+        _table_slots(data, count, now_s, observers, f, ints, sensor_range, p[P.DEAD_RECKONING] != 0, dx, vs, inv)
+    _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
 
 
 @njit(cache=True)

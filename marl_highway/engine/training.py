@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from numba import njit
 
-from comms.table import NeighbourTable
+from comms.table import NeighbourTable, delivery_scratch
 
 from ..env import HighwayEnv
 from ..learners import Epsilon
@@ -22,7 +22,8 @@ from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, _fixed_rows
 from .fields import Algorithm, HighwayParam, LearnerParam, Outcome, pack
-from .highway import communicate, highway_params, uncovered, leave, move_and_score, observe, reset_highway, time_to_collision_s
+from .highway import (communicate, highway_params, leave, move_and_score, observe, observe_scratch, reset_highway,
+                      time_to_collision_s, uncovered)
 from .tabular import act, epsilon, grown, grown_flags, new_keys, pack_key, plan, update
 
 ALGORITHMS = {"qlearning": Algorithm.QLEARNING, "sarsa": Algorithm.SARSA, "dyna_q": Algorithm.DYNA_Q}
@@ -138,6 +139,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
     actions, scripted_act, scripted = np.empty(n, np.int64), np.empty(n - 1, np.int64), np.arange(1, n)
     reward_out, done_out, v_out, lane_out = np.zeros(n), np.zeros(n, np.bool_), np.zeros(n), np.zeros(n, np.int64)
     ego = np.zeros(1, np.int64)
+    scratch, deliveries = observe_scratch(1, obs.shape[1] // 2), delivery_scratch(n)
     readers = np.zeros(n, np.bool_)  # only the ego reads its table: the others' are not written
     readers[EGO] = True
     dt, min_gap = p[HighwayParam.DT_S], p[HighwayParam.MIN_GAP_M]
@@ -146,9 +148,9 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         greedy, trace = plan_rows[row, PLAN_PHASE] == EVAL, plan_rows[row, PLAN_TRACE]
         s = plan_rows[row, PLAN_START]
         links = reset_highway(f, ints, sorted_, alive, target, data, count, cursor, gone, readers, p, starts[s, 0],
-                              starts[s, 1], starts[s, 2].astype(np.int64))
+                              starts[s, 1], starts[s, 2].astype(np.int64), deliveries)
         t_s = 0.0
-        observe(f, ints, sorted_, ego, data, count, p, t_s, obs)
+        observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
         key = pack_key(obs[0], bits)
         eps_start = 0.0 if greedy else epsilon(lp, episode, steps)
         x_start = x_m = f[X, EGO]
@@ -173,7 +175,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                                                lane_out)
             if n_done:
                 leave(f, ints, sorted_, alive, gone, done_out)
-            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s)
+            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s, deliveries)
             n_steps += 1
             ttc = time_to_collision_s(f, ints, EGO)
             min_ttc = min(min_ttc, ttc)
@@ -181,7 +183,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             r, done, x_m = reward_out[EGO], done_out[EGO], f[X, EGO]
             next_key, next_action = key, -1
             if not done:
-                observe(f, ints, sorted_, ego, data, count, p, t_s, obs)
+                observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
                 next_key = pack_key(obs[0], bits)
                 next_action = act(keys, q, n_rows, lp, episode, steps, next_key, greedy, gen)
             if not greedy:

@@ -57,6 +57,7 @@ class World:
         self.is_ego = np.array(is_ego, dtype=bool)
         i[IS_EGO] = self.is_ego
         i[ACTION] = 2  # Table I "maintain" in lane 1, until a first action; vehicles off the road keep theirs
+        i[ORDER] = np.arange(n)  # a permutation, which each sort starts from
         self.t_s = 0.0
         self.sort()
 
@@ -149,6 +150,26 @@ def _advance(f, i, action, dt):
 
 
 @njit(cache=True)
+def _sort_order(u, order):
+    """Make ``order`` sort ``u``, ties by index: the permutation a stable argsort of ``u``
+    gives. From last step's order this is an insertion sort of a few moves (vehicles
+    rarely pass one another in a step); an order far from sorted is sorted afresh."""
+    n = u.size
+    moves = 0
+    for k in range(1, n):
+        j = order[k]
+        m = k - 1
+        while m >= 0 and (u[order[m]] > u[j] or (u[order[m]] == u[j] and order[m] > j)):
+            order[m + 1] = order[m]
+            m -= 1
+            moves += 1
+        order[m + 1] = j
+        if moves > 8 * n:  # far from sorted: O(n log n) instead of O(n^2)
+            order[:] = np.argsort(u, kind="mergesort")
+            return
+
+
+@njit(cache=True)
 def _sort(f, i, sorted_):
     """Road coordinates (with the lane after the step and the previous x), the sort of
     u, the sorted copies, and each vehicle's leader."""
@@ -160,7 +181,7 @@ def _sort(f, i, sorted_):
         else:
             f[U, k] = lane[k] * LANE_STRIDE_M + f[X, k]
             f[U_PREV, k] = lane[k] * LANE_STRIDE_M + f[X_PREV, k]
-    order[:] = np.argsort(f[U], kind="mergesort")
+    _sort_order(f[U], order)
     for k in range(n):
         j = order[k]
         sorted_[S_U, k], sorted_[S_X, k], sorted_[S_LANE, k] = f[U, j], f[X, j], lane[j]

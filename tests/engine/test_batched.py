@@ -11,7 +11,7 @@ from marl_highway.runner import ScriptedDriver
 
 def _start(batch, b=0):
     """Highway b's current vehicles as ``HighwayEnv.reset(options={"initial_state": ...})`` takes them."""
-    info = batch._infos()
+    info = batch._info
     return {a: {"x": float(info["x_m"][b, k]), "v": float(info["v_mps"][b, k]), "lane": int(info["lane"][b, k])}
             for k, a in enumerate(batch.agents)}
 

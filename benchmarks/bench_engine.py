@@ -1,0 +1,108 @@
+"""The batched engine's speed, side by side with the per-env APIs in one run (on demand, not in CI).
+
+    python benchmarks/bench_engine.py [--seconds 2] [--sizes 1,64,1024]
+
+Prints, on paper-n5 (random actions for every agent): agent-steps/s of ``batched_env`` at
+each batch size with comms off and with the ideal channel, in one endless episode as
+``ParallelEnv.step`` (the dict API) is measured in the same run, and on the scenario as it
+is (episodes end and reset inside the call); ``vector_env`` learner
+steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env``; one thread
+against two, with the other core idle and with it kept busy by another process; and the
+default replication (warm).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import marl_highway
+from marl_highway.experiments.replicate import DEFAULT_SEEDS, configurations, run_all
+
+from bench_env import interleaved, parallel_stepper
+
+OFF = {"comms.model": "ground_truth"}
+# Like ``bench_env.ENDLESS``: one long episode, so that the dict API is timed stepping, not resetting.
+ENDLESS = {"road.finish_m": 1e8, "road.length_m": 1e8, "episode.max_steps": 10**8, "episode.on_collision": "continue"}
+
+
+def batched_stepper(b: int, threads: int = 1, **overrides):
+    env = marl_highway.batched_env("paper-n5", b, threads=threads, **overrides)
+    env.reset(seed=0)
+    pool = np.random.default_rng(0).integers(0, 6, (16, b, len(env.agents)))
+    k = iter(range(10**12))
+    return lambda: env.step(pool[next(k) % 16])
+
+
+def vector_stepper(b: int):
+    env = marl_highway.vector_env("paper-n5", b)
+    env.reset(seed=0)
+    pool = np.random.default_rng(0).integers(0, 6, (16, b))
+    k = iter(range(10**12))
+    return lambda: env.step(pool[next(k) % 16])
+
+
+def sync_stepper(b: int):
+    env = gym.vector.SyncVectorEnv([lambda: marl_highway.single_agent_env("paper-n5") for _ in range(b)])
+    env.reset(seed=0)
+    pool = np.random.default_rng(0).integers(0, 6, (16, b))
+    k = iter(range(10**12))
+    return lambda: env.step(pool[next(k) % 16])
+
+
+def _spin(stop) -> None:
+    while not stop.is_set():
+        pass
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=2.0, help="time per measurement (default 2)")
+    parser.add_argument("--sizes", default="1,64,1024", help="batch sizes (default 1,64,1024)")
+    args = parser.parse_args()
+    s, sizes = args.seconds, [int(x) for x in args.sizes.split(",")]
+    n = 11
+    rate = interleaved({"dict": parallel_stepper(comms={"model": "ground_truth"}),
+                        **{f"off{b}": batched_stepper(b, **OFF, **ENDLESS) for b in sizes},
+                        **{f"ideal{b}": batched_stepper(b, **ENDLESS) for b in sizes},
+                        **{f"reset{b}": batched_stepper(b, **OFF) for b in sizes}}, s)
+    dict_rate = rate["dict"] * n
+    print(f"ParallelEnv.step, comms off          {dict_rate:>14,.0f} agent-steps/s")
+    for b in sizes:
+        off, ideal, reset = (rate[f"{k}{b}"] * b * n for k in ("off", "ideal", "reset"))
+        print(f"batched_env B={b:<5} comms off        {off:>14,.0f} agent-steps/s ({off / dict_rate:,.1f}x the dict API)")
+        print(f"batched_env B={b:<5} ideal channel    {ideal:>14,.0f} agent-steps/s ({ideal / off:.0%} of comms off)")
+        print(f"batched_env B={b:<5} off, resetting   {reset:>14,.0f} agent-steps/s (episodes as they come)")
+    big = max(sizes)
+    vec = interleaved({"vector": vector_stepper(big), "sync": sync_stepper(8)}, s)
+    v, sy = vec["vector"] * big, vec["sync"] * 8
+    print(f"vector_env B={big:<5}                  {v:>14,.0f} learner steps/s")
+    print(f"SyncVectorEnv x 8 single_agent_env   {sy:>14,.0f} learner steps/s ({v / sy:,.0f}x slower than vector_env)")
+    for busy in (False, True):
+        stop = multiprocessing.Event()
+        spinner = multiprocessing.Process(target=_spin, args=(stop,)) if busy else None
+        if spinner:
+            spinner.start()
+        try:
+            t = interleaved({"one": batched_stepper(big), "two": batched_stepper(big, threads=2)}, s)
+        finally:
+            if spinner:
+                stop.set()
+                spinner.join()
+        print(f"B={big} ideal, {'other core busy' if busy else 'both cores free'}: 1 thread "
+              f"{t['one'] * big * n:,.0f}, 2 threads {t['two'] * big * n:,.0f} agent-steps/s "
+              f"({t['two'] / t['one']:.2f}x)")
+    specs = configurations(200)
+    run_all(specs[:1], [0], workers=1, progress=False)  # load the compiled code
+    start = time.perf_counter()
+    run_all(specs, list(range(DEFAULT_SEEDS)), progress=False)
+    print(f"replication, {DEFAULT_SEEDS} seeds x {len(specs)} configurations x 200 episodes, warm: "
+          f"{time.perf_counter() - start:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
