@@ -204,6 +204,15 @@ class Comms(_Section):
             self._fail("range_m", self.range_m, "the unit_disk model needs a finite range (ns-3 default: 250 m)")
         if self.model == "gilbert_elliott" and self.loss >= 1.0:
             self._fail("loss", self.loss, "Gilbert-Elliott needs a mean loss below 1")
+        if self.loss != 0 and self.model not in LOSS_MODELS:
+            self._fail("loss", self.loss, f"comms.model = {self.model!r} has no loss of its own; loss applies to "
+                       f"{' and '.join(LOSS_MODELS)} (set comms.model too)")
+        if self.burst_length != 1 and self.model != "gilbert_elliott":
+            self._fail("burst_length", self.burst_length, f"comms.model = {self.model!r} has no bursts; "
+                       "burst_length applies to gilbert_elliott")
+
+
+LOSS_MODELS = ("bernoulli", "gilbert_elliott")  # the models a comms.loss is a parameter of
 
 
 @dataclass(frozen=True)

@@ -119,6 +119,10 @@ def test_neighbour_table_graph_and_stats():
     ({"model": "smoke-signals"}, r"comms\.model = 'smoke-signals': allowed values are ground_truth, ideal"),
     ({"model": "unit_disk"}, r"comms\.range_m = inf: the unit_disk model needs a finite range"),
     ({"model": "gilbert_elliott", "loss": 1.0}, r"comms\.loss = 1\.0: Gilbert-Elliott needs a mean loss below 1"),
+    ({"model": "ideal", "loss": 0.3}, r"comms\.loss = 0\.3: comms\.model = 'ideal' has no loss of its own; loss "
+                                      r"applies to bernoulli and gilbert_elliott"),
+    ({"model": "bernoulli", "burst_length": 4.0}, r"comms\.burst_length = 4\.0: comms\.model = 'bernoulli' has no "
+                                                  r"bursts"),
     ({"colour": "blue"}, r"unknown key comms\.colour"),
 ])
 def test_bad_comms_config_is_named(comms, message):

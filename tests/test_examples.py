@@ -26,4 +26,4 @@ def test_example_runs(script, tmp_path):
 
 
 def test_there_are_examples():
-    assert len(CHEAP) >= 6 and len(EXAMPLES) - len(CHEAP) == 2
+    assert len(CHEAP) >= 6 and len(EXAMPLES) - len(CHEAP) == 4

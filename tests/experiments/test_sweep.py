@@ -15,7 +15,7 @@ GRID = ["comms.loss=0,0.5", "comms.latency_s=0,1"]
 
 
 def small(**kw):
-    return Sweep("paper-n5", parse_grid(GRID), seeds=kw.pop("seeds", 2), episodes=kw.pop("episodes", 6),
+    return Sweep("paper-n5-lossy", parse_grid(GRID), seeds=kw.pop("seeds", 2), episodes=kw.pop("episodes", 6),
                  algorithms=kw.pop("algorithms", ("sarsa", "qlearning")))
 
 
@@ -49,9 +49,12 @@ def test_grid_parsing_and_bad_input():
     with pytest.raises(ValueError, match="empty grid"):
         Sweep("paper-n5", {})
     with pytest.raises(ValueError, match="--algorithms 'ppo'"):
-        Sweep("paper-n5", {"comms.loss": [0.1]}, algorithms=("ppo",))
+        Sweep("paper-n5-lossy", {"comms.loss": [0.1]}, algorithms=("ppo",))
     with pytest.raises(ValueError, match="expected section.field=v1,v2"):
         parse_grid(["loss=0.1"])
+    # A loss the scenario's channel would ignore is refused, not swept for nothing.
+    with pytest.raises(ValueError, match=r"comms\.loss = 0\.5: comms\.model = 'ideal' has no loss of its own"):
+        Sweep("paper-n5", parse_grid(["comms.loss=0,0.5"]))
 
 
 def test_sweep_writes_one_row_per_episode_and_resumes(tmp_path):
@@ -74,7 +77,7 @@ def test_sweep_writes_one_row_per_episode_and_resumes(tmp_path):
 def test_a_different_sweep_is_refused_unless_appending(tmp_path):
     db = tmp_path / "s.sqlite"
     execute(small(seeds=1, episodes=2), db, workers=1, progress=False)
-    other = Sweep("paper-n5", {"comms.loss": [0.9]}, seeds=1, episodes=2)
+    other = Sweep("paper-n5-lossy", {"comms.loss": [0.9]}, seeds=1, episodes=2)
     with pytest.raises(ValueError, match="holds a different sweep"):
         execute(other, db, workers=1, progress=False)
     assert execute(other, db, workers=1, progress=False, append=True)["done"] == 1
@@ -84,8 +87,8 @@ def test_killed_sweep_resumes_to_the_same_rows(tmp_path):
     reference = tmp_path / "ref.sqlite"
     execute(small(episodes=40), reference, workers=2, progress=False)
     db = tmp_path / "killed.sqlite"
-    cmd = [sys.executable, "-m", "marl_highway.cli", "sweep", "--quiet", "--seeds", "2", "--episodes", "40",
-           "--algorithms", "sarsa,qlearning", "--db", str(db), "--workers", "2"]
+    cmd = [sys.executable, "-m", "marl_highway.cli", "sweep", "--quiet", "--scenario", "paper-n5-lossy", "--seeds", "2",
+           "--episodes", "40", "--algorithms", "sarsa,qlearning", "--db", str(db), "--workers", "2"]
     for g in GRID:
         cmd += ["--set", g]
     proc = subprocess.Popen(cmd)
