@@ -39,6 +39,13 @@ class Channel:
 
     range_m: float = math.inf
 
+    @property
+    def constant_reception(self) -> float | None:
+        """The reception probability within range if it is one number for every message,
+        whatever the distance and the history (then the compiled paths take the channel:
+        one uniform per link, or none at 1); None otherwise. Every model declares it."""
+        return 1.0
+
     def success(self, d_m: np.ndarray) -> np.ndarray:
         """Reception probability before the range cut-off."""
         return np.ones_like(d_m, dtype=float)
@@ -48,9 +55,9 @@ class Channel:
         return np.where(d <= self.range_m, self.success(d), 0.0)
 
     def receive(self, d_m: np.ndarray, link_keys: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """One draw per link (``link_keys`` identify sender-receiver pairs); the ideal
-        channel and the unit disk decide without drawing."""
-        if type(self) is Channel:
+        """One draw per link (``link_keys`` identify sender-receiver pairs); a channel that
+        receives everything in range decides without drawing."""
+        if self.constant_reception == 1.0:
             return d_m <= self.range_m
         return rng.random(d_m.size) < self.reception_probability(d_m)
 
@@ -60,6 +67,10 @@ class Bernoulli(Channel):
     """i.i.d. loss with probability ``loss`` per message."""
 
     loss: float = 0.0
+
+    @property
+    def constant_reception(self) -> float | None:
+        return 1.0 - self.loss
 
     def success(self, d_m):
         return np.full_like(d_m, 1.0 - self.loss, dtype=float)
@@ -79,6 +90,8 @@ class LogDistance(Channel):
     shadowing_db: float = 3.0
     exponent: float = 3.0
     reference_loss_db: float = 46.68
+
+    constant_reception = None  # it falls with distance
 
     def path_loss_db(self, d_m):
         return self.reference_loss_db + 10.0 * self.exponent * np.log10(np.maximum(d_m, 1.0))
@@ -161,6 +174,7 @@ class GilbertElliott:
     """
 
     forget_after = 1000  # calls without a message after which a link's state is dropped
+    constant_reception = None  # each link's chance depends on its history
 
     def __init__(self, loss: float, burst_length: float, range_m: float = math.inf):
         if not 0.0 <= loss < 1.0:

@@ -12,7 +12,6 @@ from collections.abc import Callable
 import numpy as np
 
 from . import flight
-from .channel import Bernoulli, Channel
 from .flight import (ARRIVED, DELIVERED, DISTANCE, EPS_S, HEAD, IN_FLIGHT, LANDED_FROM, LINKS, N_FIELDS, NEED_ROOM,
                      NEXT_UNIFORM, ROOM_LOW, SENT)
 from .flight import RECEIVER, SENDER, T_ARRIVE, T_SENT
@@ -53,16 +52,17 @@ class Network:
         self._uniforms = np.zeros(0)  # pre-drawn for the loss draws of beacon steps
         self._gone = np.zeros(n_vehicles, dtype=bool)
         every_step = self.period_s <= dt_s
-        # The deterministic channel with no latency writes tables straight from the state;
-        # with latency, or i.i.d. loss, every step is one compiled ``flight.beacon_step``.
-        self._direct = type(channel) is Channel and latency_s == 0 and jitter_s == 0 and not track_metrics
-        self._beacons = (type(channel) in (Channel, Bernoulli) and jitter_s == 0 and not track_metrics
-                         and every_step and not self._direct)
-        self._p_receive = 1.0 - channel.loss if type(channel) is Bernoulli else 1.0
+        # What the channel declares picks the compiled path. Receiving all in range with no
+        # latency, tables are written straight from the state; with latency, or a constant
+        # reception probability below 1, every step is one compiled ``flight.beacon_step``.
+        p = channel.constant_reception
+        self._direct = p == 1.0 and latency_s == 0 and jitter_s == 0 and not track_metrics
+        self._beacons = p is not None and jitter_s == 0 and not track_metrics and every_step and not self._direct
+        self._p_receive = 1.0 if p is None else p
         # The last step's links, or a function that works them out (a beacon step's are read
         # from the queue whenever asked).
         self._last = self._links_landed_in_order if self._beacons else None
-        self._draws = type(channel) is Bernoulli  # beacon steps draw a uniform per link
+        self._draws = p is not None and p < 1.0  # beacon steps draw a uniform per link
         self.table.on_grow = self._arrays_moved
         self._arrays_moved()
 

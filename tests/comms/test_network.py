@@ -187,8 +187,10 @@ def test_messages_in_the_air_survive_table_growth_unchanged(jitter_s):
     assert latencies.size > 1000 and latencies.min() >= 0.25 - 1e-9 and latencies.max() <= 0.25 + jitter_s + 0.1 + 1e-9
 
 
-class _Subclassed(Bernoulli):
-    """The same i.i.d. loss, but not the exact type: the network takes its general path."""
+class _Undeclared(Bernoulli):
+    """The same i.i.d. loss, declaring no constant reception probability: the network takes its general path."""
+
+    constant_reception = None
 
 
 @pytest.mark.parametrize("latency_s", [0.0, 0.1, 0.35])
@@ -200,9 +202,11 @@ def test_the_beacon_step_is_the_general_path_step_for_step(latency_s, loss):
     t, x, v = moving(60, 0.1, 40, seed=5)
     lane = np.random.default_rng(1).integers(0, 3, 60)
     runs = []
-    for channel in (Bernoulli(250.0, loss), _Subclassed(250.0, loss)):
+    for channel in (Bernoulli(250.0, loss), _Undeclared(250.0, loss)):
         net = Network(60, channel, 0.1, np.random.default_rng(4), latency_s=latency_s, max_age_s=0.5)
-        assert net.every_step_beacons == (type(channel) is Bernoulli)
+        # (a loss of 0 without latency is the direct channel's compiled path)
+        fast = net.every_step_direct if loss == latency_s == 0 else net.every_step_beacons
+        assert fast == (type(channel) is Bernoulli)
         on, out = np.ones(60, bool), []
         for k in range(t.size):
             if k == 20:
@@ -210,12 +214,16 @@ def test_the_beacon_step_is_the_general_path_step_for_step(latency_s, loss):
                 net.forget(np.arange(10))
             net.step(t[k], x[k], v, lane, np.zeros(60), on)
             s, r, d, lat = net.last_links
-            out.append((s.tolist(), r.tolist(), d.tolist(), lat.tolist(), net.table.count.tolist(),
-                        net.table.data.tolist(), net.metrics.summary()))
+            links = sorted(zip(s.tolist(), r.tolist(), d.tolist(), lat.tolist()))
+            if loss == latency_s == 0:  # the direct path writes rows in road order: compare them as sets
+                data = [sorted(map(tuple, net.table.data[i, :c].tolist())) for i, c in enumerate(net.table.count)]
+            else:
+                links, data = (s.tolist(), r.tolist(), d.tolist(), lat.tolist()), net.table.data.tolist()
+            out.append((links, net.table.count.tolist(), data, net.metrics.summary(), s.size))
         runs.append(out)
         assert (net._state[flight.N_STATE + 60:] == -1).all()  # landing leaves its entry scratch as it found it
     fast, general = runs
-    assert fast == general and sum(len(step[0]) for step in fast) > 1000
+    assert fast == general and sum(step[-1] for step in fast) > 1000
 
 
 @given(seed=st.integers(0, 2**31), n=st.integers(0, 30), ties=st.booleans())
