@@ -2,9 +2,9 @@
 
     python benchmarks/bench_learners.py [--skip-replication]
 
-The plain-Python, non-PettingZoo loop of the paper's model runs ~17-29k steps/s for
-Q-learning/Sarsa and ~9-17k for Dyna-Q (5 planning steps) on this kind of machine
-(shared/ANCHORS.md); the figures below go through PettingZoo's dict API.
+The figures below go through PettingZoo's dict API (the learner classes, one process);
+``experiments.train.run`` takes the compiled engine wherever it applies, which
+``bench_engine.py`` measures.
 """
 
 from __future__ import annotations

@@ -5,8 +5,9 @@ out) and ``receive(d_m, link_keys, rng)`` (one Bernoulli draw per link, from the
 model's curve, or from its per-link state for Gilbert-Elliott). A range cut-off
 (``range_m``) multiplies every model: beyond it, nothing is received.
 
-Reference parameter values are the public ones of shared/ANCHORS.md (ns-3, Veins,
-Sepulcre et al. 2021, Blazek & Mecklenbrauker 2019).
+Reference parameter values are the public ones of ns-3 and Veins, Sepulcre et al. (IEEE
+TVT 2021: WINNER+ B1), Killat & Hartenstein (2009: Nakagami-m) and Blazek & Mecklenbrauker
+(IEEE T-ITS 2019: Gilbert-Elliott fitted to 802.11p traces).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import vectorize
+from scipy.special import gammaincc
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
 
@@ -122,18 +124,6 @@ class WinnerB1(LogDistance):
         return np.where(d < self.breakpoint_m, near, far)
 
 
-def gamma_upper_regularized(a: float, x: np.ndarray) -> np.ndarray:
-    """Q(a, x) = Gamma(a, x) / Gamma(a), by the series of the lower function (numpy has none)."""
-    x = np.asarray(x, dtype=float)
-    term = np.ones_like(x) / a
-    total = term.copy()
-    for n in range(1, 400):
-        term = term * x / (a + n)
-        total += term
-    lower = np.exp(a * np.log(np.maximum(x, 1e-300)) - x - math.lgamma(a)) * total
-    return np.clip(1.0 - np.where(x > 0, lower, 0.0), 0.0, 1.0)
-
-
 @dataclass(frozen=True)
 class Nakagami(LogDistance):
     """Nakagami-m fading on top of log-distance mean power, no shadowing (ns-3/Veins:
@@ -154,7 +144,7 @@ class Nakagami(LogDistance):
         out = np.empty_like(d)
         near = d < self.breakpoint_m
         for mask, m in ((near, self.m_near), (~near, self.m_far)):
-            out[mask] = gamma_upper_regularized(m, m / ratio[mask])
+            out[mask] = gammaincc(m, m / ratio[mask])  # Q(m, m P_sens / mean)
         return out
 
     def receive(self, d_m, link_keys, rng):

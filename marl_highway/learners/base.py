@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
+import io
 import json
-import os
-import tempfile
 from abc import ABC, abstractmethod
 from pathlib import Path
 
 import numpy as np
 
+from ..files import write_atomic
 from .schedules import PAPER_EPSILON, Epsilon
 
 _BLOCK = 4096  # uniforms drawn from the Generator at a time; the stream stays seeded
@@ -135,14 +135,9 @@ class TabularLearner(ABC):
         arrays = self._arrays()
         arrays["meta"] = np.array(json.dumps(self._meta()))
         arrays["uniforms"] = np.array(self._uniforms, dtype=np.float64)  # drawn but not yet used
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        write_atomic(path, buf.getvalue())
 
     def load(self, path: str | Path) -> None:
         """Read a table written by ``save``; a corrupt or mismatched file is a ValueError."""

@@ -87,12 +87,15 @@ def heatmap_loss_latency(summary, study):
 def pdr_vs_distance(measured: dict):
     """Delivery ratio by distance from simulation (points) over each model's analytic curve."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    d = np.linspace(1, 800, 400)
+    d = np.linspace(1, 5000, 2500)
+    reach = 800.0  # metres: at least this, and on to where every curve has fallen below 0.1 %
     for k, (name, (channel, centres, attempts, ratio)) in enumerate(measured.items()):
         ok = attempts >= 50
-        ax.plot(d, channel.reception_probability(d), color=f"C{k}", lw=1.2, label=f"{name}: analytic")
+        p = channel.reception_probability(d)
+        reach = max(reach, float(d[p > 1e-3].max(initial=0.0)))
+        ax.plot(d, p, color=f"C{k}", lw=1.2, label=f"{name}: analytic")
         ax.plot(centres[ok], ratio[ok], "o", ms=2.5, color=f"C{k}", label=f"{name}: simulated")
-    ax.set_xlim(0, 800)
+    ax.set_xlim(0, min(1.1 * reach, 5000.0))
     ax.set_xlabel("sender-receiver distance [m]")
     ax.set_ylabel("packet delivery ratio")
     ax.legend(fontsize=7, frameon=False, ncol=2)
