@@ -74,7 +74,8 @@ def main() -> None:
     print(f"ParallelEnv.step, comms off          {dict_rate:>14,.0f} agent-steps/s")
     for b in sizes:
         off, ideal, reset = (rate[f"{k}{b}"] * b * n for k in ("off", "ideal", "reset"))
-        print(f"batched_env B={b:<5} comms off        {off:>14,.0f} agent-steps/s ({off / dict_rate:,.1f}x the dict API)")
+        print(f"batched_env B={b:<5} comms off        {off:>14,.0f} agent-steps/s "
+              f"({off / dict_rate:,.1f}x the dict API)")
         print(f"batched_env B={b:<5} ideal channel    {ideal:>14,.0f} agent-steps/s ({ideal / off:.0%} of comms off)")
         print(f"batched_env B={b:<5} off, resetting   {reset:>14,.0f} agent-steps/s (episodes as they come)")
     big = max(sizes)

@@ -12,26 +12,60 @@ order sent) at row ``HEAD``, and what lands stays where it is.
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
 from numba import njit
 
-from .table import A as A_TABLE
-from .table import LANE as LANE_TABLE
-from .table import SENDER as SENDER_TABLE
-from .table import T_SENT as T_SENT_TABLE
-from .table import V as V_TABLE
-from .table import X as X_TABLE
-from .table import _append, _expire, _find
+from .table import Record, _append, _expire, _find
 
-SENDER, RECEIVER, X, V, LANE, A, T_SENT, T_ARRIVE, DISTANCE = range(9)
-N_FIELDS = 9
-# Rows of ``state``; SENT and DELIVERED count the beacon step's links and receptions so far;
-# ON_ROAD vehicles are in road order from row N_STATE, and the entries follow the n of those.
-IN_FLIGHT, NEXT_UNIFORM, ARRIVED, RECEIVED, LINKS, HEAD, LANDED_FROM, SENT, DELIVERED, ON_ROAD = range(10)
-N_STATE = 10
+
+
+class Message(IntEnum):
+    """Fields of a message in the air (a row of the queue)."""
+
+    SENDER = 0
+    RECEIVER = 1
+    X = 2  # the sender's state when it sent [m, m/s, lane, m/s^2]
+    V = 3
+    LANE = 4
+    A = 5
+    T_SENT = 6  # [s]
+    T_ARRIVE = 7  # [s]
+    DISTANCE = 8  # sender-receiver distance when sent [m]
+
+
+class Queue(IntEnum):
+    """Rows of ``state``. SENT and DELIVERED count the beacon step's links and receptions so
+    far; ON_ROAD vehicles are in road order from row N_STATE, and the entries follow the n
+    of those."""
+
+    IN_FLIGHT = 0
+    NEXT_UNIFORM = 1
+    ARRIVED = 2
+    RECEIVED = 3
+    LINKS = 4
+    HEAD = 5
+    LANDED_FROM = 6
+    SENT = 7
+    DELIVERED = 8
+    ON_ROAD = 9
+
+
+class Status(IntEnum):
+    """What a compiled delivery returns instead of its number of links (>= 0)."""
+
+    TABLE_FULL = -1  # a table row filled: grow the table and land again
+    NEED_ROOM = -2  # the queue or the uniforms ran short: nothing was done
+    ROOM_LOW = -3  # (a caller's code) a finished step after which ``room_low``: make room first
+
+
+SENDER, RECEIVER, X, V, LANE, A, T_SENT, T_ARRIVE, DISTANCE = Message
+N_FIELDS = len(Message)
+IN_FLIGHT, NEXT_UNIFORM, ARRIVED, RECEIVED, LINKS, HEAD, LANDED_FROM, SENT, DELIVERED, ON_ROAD = Queue
+N_STATE = len(Queue)
 EPS_S = 1e-9  # float slack when comparing times that are sums of steps
-TABLE_FULL, NEED_ROOM = -1, -2  # what ``beacon_step`` returns when it could not finish
-ROOM_LOW = -3  # a caller's code for a finished beacon step after which ``room_low``
+TABLE_FULL, NEED_ROOM, ROOM_LOW = Status
 
 
 def new_state(n_vehicles: int) -> np.ndarray:
@@ -182,12 +216,12 @@ def room_low(flight, state, uniforms, draws):
 @njit(cache=True, inline="always")  # holds no inlined call (see ``comms.table._find``)
 def _deliver(flight, q, data, r, e):
     """Message q into entry e of row r, unless that holds newer information."""
-    if flight[q, T_SENT] > data[r, e, T_SENT_TABLE]:  # never overwrite newer information
-        data[r, e, X_TABLE] = flight[q, X]
-        data[r, e, V_TABLE] = flight[q, V]
-        data[r, e, LANE_TABLE] = flight[q, LANE]
-        data[r, e, A_TABLE] = flight[q, A]
-        data[r, e, T_SENT_TABLE] = flight[q, T_SENT]
+    if flight[q, T_SENT] > data[r, e, Record.T_SENT]:  # never overwrite newer information
+        data[r, e, Record.X] = flight[q, X]
+        data[r, e, Record.V] = flight[q, V]
+        data[r, e, Record.LANE] = flight[q, LANE]
+        data[r, e, Record.A] = flight[q, A]
+        data[r, e, Record.T_SENT] = flight[q, T_SENT]
 
 
 @njit(cache=True, inline="always")
@@ -220,7 +254,7 @@ def land_in_order(flight, state, now, max_age, gone, data, count, cursor):
                     full = True
                     break
                 count[r], cursor[r] = e + 1, e + 1
-                data[r, e, SENDER_TABLE], data[r, e, T_SENT_TABLE] = flight[q, SENDER], -np.inf
+                data[r, e, Record.SENDER], data[r, e, Record.T_SENT] = flight[q, SENDER], -np.inf
                 entry[s] = e
             _deliver(flight, q, data, r, e)
             q += 1

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import types
 from collections.abc import Callable
+from enum import IntEnum
 
 import numba
 import numpy as np
@@ -18,7 +19,18 @@ from numba import njit
 from .links import windows_into
 
 
-SENDER, X, V, LANE, A, T_SENT = range(6)
+class Record(IntEnum):
+    """Fields of a neighbour-table entry (all float64: ids and lanes are exact)."""
+
+    SENDER = 0
+    X = 1  # what the sender sent [m, m/s, 0-based lane, m/s^2, s]
+    V = 2
+    LANE = 3
+    A = 4
+    T_SENT = 5
+
+
+SENDER, X, V, LANE, A, T_SENT = Record
 SMALL_ROAD = 64  # vehicles
 
 

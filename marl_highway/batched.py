@@ -7,8 +7,8 @@
 | Actions | ``step(actions)``: int (B, N), Table I codes; ignored for scripted and finished agents |
 | Observations | int64 (B, N, 4L): the paper's, as ``HighwayEnv`` gives them (``single_observation_space``) |
 | Rewards, terminations, truncations | (B, N), as ``HighwayEnv`` defines them; 0 / False for agents not alive |
-| Infos | ``x_m``, ``v_mps``, ``lane`` (1-based), ``collision`` (B, N); ``final_obs`` (B, N, 4L) with ``_final_obs`` (B,) |
-| Autoreset | same step: a highway whose episode ended starts the next inside the call; its last observations are in ``final_obs`` |
+| Infos | ``x_m``, ``v_mps``, ``lane`` (1-based), ``collision`` (B, N); ``final_obs`` (B, N, 4L), ``_final_obs`` (B,) |
+| Autoreset | same step: an ended episode's highway starts the next inside the call; ``final_obs`` keeps its last look |
 | Version | v0: initial release |
 
 Finished agents keep their slot under ``alive`` (B, N). Agents named in ``scripted`` are
@@ -95,7 +95,8 @@ class BatchedEnv:
         return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
                 "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, 6)),
                 "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),
-                "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64), "ended": np.zeros(b, bool),
+                "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64),
+                "ended": np.zeros(b, bool),
                 "t_s": np.zeros(b), "obs": np.zeros((b, n, w), np.int64),
                 "final_obs": np.zeros((b, n, w), np.int64)}
 

@@ -35,10 +35,9 @@ from scenarios import Scenario
 
 from . import render as rendering
 from .observations import ObservationModel
-from .stepping import (COLLIDED, MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, N_PARAMS, P_COLLISION_REWARD,
-                       P_DEAD_RECKONING, P_DRAWS, P_DT, P_FINISH, P_LATENCY, P_MAX_AGE, P_MODE, P_N_ACTIONS, P_N_D,
-                       P_N_V, P_NORMALISED, P_NOW, P_RANGE, P_RECEIVE, P_SENSOR_RANGE, P_SIGNED, P_SPEED_WEIGHT,
-                       P_TERMINATE_ON_COLLISION, P_X_MAX, TERMINATED, step_kernel)
+from .engine.fields import pack
+from .stepping import (COLLIDED, MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, P_DRAWS, P_LATENCY, P_MODE, P_NOW,
+                       P_RECEIVE, TERMINATED, StepParam, step_kernel)
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
@@ -70,12 +69,14 @@ class HighwayEnv(ParallelEnv):
         self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
         self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
         o, c = sc.observation, sc.comms
-        self._params = p = np.zeros(N_PARAMS)
-        p[[P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED, P_N_ACTIONS,
-           P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING]] = [
-            sc.dt_s, sc.road.finish_m, sc.episode.on_collision == "terminate", sc.reward.collision_reward,
-            sc.reward.speed_weight, sc.reward.speed_units == "normalised", self.n_actions, o.n_d, o.n_v,
-            o.x_max_m, o.relative_speed == "signed", c.range_m, c.max_age_s, c.sensor_range_m, c.dead_reckoning]
+        self._params = pack(
+            StepParam, dt=sc.dt_s, finish=sc.road.finish_m,
+            terminate_on_collision=sc.episode.on_collision == "terminate",
+            collision_reward=sc.reward.collision_reward, speed_weight=sc.reward.speed_weight,
+            normalised=sc.reward.speed_units == "normalised", n_actions=self.n_actions, n_d=o.n_d, n_v=o.n_v,
+            x_max=o.x_max_m, signed=o.relative_speed == "signed", mode=MODE_SCORE, now=0.0, range=c.range_m,
+            max_age=c.max_age_s, sensor_range=c.sensor_range_m, dead_reckoning=c.dead_reckoning, receive=1.0,
+            draws=False, latency=0.0)
         self._obs_width = 2 * self.observation_model.n_slots
         self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
         self._no_obs = np.empty((0, 0), dtype=np.int64)

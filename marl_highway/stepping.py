@@ -7,6 +7,8 @@ packed in one float array (rows ``P_*``) and the outcome comes back in two small
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
 from numba import njit
 
@@ -17,14 +19,55 @@ from .observations import _observe_table_paper, observe_truth_paper
 from .rewards import reward
 from .world.world import ACTION, COLLISION, IS_EGO, LANE, OFF_ROAD, A, V, V_MAX, X, step_world
 
-# Rows of the per-step outcome arrays of the live agents: floats, then ints.
-R, OUT_X, OUT_V = range(3)
-TERMINATED, COLLIDED, OUT_LANE = range(3)
-# The packed constants (P_NOW, the time after the step, is set before each call).
+
+
+class FloatOut(IntEnum):
+    """Rows of the per-step float outcome of the live agents."""
+
+    R = 0  # eq. (6)
+    OUT_X = 1  # [m]
+    OUT_V = 2  # [m/s]
+
+
+class IntOut(IntEnum):
+    """Rows of the per-step int outcome of the live agents."""
+
+    TERMINATED = 0
+    COLLIDED = 1
+    OUT_LANE = 2  # 1-based
+
+
+class StepParam(IntEnum):
+    """The packed constants of ``step_kernel`` (``pack(StepParam, ...)``); NOW, the time
+    after the step, is set before each call, MODE and the beacon ones with each network."""
+
+    DT = 0
+    FINISH = 1
+    TERMINATE_ON_COLLISION = 2
+    COLLISION_REWARD = 3
+    SPEED_WEIGHT = 4
+    NORMALISED = 5
+    N_ACTIONS = 6
+    N_D = 7
+    N_V = 8
+    X_MAX = 9
+    SIGNED = 10
+    MODE = 11
+    NOW = 12
+    RANGE = 13
+    MAX_AGE = 14
+    SENSOR_RANGE = 15
+    DEAD_RECKONING = 16
+    RECEIVE = 17
+    DRAWS = 18
+    LATENCY = 19
+
+
+R, OUT_X, OUT_V = FloatOut
+TERMINATED, COLLIDED, OUT_LANE = IntOut
 (P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED, P_N_ACTIONS,
  P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_MODE, P_NOW, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING,
- P_RECEIVE, P_DRAWS, P_LATENCY) = range(20)
-N_PARAMS = 20
+ P_RECEIVE, P_DRAWS, P_LATENCY) = StepParam
 # What the call does after scoring, when no agent is done (else the env takes over):
 # nothing more; observe the truth; deliver beacons directly (``comms.table.deliver_in_range``)
 # or through the air (``comms.flight.beacon_step``), then observe the tables.

@@ -7,7 +7,6 @@ import shlex
 import time
 from pathlib import Path
 
-from .io import write_atomic, write_csv
 
 def _command(args: argparse.Namespace) -> str:
     return "marl-highway " + " ".join(shlex.quote(a) for a in args.argv)
@@ -208,7 +207,8 @@ def _common(p, out: str) -> None:
                    help=f"seeds per configuration (default {DEFAULT_SEEDS}: power 0.8 for a medium paired effect)")
     p.add_argument("--episodes", type=int, default=200, help="episodes per run (default 200)")
     p.add_argument("--out", default=out, help=f"output folder (default {out})")
-    p.add_argument("--workers", type=int, default=None, help="threads for compiled runs, else processes (default: one per core)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="threads for compiled runs, else processes (default: one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

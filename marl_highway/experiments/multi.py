@@ -284,8 +284,8 @@ class Trainer:
         for a in learners:
             ret, speed, steps, hit, partners, me = stats[a]
             rows.append((self.run.seed, k + 1, a, roster.table_of[a], learners[a].name, int(hit),
-                         ";".join(sorted(partners)), int(me["x"] >= finish and not hit), me["x"] - x0[a], steps * dt, steps,
-                         ret, eps[a], speed / steps))
+                         ";".join(sorted(partners)), int(me["x"] >= finish and not hit), me["x"] - x0[a], steps * dt,
+                         steps, ret, eps[a], speed / steps))
         return rows
 
     def write_outputs(self, wall_s: float) -> None:

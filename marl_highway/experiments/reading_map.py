@@ -5,7 +5,6 @@ cross of the choices that move the baseline most). Every cell goes to one sweep 
 from __future__ import annotations
 
 import itertools
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -179,7 +178,8 @@ def _report(meta: dict, table: list[dict], claims: list[str], choices: list[R.Ch
              "|---|---|---|---|---|---|---|---|"]
     for t in meta["tried"]:
         lines.append(f"| {t['reading']} | {t['departure']} | {fmt(t['early'])} | {fmt(t['late'])} | "
-                     f"{fmt(t['difference'])} [{fmt(t['difference_lo'])}, {fmt(t['difference_hi'])}] | {fmt(t['p'], 3)} | "
+                     f"{fmt(t['difference'])} [{fmt(t['difference_lo'])}, {fmt(t['difference_hi'])}] | "
+                     f"{fmt(t['p'], 3)} | "
                      f"{fmt(t['converged'])} | {'yes' if t['passes'] else 'no'} |")
     sel = meta["selected"]
     if sel is None:

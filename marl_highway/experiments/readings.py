@@ -79,7 +79,8 @@ def load(text: str | None = None) -> list[Choice]:
             raise ValueError(f"{FILE}: choice {choice.name!r} must mark exactly one alternative default = true")
         for a in alternatives:
             if a.departure not in (0, 1, 2):
-                raise ValueError(f"{FILE}: {choice.name}.{a.name} departure = {a.departure}: allowed values are 0, 1, 2")
+                raise ValueError(f"{FILE}: {choice.name}.{a.name} departure = {a.departure}: "
+                                 "allowed values are 0, 1, 2")
             for key, value in a.set.items():
                 if key in RUN_OPTIONS:
                     continue

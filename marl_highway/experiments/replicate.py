@@ -172,7 +172,8 @@ def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, va
         "command": command, "package_version": __version__, "seeds": seed_list, "episodes": episodes,
         "variants": variants, "wall_s": round(wall, 2),
         "workers": workers or min(os.cpu_count() or 1, len(specs) * seeds),
-        "runs": [{"label": s.label, "engine": _engine_of(s, engine), "algorithm": s.algorithm, "epsilon": s.epsilon.label, "alpha": s.alpha,
+        "runs": [{"label": s.label, "engine": _engine_of(s, engine), "algorithm": s.algorithm,
+                  "epsilon": s.epsilon.label, "alpha": s.alpha,
                   "discount": s.discount, "traffic": s.traffic, "planning_steps": s.planning_steps,
                   "scenario": scenarios.load(s.scenario, **s.overrides).to_dict()} for s in specs],
     }

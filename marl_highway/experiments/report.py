@@ -57,7 +57,8 @@ def render(results) -> str:
     for c in claims:
         lines.append(f"| {c['claim']} | {c['measure']} | {c['left']} | {c['right']} | {fmt(c['left_mean'])} | "
                      f"{fmt(c['right_mean'])} | {fmt(c['difference'])} [{fmt(c['difference_lo'])}, "
-                     f"{fmt(c['difference_hi'])}] | {fmt(c['effect'])} [{fmt(c['effect_lo'])}, {fmt(c['effect_hi'])}] | "
+                     f"{fmt(c['difference_hi'])}] | {fmt(c['effect'])} [{fmt(c['effect_lo'])}, "
+                     f"{fmt(c['effect_hi'])}] | "
                      f"{fmt(c['p'], 3)} | {c['n']} | {c['test']} | **{c['verdict']}** |")
     lines += [
         "", "## Does learning happen?", "",
@@ -72,7 +73,8 @@ def render(results) -> str:
     ]
     for c in checks:
         lines.append(f"| {c['label']} | {fmt(c['collision_first'])} | {fmt(c['collision_last'])} | "
-                     f"{fmt(c['difference'])} [{fmt(c['difference_lo'])}, {fmt(c['difference_hi'])}] | {fmt(c['p'], 3)} | "
+                     f"{fmt(c['difference'])} [{fmt(c['difference_lo'])}, {fmt(c['difference_hi'])}] | "
+                     f"{fmt(c['p'], 3)} | "
                      f"{'yes' if c['improved'] else 'no'} | {fmt(c['converged'])} | {fmt(c['eval_collision_last'])} | "
                      f"{fmt(c['travel_time_s'], 1)} | {fmt(c['vs_minimum'])} |")
     lines += ["", "## Convergence per seed", "",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
 from numba import njit
 
@@ -18,11 +20,49 @@ OFF_ROAD = -1  # lane index of a vehicle that left the road (finished or crashed
 LANE_STRIDE_M = 1e9
 ACCEL_SIGN = np.array([1.0, -1.0, 0.0])  # Table I: accelerate, decelerate, maintain speed
 
+
+
 # Rows of the packed state. Compiled code takes these few 2D arrays rather than a dozen
 # 1D ones: every array argument costs a fraction of a microsecond to pass in.
-X, X_PREV, V, A, LENGTH, V_MAX, INV_V_MAX, ACCEL, U, U_PREV = range(10)   # floats, (10, n)
-LANE, ORDER, LEADER, COLLISION, IS_EGO, ACTION = range(6)                 # ints, (6, n)
-S_U, S_X, S_LANE, S_V, S_INV_V_MAX = range(5)                             # sorted, (5, n + 1)
+class FloatRow(IntEnum):
+    """Rows of ``World.f`` (10, n)."""
+
+    X = 0  # front bumper [m]
+    X_PREV = 1  # before the step [m]
+    V = 2  # [m/s]
+    A = 3  # realised in the step [m/s^2]
+    LENGTH = 4  # [m]
+    V_MAX = 5  # [m/s]
+    INV_V_MAX = 6  # 1 / v_max [s/m]
+    ACCEL = 7  # the magnitude of a Table I acceleration [m/s^2]
+    U = 8  # road coordinate lane * LANE_STRIDE_M + x (-inf off the road)
+    U_PREV = 9  # the same with x before the step
+
+
+class IntRow(IntEnum):
+    """Rows of ``World.i`` (6, n)."""
+
+    LANE = 0  # 0-based; OFF_ROAD when gone
+    ORDER = 1  # the sort of u
+    LEADER = 2  # the vehicle ahead in the lane, or -1
+    COLLISION = 3  # collided in the last step (0/1)
+    IS_EGO = 4
+    ACTION = 5  # the last Table I action
+
+
+class SortedRow(IntEnum):
+    """Rows of ``World.sorted`` (5, n + 1): copies in road order, with a sentinel."""
+
+    S_U = 0
+    S_X = 1
+    S_LANE = 2
+    S_V = 3
+    S_INV_V_MAX = 4
+
+
+X, X_PREV, V, A, LENGTH, V_MAX, INV_V_MAX, ACCEL, U, U_PREV = FloatRow
+LANE, ORDER, LEADER, COLLISION, IS_EGO, ACTION = IntRow
+S_U, S_X, S_LANE, S_V, S_INV_V_MAX = SortedRow
 
 
 class World:
@@ -39,9 +79,9 @@ class World:
         self.dt_s = scenario.dt_s
         self.n_lanes = scenario.road.lanes
         n = len(x_m)
-        self.f = np.zeros((10, n))
-        self.i = np.zeros((6, n), dtype=np.int64)
-        self.sorted = np.zeros((5, n + 1))
+        self.f = np.zeros((len(FloatRow), n))
+        self.i = np.zeros((len(IntRow), n), dtype=np.int64)
+        self.sorted = np.zeros((len(SortedRow), n + 1))
         self.sorted[S_U, n] = self.sorted[S_X, n] = np.inf
         self.sorted[S_LANE, n] = -2  # the sentinel is in no lane
         self.sorted[S_INV_V_MAX, n] = 1.0
