@@ -88,6 +88,9 @@ def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, rol
 def observe_slots(f, ints, sorted_, who, data, count, p, now_s, scratch, obs):
     """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L)."""
     rows, buffers, _ = scratch
+    if who.size == obs.shape[0]:  # everyone observes, in slot order: straight into place
+        observe(f, ints, sorted_, who, data, count, p, now_s, obs, buffers)
+        return
     observe(f, ints, sorted_, who, data, count, p, now_s, rows[:who.size], buffers)
     for r in range(who.size):
         obs[who[r]] = rows[r]
