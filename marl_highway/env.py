@@ -107,10 +107,23 @@ class HighwayEnv(ParallelEnv):
 
     # -- episode ---------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options = {options!r}: expected a dict (or None)")
+        # A reset that is refused (a bad initial_state) leaves the env as it was: its
+        # episode, world and random stream.
+        before = self.np_random, self.np_random.bit_generator.state, self._episodes_seeded
         if seed is not None or self.world is None:
             self.np_random, _ = seeding.np_random(seed)
             self._episodes_seeded = 0
-        self.world = World.from_scenario(self.scenario, self.np_random)
+        world = World.from_scenario(self.scenario, self.np_random)
+        if options and "initial_state" in options:
+            try:
+                self._place(world, options["initial_state"])
+            except ValueError:
+                self.np_random, self._episodes_seeded = before[0], before[2]
+                self.np_random.bit_generator.state = before[1]
+                raise
+        self.world = world
         # Two independent streams per episode, whether or not there is a network, so that
         # traffic meets the same draws under every channel: the network's, and the
         # scripted traffic's (``traffic_stream``, for ``policy.reset``). Each is a
@@ -118,8 +131,6 @@ class HighwayEnv(ParallelEnv):
         seq, k = self.np_random.bit_generator.seed_seq, 2 * self._episodes_seeded
         self._network_stream, self.traffic_stream = partial(_stream, seq, k), partial(_stream, seq, k + 1)
         self._episodes_seeded += 1
-        if options and "initial_state" in options:
-            self._place(options["initial_state"])
         self.agents = self.possible_agents[:]
         self._live = np.arange(len(self.agents))
         self.steps = 0
@@ -310,9 +321,9 @@ class HighwayEnv(ParallelEnv):
         return {a: {"x": x, "v": v, "lane": ln, "collision": c}
                 for a, x, v, ln, c in zip(agents, x_m, v_mps, lane, collided)}
 
-    def _place(self, initial_state: dict[str, dict[str, float]]) -> None:
-        """Apply ``reset(options={"initial_state": {agent: {"x", "v", "lane"}}})``."""
-        w, sc = self.world, self.scenario
+    def _place(self, w: World, initial_state: dict[str, dict[str, float]]) -> None:
+        """Apply ``reset(options={"initial_state": {agent: {"x", "v", "lane"}}})`` to the new world ``w``."""
+        sc = self.scenario
         if not isinstance(initial_state, dict):
             raise ValueError(f"options['initial_state'] = {initial_state!r}: expected "
                              "{agent: {'x': .., 'v': .., 'lane': ..}}")

@@ -159,6 +159,24 @@ def test_initial_state_places_vehicles_exactly_and_validates():
                                              "veh_0": {"x": 102.0, "lane": 1}}})
 
 
+def test_a_refused_reset_leaves_the_env_as_it_was():
+    env, twin = marl_highway.parallel_env("paper-n5"), marl_highway.parallel_env("paper-n5")
+    for e in (env, twin):
+        e.reset(seed=3)
+        e.step({a: KEEP_L1 for a in e.agents})
+    with pytest.raises(ValueError, match="overlap in lane 1"):
+        env.reset(seed=9, options={"initial_state": {"ego_0": {"x": 100.0, "lane": 1},
+                                                     "veh_0": {"x": 102.0, "lane": 1}}})
+    with pytest.raises(ValueError, match="options = 'fast': expected a dict"):
+        env.reset(options="fast")
+    assert env.steps == twin.steps == 1 and np.array_equal(env.world.x_m, twin.world.x_m)
+    for _ in range(3):  # the episode goes on as if the refused resets never happened, and so do the next ones
+        a, b = env.step({a: 0 for a in env.agents}), twin.step({a: 0 for a in twin.agents})
+        assert all(np.array_equal(a[0][k], b[0][k]) for k in a[0]) and a[1] == b[1]
+    assert np.array_equal(env.reset()[0]["ego_0"], twin.reset()[0]["ego_0"])
+    assert np.array_equal(env.world.x_m, twin.world.x_m)
+
+
 def test_bad_actions_are_named():
     env = marl_highway.parallel_env("paper-n5")
     env.reset(seed=0)

@@ -91,7 +91,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     run = MultiRun(scenario=args.scenario, overrides=overrides, learners=mapping, share=args.share,
                    settings=settings, seed=args.seed, episodes=args.episodes, traffic=args.traffic,
                    checkpoint_every=args.checkpoint_every)
-    trainer = Trainer(run, args.out)
+    trainer = Trainer(run, args.out, overwrite=args.force)
     if args.resume:
         trainer.resume()
     rows = trainer.train(progress=not args.quiet)
@@ -137,6 +137,7 @@ def register(sub) -> None:
     p.add_argument("--out", default="results/train", help="output folder (default results/train)")
     p.add_argument("--checkpoint-every", type=int, default=50, help="episodes between checkpoints (default 50)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    p.add_argument("--force", action="store_true", help="start afresh over a checkpoint in --out (it is lost)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
 

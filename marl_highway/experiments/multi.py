@@ -30,6 +30,7 @@ from .train import LearnerSettings, seed_streams
 AGENT_COLUMNS = ("seed", "episode", "agent", "learner", "algorithm", "collision", "collided_with", "reached",
                  "distance_m", "travel_time_s", "steps", "return", "epsilon", "mean_speed_mps")
 MANIFEST = "state.json"
+RESUMABLE_CHANGES = {"episodes", "checkpoint_every"}  # what a resumed run may set anew
 
 
 @dataclass
@@ -156,8 +157,9 @@ class Trainer:
     """Runs episodes of a ``MultiRun``; ``out`` (optional) receives rows, plots and checkpoints."""
 
     def __init__(self, run: MultiRun, out: str | Path | None = None,
-                 mapping: Mapping[str, Any] | None = None):
+                 mapping: Mapping[str, Any] | None = None, overwrite: bool = False):
         self.out = None if out is None else Path(out)
+        self.overwrite, self._resumed = overwrite, False
         self.env = parallel_env(run.scenario, **run.overrides)
         mapping = dict(mapping or run.learners) or parse_learners(None, None, self.env.possible_agents)
         self.roster = build_roster(self.env, mapping, run.seed, run.share, run.settings)
@@ -209,6 +211,14 @@ class Trainer:
             if saved.get(key) != mine[key]:
                 raise ValueError(f"{path}: the checkpoint was made with other {what}: saved "
                                  f"{_short(saved.get(key))}, now {_short(mine[key])}")
+        # The run's own settings too (a resumed run may only go on for more episodes, or
+        # checkpoint at another interval): else its rows would mix two runs.
+        saved_run = saved.get("run") if isinstance(saved.get("run"), dict) else {}
+        for key, now in mine["run"].items():
+            if key not in RESUMABLE_CHANGES and saved_run.get(key) != now:
+                raise ValueError(f"{path}: the checkpoint was made with {key} = {_short(saved_run.get(key))}, "
+                                 f"now {_short(now)}; resume with the same settings, or start afresh elsewhere")
+        self._resumed = True
         self.done = int(saved["episodes_done"])
         try:
             for name, (learner, _) in self.roster.tables.items():
@@ -228,6 +238,10 @@ class Trainer:
     def train(self, progress: bool = False) -> list[tuple]:
         from tqdm import tqdm
 
+        if (self.out is not None and not self._resumed and not self.overwrite
+                and (self.out / "checkpoints" / MANIFEST).exists()):
+            raise ValueError(f"--out {str(self.out)!r} holds a checkpoint of an earlier run: --resume it, "
+                             "--force to start afresh over it, or choose another --out")
         t0 = time.perf_counter()
         bar = tqdm(total=self.run.episodes, initial=self.done, desc="episodes", disable=not progress, leave=False)
         while self.done < self.run.episodes:
@@ -301,16 +315,17 @@ class Trainer:
 def train(scenario: str = "multi-ego-3", learners: Mapping[str, Any] | None = None, *, episodes: int = 200,
           seed: int = 0, share: bool = False, settings: LearnerSettings = LearnerSettings(), traffic: str = "fixed",
           out: str | Path | None = None, resume: bool = False, checkpoint_every: int = 50, progress: bool = False,
-          **overrides: Any) -> Trainer:
+          overwrite: bool = False, **overrides: Any) -> Trainer:
     """Train the mapped learners together; returns the ``Trainer`` (its ``rows``, ``roster``).
 
     ``learners`` maps agent -> algorithm name | TabularLearner | callable; by default every
     ego learns Sarsa. With ``out``, rows, plots and checkpoints are written there and
-    ``resume=True`` continues from its last checkpoint.
+    ``resume=True`` continues from its last checkpoint; a checkpoint there is otherwise
+    refused, unless ``overwrite``.
     """
     run = MultiRun(scenario=scenario, overrides=overrides, share=share, settings=settings, seed=seed,
                    episodes=episodes, traffic=traffic, checkpoint_every=checkpoint_every)
-    trainer = Trainer(run, out, learners)
+    trainer = Trainer(run, out, learners, overwrite=overwrite)
     if resume:
         if out is None:
             raise ValueError("resume = True needs out, the folder holding the checkpoint")

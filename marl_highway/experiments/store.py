@@ -33,12 +33,27 @@ def column_name(param: str) -> str:
     return name
 
 
+SWEEP_TABLES = {"meta", "cells", "episodes"}
+
+
 class Store:
-    def __init__(self, path: str | Path):
+    """A sweep database. ``read_only``: opened as it is, never changed (export); it must
+    be a sweep database already. Opened for writing, an SQLite file that holds other
+    tables is refused rather than given ours."""
+
+    def __init__(self, path: str | Path, read_only: bool = False):
         self.path = Path(path)
+        if read_only:
+            self.db = self._open_read_only()
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self.db = sqlite3.connect(self.path, timeout=30.0)
+            foreign = self._tables() - SWEEP_TABLES
+            if foreign:
+                self.db.close()
+                raise ValueError(f"--db {str(path)!r}: an SQLite database with other tables "
+                                 f"({', '.join(sorted(foreign))}), not a marl-highway sweep database; use another --db")
             self.db.execute("PRAGMA journal_mode=WAL")
             self.db.execute("PRAGMA synchronous=NORMAL")
             self.db.executescript("""
@@ -51,6 +66,25 @@ class Store:
             """)
         except sqlite3.DatabaseError as err:
             raise ValueError(f"--db {str(path)!r}: not a marl-highway sweep database ({err})") from None
+
+    def _tables(self) -> set[str]:
+        return {r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+
+    def _open_read_only(self) -> sqlite3.Connection:
+        where = f"--db {str(self.path)!r}"
+        if not self.path.is_file():
+            raise ValueError(f"{where}: no such database")
+        try:
+            db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
+            self.db = db
+            missing = {"cells", "episodes"} - self._tables()
+        except sqlite3.DatabaseError as err:
+            raise ValueError(f"{where}: not a marl-highway sweep database ({err})") from None
+        if missing:
+            db.close()
+            raise ValueError(f"{where}: not a marl-highway sweep database (no {' or '.join(sorted(missing))} "
+                             "table)")
+        return db
 
     def close(self) -> None:
         self.db.close()

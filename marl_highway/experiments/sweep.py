@@ -235,9 +235,10 @@ def export_csv(db: str | Path, path: str | Path) -> int:
     """Every episode of a sweep database as tidy CSV (atomically written); returns the row count."""
     from .io import write_csv
 
-    if not Path(db).is_file():
-        raise ValueError(f"--db {str(db)!r}: no such database")
-    store = Store(db)
+    target, source = Path(path).resolve(), Path(db).resolve()
+    if target in (source, Path(f"{source}-wal"), Path(f"{source}-shm")):
+        raise ValueError(f"--csv {str(path)!r}: that is the database (or its journal); write the CSV elsewhere")
+    store = Store(db, read_only=True)
     try:
         columns, rows = store.episodes()
     finally:

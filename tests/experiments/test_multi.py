@@ -128,6 +128,24 @@ def test_bad_input_is_refused_before_training(tmp_path):
         train("multi-ego-3", {"ego_0": make("sarsa", 9)}, episodes=1)
 
 
+def test_a_checkpoint_is_never_lost_or_mixed_with_another_run(tmp_path, capsys):
+    mapping = {"ego_0": "sarsa"}
+    train("multi-ego-3", mapping, episodes=2, seed=2, out=tmp_path)
+    manifest = (tmp_path / "checkpoints" / "state.json").read_text()
+    with pytest.raises(ValueError, match="holds a checkpoint of an earlier run: --resume it, --force"):
+        train("multi-ego-3", mapping, episodes=2, seed=2, out=tmp_path)
+    for change, message in (({"seed": 3}, "made with seed = 2, now 3"), ({"traffic": "redraw"}, "traffic"),
+                            ({"settings": LearnerSettings(alpha=0.5)}, "settings")):
+        with pytest.raises(ValueError, match=message):
+            train("multi-ego-3", mapping, **{"episodes": 4, "seed": 2, **change}, out=tmp_path, resume=True)
+    assert (tmp_path / "checkpoints" / "state.json").read_text() == manifest  # untouched by the refusals
+    assert len(train("multi-ego-3", mapping, episodes=4, seed=2, out=tmp_path, resume=True).rows) == 4
+    args = ["train", "--learner", "ego_0=sarsa", "--episodes", "1", "--seed", "2", "--out", str(tmp_path), "--quiet"]
+    assert main(args) == 2 and "--force to start afresh" in capsys.readouterr().err
+    assert main(args + ["--force"]) == 0
+    assert len((tmp_path / "agents.csv").read_text().splitlines()) == 2
+
+
 def test_train_cli_runs_resumes_and_refuses_bad_names(tmp_path, capsys):
     out = str(tmp_path / "t")
     args = ["train", "--scenario", "multi-ego-3-idm", "--learner", "ego_0=sarsa", "--learner", "veh_4=qlearning",

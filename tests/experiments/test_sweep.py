@@ -4,6 +4,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -134,6 +135,36 @@ def test_export_csv(tmp_path, capsys):
     table = list(csv.DictReader(out.open()))
     assert len(table) == 8 * 2 and {"comms_loss", "comms_latency_s", "algorithm", "seed"} <= set(table[0])
     assert main(["export", "--db", str(tmp_path / "none.sqlite"), "--csv", str(out)]) == 2
+
+
+def _digest(path):
+    return {p.name: p.read_bytes() for p in sorted(path.parent.glob(path.name + "*"))}
+
+
+def test_export_never_writes_a_database(tmp_path, capsys):
+    db = tmp_path / "s.sqlite"
+    execute(small(seeds=1, episodes=2), db, workers=1, progress=False)
+    before = _digest(db)
+    for target in (db, Path(f"{db}-wal"), Path(f"{db}-shm")):  # the database or its journal as the CSV
+        assert main(["export", "--db", str(db), "--csv", str(target)]) == 2
+        assert "that is the database" in capsys.readouterr().err
+    assert _digest(db) == before and main(["export", "--db", str(db), "--csv", str(tmp_path / "a.csv")]) == 0
+    # Not a sweep database: an empty file, another program's SQLite file. Export reads nothing
+    # and changes nothing; a sweep refuses to add its tables.
+    empty, foreign = tmp_path / "empty.sqlite", tmp_path / "other.sqlite"
+    empty.touch()
+    con = sqlite3.connect(foreign)
+    con.execute("CREATE TABLE notes (text TEXT)")
+    con.commit()
+    con.close()
+    for path in (empty, foreign):
+        snapshot = _digest(path)
+        assert main(["export", "--db", str(path), "--csv", str(tmp_path / "x.csv")]) == 2
+        assert "not a marl-highway sweep database" in capsys.readouterr().err
+        assert _digest(path) == snapshot
+    with pytest.raises(ValueError, match=r"other tables \(notes\), not a marl-highway sweep database"):
+        execute(small(seeds=1, episodes=1), foreign, workers=1, progress=False)
+    assert _digest(foreign) == snapshot and not (tmp_path / "x.csv").exists()
 
 
 def test_ray_backend_gives_exactly_the_local_rows(tmp_path):
