@@ -10,6 +10,8 @@ import numpy as np
 
 import scenarios
 
+from .experiments.cli import seed_arg
+
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     width = max(len(n) for n in scenarios.names())
@@ -62,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "scenario's traffic policy (traffic.policy); print distance, collisions and speed.")
     p.add_argument("--scenario", default="paper-n5", help="built-in name or TOML path (default: paper-n5)")
     p.add_argument("--steps", type=int, default=1000, help="step limit (default: 1000)")
-    p.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed (default: 0)")
     p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
                    help="override a scenario field, e.g. --set traffic.n_per_lane=10 (repeatable)")
     p.set_defaults(func=_cmd_run)
@@ -84,6 +86,13 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:  # bad input: a clear message, no traceback
         print(f"marl-highway {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # a path that cannot be read or written
+        print(f"marl-highway {args.command}: error: {err.strerror or err}: {err.filename or ''}".rstrip(": "),
+              file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # what is saved is whole; the resumable commands resume
+        print(f"marl-highway {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -41,3 +41,31 @@ def test_bad_input_is_one_clear_line(capsys):
 def test_console_script_entry_point():
     out = subprocess.run([sys.executable, "-m", "marl_highway.cli", "scenarios"], capture_output=True, text=True)
     assert out.returncode == 0 and "paper-n5" in out.stdout
+
+
+def test_an_output_path_that_cannot_be_written_is_refused_before_any_work(tmp_path, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    for command in (["replicate", "--seeds", "1", "--episodes", "1"], ["readings", "--quick"],
+                    ["study", "comm-degradation", "--quick"]):
+        assert main(command + ["--out", str(blocker / "out"), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert "--out" in err and "cannot write there" in err and "Traceback" not in err
+    assert blocker.read_text() == "not a folder"
+
+
+def test_ctrl_c_is_one_line_and_exit_130(tmp_path, monkeypatch, capsys):
+    import marl_highway.experiments.replicate as rep
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(rep, "run_all", interrupted)
+    assert main(["replicate", "--seeds", "1", "--episodes", "1", "--out", str(tmp_path), "--quiet"]) == 130
+    assert capsys.readouterr().err.strip() == "marl-highway replicate: interrupted"
+
+
+@pytest.mark.parametrize("command", [["run", "--steps", "1"], ["train", "--episodes", "1"]])
+def test_a_negative_seed_is_refused_by_name(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(command + ["--seed", "-1"])
+    assert exit_.value.code == 2 and "argument --seed: -1: must be an integer >= 0" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""``marl-highway replicate`` and ``marl-highway sensitivity``."""
+"""The experiment commands: replicate, readings (alias sensitivity), train, sweep, export, study."""
 
 from __future__ import annotations
 
@@ -6,6 +6,17 @@ import argparse
 import shlex
 import time
 from pathlib import Path
+
+
+def seed_arg(text: str) -> int:
+    """A seed on the command line: an integer >= 0 (what numpy's SeedSequence takes)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value}: must be an integer >= 0")
+    return value
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -122,7 +133,7 @@ def register(sub) -> None:
     p.add_argument("--share", action="store_true",
                    help="parameter sharing: agents with the same algorithm share one table")
     p.add_argument("--episodes", type=int, default=200, help="episodes (default 200)")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed (default 0)")
     p.add_argument("--traffic", default="fixed", choices=["fixed", "redraw"],
                    help="the seed's one scenario every episode (fixed), or a new one per episode (redraw)")
     p.add_argument("--alpha", type=float, default=0.9, help="learning rate (default 0.9, the paper's)")

@@ -203,8 +203,14 @@ class Trainer:
             saved = json.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise ValueError(f"{path}: no checkpoint to resume from (run without --resume first)") from None
-        except json.JSONDecodeError as err:
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
             raise ValueError(f"{path}: not a marl-highway checkpoint manifest ({err})") from None
+        done, files = saved.get("episodes_done") if isinstance(saved, dict) else None, None
+        if isinstance(saved, dict):
+            files = saved.get("files")
+        if not (isinstance(done, int) and not isinstance(done, bool) and done >= 0 and isinstance(files, dict)):
+            raise ValueError(f"{path}: not a marl-highway checkpoint manifest (expected a mapping with "
+                             "episodes_done >= 0 and the files of the tables)")
         mine = self._manifest()
         for key, what in (("observation_nvec", "observation space"), ("n_actions", "action space"),
                           ("tables", "learners (agents and algorithms)"), ("scenario", "scenario")):
@@ -219,10 +225,10 @@ class Trainer:
                 raise ValueError(f"{path}: the checkpoint was made with {key} = {_short(saved_run.get(key))}, "
                                  f"now {_short(now)}; resume with the same settings, or start afresh elsewhere")
         self._resumed = True
-        self.done = int(saved["episodes_done"])
+        self.done = done
         try:
             for name, (learner, _) in self.roster.tables.items():
-                learner.load(path.parent / saved["files"][name])
+                learner.load(path.parent / str(files[name]))
             rows = read_csv_rows(self.out / "agents.csv")
         except (KeyError, FileNotFoundError) as err:
             raise ValueError(f"{path}: the checkpoint is incomplete ({err} is missing)") from None

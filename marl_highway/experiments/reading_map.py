@@ -14,6 +14,7 @@ import numpy as np
 import scenarios
 
 from .. import __version__
+from ..files import check_writable
 from . import readings as R
 from .claims import WINDOW, learning_checks, paper_claims
 from .io import save_figure, write_atomic, write_csv, write_json
@@ -99,6 +100,7 @@ def run(out: Path, seeds: int, episodes: int, quick: bool = False, backend: str 
     if quick:
         seeds, episodes = QUICK["seeds"], QUICK["episodes"]
     check_size(seeds, episodes)
+    check_writable(out)
     limit, cross = (QUICK["candidates"], QUICK["cross"]) if quick else (FULL_CANDIDATES, CROSS)
     runner = Runner(out, seeds, episodes, backend, workers, progress)
     t0 = time.perf_counter()

@@ -19,6 +19,7 @@ import scenarios
 
 from .. import __version__
 from ..engine import training
+from ..files import check_writable
 from ..learners import Epsilon
 from .io import write_csv, write_json
 from .stats import MEDIUM, seeds_for
@@ -162,6 +163,7 @@ def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, va
     from .report import write_report
 
     check_size(seeds, episodes)
+    check_writable(out_dir)
     variants = variants or {}
     specs = apply_variants(configurations(episodes), variants)  # sets epsilon_per too
     seed_list = list(range(seeds))

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..files import check_writable
 from .claims import convergence_episode
 from .stats import ALPHA, MEDIUM, compare_paired, detectable_effect, power, t_interval
 from .io import write_atomic, write_json
@@ -58,6 +59,7 @@ def _grids(study: dict) -> dict[str, dict[str, list]]:
 def run(name: str, out: Path, quick: bool = False, workers: int | None = None, backend: str = "local",
         progress: bool = True, command: str = "") -> Path:
     study = load(name, quick)
+    check_writable(out)
     grids = _grids(study)
     # Every sweep is validated before any of them runs.
     sweeps = {(sc, g): Sweep(sc, {"comms.metrics": [True], **grid}, seeds=study["seeds"], episodes=study["episodes"],

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import io
 import json
+import zipfile
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -139,28 +141,68 @@ class TabularLearner(ABC):
         np.savez(buf, **arrays)
         write_atomic(path, buf.getvalue())
 
+    # The arrays a saved table may hold, and the most any one may take to read.
+    ARRAYS: tuple[str, ...] = ("states", "q", "uniforms")
+    MAX_ARRAY_BYTES = 1 << 30
+
     def load(self, path: str | Path) -> None:
-        """Read a table written by ``save``; a corrupt or mismatched file is a ValueError."""
+        """Read a table written by ``save``. A corrupt, foreign or mismatched file is a
+        ValueError that names it, and leaves the learner as it was."""
+        where = f"{path}: not a learner table saved by marl-highway"
         try:
-            with np.load(path, allow_pickle=False) as data:
-                meta = json.loads(str(data["meta"]))
-                arrays = {k: data[k] for k in data.files if k != "meta"}
-        except (OSError, ValueError, KeyError, json.JSONDecodeError) as err:
-            raise ValueError(f"{path}: not a learner table saved by marl-highway ({err})") from None
+            meta, arrays = self._read(path)
+        except (OSError, ValueError, KeyError, TypeError, json.JSONDecodeError, zipfile.BadZipFile, EOFError) as err:
+            raise ValueError(f"{where} ({err})") from None
+        if not isinstance(meta, dict):
+            raise ValueError(f"{where} (its meta is a {type(meta).__name__}, not a mapping)")
         if meta.get("algorithm") != self.name or meta.get("n_actions") != self.n_actions:
             raise ValueError(f"{path}: holds a {meta.get('algorithm')} table with "
                              f"{meta.get('n_actions')} actions; this learner is {self.name} with "
                              f"{self.n_actions} actions")
-        if float(meta.get("q_init", 0.0)) != self.q_init:
-            raise ValueError(f"{path}: holds a table initialised at q_init = {meta.get('q_init', 0.0)}; "
+        q_init = meta.get("q_init", 0.0)
+        if isinstance(q_init, bool) or not isinstance(q_init, (int, float)) or float(q_init) != self.q_init:
+            raise ValueError(f"{path}: holds a table initialised at q_init = {q_init!r}; "
                              f"this learner has q_init = {self.q_init}")
-        self.episode, self.steps = int(meta["episode"]), int(meta["steps"])
-        self._restore(arrays)
-        # The exploration stream too, so that training resumed from a checkpoint is the
-        # run that was never interrupted.
-        if "rng" in meta and "uniforms" in arrays:
-            self.rng.bit_generator.state = meta["rng"]
-            self._uniforms = arrays["uniforms"].tolist()
+        counts = [meta.get("episode"), meta.get("steps")]
+        if not all(isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in counts):
+            raise ValueError(f"{where} (episode, steps = {counts}: expected counts >= 0)")
+        for name in ("states", "q"):
+            if name not in arrays:
+                raise ValueError(f"{where} (no {name!r} array)")
+        states, q = arrays["states"], arrays["q"]
+        if states.ndim != 2 or states.dtype.kind not in "iu" or q.ndim != 2 or q.dtype.kind != "f" \
+                or not np.isfinite(q).all():
+            raise ValueError(f"{where} (states {states.dtype}{list(states.shape)}, q {q.dtype}{list(q.shape)}: "
+                             "expected 2-D integer states and 2-D finite float values)")
+        uniforms = arrays.get("uniforms")
+        if uniforms is not None and (uniforms.ndim != 1 or not ((uniforms >= 0) & (uniforms < 1)).all()):
+            raise ValueError(f"{where} (its pending uniforms are not a list of numbers in [0, 1))")
+        # Everything is read into a twin first: a file that fails half-way changes nothing.
+        twin = copy.copy(self)
+        try:
+            twin._restore(arrays)
+            rng = copy.deepcopy(self.rng)
+            if "rng" in meta and uniforms is not None:
+                # The exploration stream too, so that training resumed from a checkpoint is
+                # the run that was never interrupted.
+                rng.bit_generator.state = meta["rng"]
+        except (ValueError, KeyError, TypeError, IndexError) as err:
+            raise ValueError(f"{path}: {err}") from None
+        self.__dict__.update(twin.__dict__)
+        self.episode, self.steps, self.rng = counts[0], counts[1], rng
+        if uniforms is not None and "rng" in meta:
+            self._uniforms = uniforms.tolist()
+
+    def _read(self, path: str | Path) -> tuple[object, dict[str, np.ndarray]]:
+        """The meta and the known arrays of an NPZ, each checked for size before it is read."""
+        with np.load(path, allow_pickle=False) as data:
+            for name in data.files:
+                size = data.zip.getinfo(f"{name}.npy").file_size
+                if size > self.MAX_ARRAY_BYTES:
+                    raise ValueError(f"array {name!r} takes {size:,} bytes, more than {self.MAX_ARRAY_BYTES:,}")
+            meta = json.loads(str(data["meta"]))
+            arrays = {k: data[k] for k in self.ARRAYS if k in data.files}
+        return meta, arrays
 
     def _restore(self, arrays: dict[str, np.ndarray]) -> None:
         states, q = arrays["states"], arrays["q"]

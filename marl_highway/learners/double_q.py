@@ -41,6 +41,8 @@ class DoubleQLearning(TabularLearner):
         """The bootstrap value expected over the coin: the mean of both cross estimates."""
         return 0.5 * (self._cross(self._row, self._row_b, next_key) + self._cross(self._row_b, self._row, next_key))
 
+    ARRAYS = TabularLearner.ARRAYS + ("q_b",)
+
     def _arrays(self):
         keys = sorted(set(self.table) | set(self.table_b))
         states = np.frombuffer(b"".join(keys), dtype=np.int64).reshape(len(keys), -1) if keys else \

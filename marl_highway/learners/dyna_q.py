@@ -31,6 +31,8 @@ class DynaQ(QLearning):
             r, nk, done = self.model[k, a]
             super().update(k, a, r, nk, None, done)
 
+    ARRAYS = QLearning.ARRAYS + ("model_states", "model_next", "model_action", "model_reward", "model_terminated")
+
     def _meta(self):
         return {**super()._meta(), "planning_steps": self.planning_steps}
 
@@ -51,6 +53,10 @@ class DynaQ(QLearning):
         super()._restore(arrays)
         self.model, self._seen = {}, []
         if "model_states" in arrays:
+            names = ("model_states", "model_action", "model_reward", "model_next", "model_terminated")
+            lengths = {len(arrays[k]) if k in arrays else None for k in names}
+            if len(lengths) != 1:
+                raise ValueError("Dyna-Q's model arrays are missing or of different lengths")
             for s, a, r, n, d in zip(arrays["model_states"], arrays["model_action"], arrays["model_reward"],
                                      arrays["model_next"], arrays["model_terminated"]):
                 pair = (s.astype(np.int64).tobytes(), int(a))

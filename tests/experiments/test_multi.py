@@ -146,6 +146,16 @@ def test_a_checkpoint_is_never_lost_or_mixed_with_another_run(tmp_path, capsys):
     assert len((tmp_path / "agents.csv").read_text().splitlines()) == 2
 
 
+@pytest.mark.parametrize("manifest", ["[1, 2]", "{}", '{"episodes_done": 2}', '{"episodes_done": -1, "files": {}}',
+                                      "{not json", '{"episodes_done": 2, "files": {}}'])
+def test_a_damaged_manifest_is_one_clear_error(tmp_path, manifest):
+    train("multi-ego-3", {"ego_0": "sarsa"}, episodes=2, seed=2, out=tmp_path)
+    (tmp_path / "checkpoints" / "state.json").write_text(manifest)
+    with pytest.raises(ValueError, match="state.json: (not a marl-highway checkpoint manifest|the checkpoint (is "
+                                         "incomplete|was made with other))"):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=3, seed=2, out=tmp_path, resume=True)
+
+
 def test_train_cli_runs_resumes_and_refuses_bad_names(tmp_path, capsys):
     out = str(tmp_path / "t")
     args = ["train", "--scenario", "multi-ego-3-idm", "--learner", "ego_0=sarsa", "--learner", "veh_4=qlearning",

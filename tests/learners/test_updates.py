@@ -168,3 +168,63 @@ def test_greedy_acting_touches_neither_table_nor_stream(name):
     assert agent.act(S2, greedy=True) == 0  # an unseen state: all tie at q_init
     assert agent.table == before and S2.tobytes() not in agent.table
     assert [agent.act(S) for _ in range(20)] == [twin.act(S) for _ in range(20)]  # the stream is untouched
+
+
+def _saved(tmp_path, algorithm="dyna_q"):
+    learner = make(algorithm, 6, seed=0)
+    for k in range(5):
+        learner.learn(np.full(8, k, np.int64), k % 6, -1.0, np.full(8, k + 1, np.int64), 2, False)
+    path = tmp_path / "t.npz"
+    learner.save(path)
+    return learner, path
+
+
+def _rewrite(path, **changes):
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays.update(changes)
+    np.savez(path, **{k: v for k, v in arrays.items() if v is not None})
+
+
+@pytest.mark.parametrize("damage", ["empty", "truncated", "no-meta", "meta-list", "states-1d", "nan-q",
+                                    "negative-episode", "bad-model"])
+def test_a_damaged_table_is_one_clear_error_and_changes_nothing(tmp_path, damage):
+    import json
+
+    learner, path = _saved(tmp_path)
+    raw = path.read_bytes()
+    meta = json.loads(str(np.load(path)["meta"]))
+    if damage == "empty":
+        path.write_bytes(b"")
+    elif damage == "truncated":
+        path.write_bytes(raw[: len(raw) // 2])
+    elif damage == "no-meta":
+        _rewrite(path, meta=None)
+    elif damage == "meta-list":
+        _rewrite(path, meta=np.array(json.dumps([1, 2])))
+    elif damage == "states-1d":
+        _rewrite(path, states=np.arange(5))
+    elif damage == "nan-q":
+        q = np.load(path)["q"].copy()
+        q[0, 0] = np.nan
+        _rewrite(path, q=q)
+    elif damage == "negative-episode":
+        _rewrite(path, meta=np.array(json.dumps({**meta, "episode": -3})))
+    else:
+        _rewrite(path, model_action=np.zeros(1, np.int64))
+    fresh = make("dyna_q", 6, seed=0)
+    before = (dict(fresh.table), fresh.episode, fresh.rng.bit_generator.state)
+    with pytest.raises(ValueError, match=str(path)):
+        fresh.load(path)
+    assert (dict(fresh.table), fresh.episode, fresh.rng.bit_generator.state) == before
+
+
+def test_loading_reads_only_known_arrays_and_refuses_oversized_ones(tmp_path, monkeypatch):
+    learner, path = _saved(tmp_path, "sarsa")
+    _rewrite(path, junk=np.zeros(1000))
+    fresh = make("sarsa", 6, seed=0)
+    fresh.load(path)  # an unknown array is not read
+    assert fresh.table == learner.table
+    monkeypatch.setattr(type(fresh), "MAX_ARRAY_BYTES", 4000)
+    with pytest.raises(ValueError, match="array 'junk' takes 8,128 bytes, more than 4,000"):
+        make("sarsa", 6, seed=0).load(path)
