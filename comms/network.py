@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
@@ -91,6 +92,10 @@ class Network:
                 self._last = last
         return last
 
+    def _links_heard_on_road(self, x_m, on_road) -> tuple[np.ndarray, ...]:
+        on = on_road() & ~self._gone
+        return self._links_heard(x_m, on, on)
+
     def _links_heard(self, x_m, senders, on) -> tuple[np.ndarray, ...]:
         """A direct step's links: everyone in range heard every sender, at once."""
         s, r, d = links_in_range(x_m, senders, on, self.channel.range_m)
@@ -109,11 +114,7 @@ class Network:
         if ``last_links`` is asked for before the next step."""
         self._metrics.sent += links
         self._metrics.delivered += links
-
-        def heard():
-            on = on_road() & ~self._gone
-            return self._links_heard(x_m, on, on)
-        self._last = heard
+        self._last = partial(self._links_heard_on_road, x_m, on_road)  # (a partial: the network pickles)
 
     @property
     def every_step_beacons(self) -> bool:
@@ -172,7 +173,7 @@ class Network:
 
     def _set_landed(self) -> None:
         landed = self._landed[:self._state[ARRIVED]]
-        self._last = lambda: _links_of(landed)
+        self._last = partial(_links_of, landed)
 
     def _land_after_growing(self, now_s: float) -> None:
         """A table row filled while messages landed: grow the table and land again."""
@@ -227,7 +228,7 @@ class Network:
                                                 self.max_age_s, self._gone)
             # References, not copies: the state changes only in the caller's next step,
             # which calls this again first.
-            self._last = lambda: self._links_heard(x_m, senders, on)
+            self._last = partial(self._links_heard, x_m, senders, on)
             self._metrics.sent += links
             self._metrics.delivered += links
             return

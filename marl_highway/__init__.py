@@ -65,5 +65,9 @@ def env(scenario: Any = "paper-n5", render_mode: str | None = None, **overrides:
     return pz_wrappers.OrderEnforcingWrapper(pz_wrappers.AssertOutOfBoundsWrapper(aec))
 
 
+from .registration import register_all  # noqa: E402
+
+register_all()
+
 __all__ = ["HighwayEnv", "__version__", "batched_env", "env", "parallel_env", "raw_env", "single_agent_env",
            "vector_env"]

@@ -44,6 +44,7 @@ from .world.world import X_PREV
 
 
 STREAMS = 0x5354  # the spawn-key branch of the per-episode streams ("ST")
+MEANINGS = ("accelerate", "decelerate", "maintain speed")  # Table I, within a lane
 
 
 class HighwayEnv(ParallelEnv):
@@ -57,6 +58,8 @@ class HighwayEnv(ParallelEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}: allowed values are "
                              f"{', '.join(self.metadata['render_modes'])} or None")
+        if "max_cycles" in overrides:  # PettingZoo's name for the episode's length in steps
+            overrides["episode.max_steps"] = overrides.pop("max_cycles")
         self.scenario = scenarios.load(scenario, **overrides)
         self.render_mode = render_mode
         sc = self.scenario
@@ -68,6 +71,12 @@ class HighwayEnv(ParallelEnv):
         self.observation_spaces = {a: _copy_space(self.observation_model.space) for a in self.possible_agents}
         self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
         self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
+        self.action_meanings = [f"lane {k // 3 + 1}: {MEANINGS[k % 3]}" for k in range(self.n_actions)]
+        n = len(self.possible_agents)
+        x_hi = float(sc.road.length_m) + max(v_cap, 1.0) * sc.dt_s * (sc.episode.max_steps + 1)
+        self.state_space = spaces.Box(np.tile(np.array([-x_hi, 0.0, 0.0], np.float32), (n, 1)),
+                                      np.tile(np.array([x_hi, v_cap, sc.road.lanes], np.float32), (n, 1)),
+                                      dtype=np.float32)
         o, c = sc.observation, sc.comms
         self._params = pack(
             StepParam, dt=sc.dt_s, finish=sc.road.finish_m,
@@ -98,6 +107,10 @@ class HighwayEnv(ParallelEnv):
         """``ego_0`` .. ``ego_{k-1}``, then ``veh_0`` .. ``veh_{nL-1}``."""
         n_traffic = scenario.traffic.n_per_lane * scenario.road.lanes
         return [f"ego_{k}" for k in range(scenario.ego.count)] + [f"veh_{k}" for k in range(n_traffic)]
+
+    def get_action_meanings(self) -> list[str]:
+        """What each action code means (Table I), as Atari-style envs name them."""
+        return list(self.action_meanings)
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[agent]

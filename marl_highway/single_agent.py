@@ -19,6 +19,8 @@ class SingleAgentEnv(gym.Env):
     driven by the scenario's traffic policy (other egos too). The episode ends when
     ``agent`` is terminated or truncated."""
 
+    metadata = HighwayEnv.metadata
+
     def __init__(self, scenario: Any = "paper-n5", agent: str = "ego_0", render_mode: str | None = None,
                  **overrides: Any):
         env = HighwayEnv(scenario, render_mode=render_mode, **overrides)
@@ -27,7 +29,6 @@ class SingleAgentEnv(gym.Env):
                              f"{env.possible_agents[-1]}")
         self.env = scripted_others(env, [agent])
         self.agent, self.render_mode = agent, render_mode
-        self.metadata = HighwayEnv.metadata
         self.observation_space = env.observation_space(agent)
         self.action_space = env.action_space(agent)
 
@@ -39,7 +40,22 @@ class SingleAgentEnv(gym.Env):
     def step(self, action):
         a = self.agent
         obs, rew, term, trunc, info = self.env.step({a: int(action)})
-        return obs[a], rew[a], term[a], trunc[a], info[a]
+        mine = info[a]
+        if term[a] or trunc[a]:  # SB3's convention: did the episode reach its goal (the finish, unhurt)?
+            mine["is_success"] = mine["x"] >= self.unwrapped_env.scenario.road.finish_m and not mine["collision"]
+        return obs[a], rew[a], term[a], trunc[a], mine
+
+    @property
+    def unwrapped_env(self) -> HighwayEnv:
+        """The ParallelEnv underneath (its ``scenario``, ``world``, ``comm_stats()``)."""
+        return self.env.unwrapped if hasattr(self.env, "unwrapped") else self.env
+
+    @property
+    def scenario(self):
+        return self.unwrapped_env.scenario
+
+    def get_action_meanings(self) -> list[str]:
+        return self.unwrapped_env.get_action_meanings()
 
     def render(self):
         return self.env.render()

@@ -88,3 +88,67 @@ def test_scripted_others_is_a_parallel_env_of_the_learners_only():
         env.step({"ego_0": 0, "ego_2": 0, "veh_4": 0, "veh_1": 0})
     with pytest.raises(ValueError, match="unknown: \\['veh_99'\\]"):
         scripted_others(raw, ["veh_99"])
+
+
+def test_gymnasium_ids_for_every_scenario_and_make_vec_through_the_batched_engine():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import scenarios
+
+    ids = [f"marl_highway/{name}-v0" for name in scenarios.names()]
+    assert all(i in gym.registry for i in ids)
+    env = gym.make("marl_highway/paper-n5-v0", render_mode="rgb_array")
+    assert env.spec.id == "marl_highway/paper-n5-v0" and env.unwrapped.scenario.name == "paper-n5"
+    check_env(env.unwrapped)
+    vec = gym.make_vec("marl_highway/paper-n5-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    obs, _ = vec.reset(seed=0)
+    assert type(vec).__name__ == "HighwayVectorEnv" and obs.shape == (3, 8)
+    assert gym.make_vec("marl_highway/paper-n5-idm-v0", num_envs=2, vectorization_mode="sync").reset(seed=0)[0].shape \
+        == (2, 8)  # what the batched engine does not cover vectorises the usual way
+
+
+def test_pettingzoo_conventions_max_cycles_versioned_module_action_meanings_and_state_space():
+    from pettingzoo.test import max_cycles_test
+
+    from marl_highway import highway_v0
+
+    max_cycles_test(highway_v0)
+    env = highway_v0.parallel_env("paper-n5", max_cycles=4)
+    env.reset(seed=0)
+    steps = 0
+    while env.agents:
+        env.step({a: 2 for a in env.agents})
+        steps += 1
+        assert env.state_space.contains(env.state())
+    assert steps == 4 and env.get_action_meanings()[3] == "lane 2: accelerate" and len(env.action_meanings) == 6
+
+
+def test_a_live_env_pickles_and_steps_on_with_the_same_bits():
+    import pickle
+
+    for scenario in ("paper-n5", "paper-n5-lossy", "paper-n5-bursty", "paper-n5-idm"):
+        overrides = {"comms.metrics": True} if scenario == "paper-n5" else {}  # the general path, metrics on
+        env = marl_highway.parallel_env(scenario, **overrides)
+        env.reset(seed=1)
+        rng = np.random.default_rng(0)
+        for _ in range(3):
+            env.step({a: int(rng.integers(6)) for a in env.agents})
+        twin = pickle.loads(pickle.dumps(env))
+        for _ in range(25):
+            if not env.agents:
+                break
+            acts = {a: int(rng.integers(6)) for a in env.agents}
+            a, b = env.step(acts), twin.step(acts)
+            assert all(np.array_equal(a[0][k], b[0][k]) for k in a[0]) and a[1:] == b[1:], scenario
+        assert env.comm_stats() == twin.comm_stats()
+
+
+def test_the_single_agent_view_reports_success_for_sb3():
+    env = marl_highway.single_agent_env("paper-n5", **{"ego.start_speed_mps": 30.0, "ego.start_lane": 2})
+    env.reset(seed=0)
+    done, info = False, {}
+    while not done:
+        _, _, term, trunc, info = env.step(5)  # maintain speed in lane 2
+        done = term or trunc
+    assert info["is_success"] == (info["x"] >= 1000.0 and not info["collision"])

@@ -85,12 +85,8 @@ class World:
         self.sorted[S_U, n] = self.sorted[S_X, n] = np.inf
         self.sorted[S_LANE, n] = -2  # the sentinel is in no lane
         self.sorted[S_INV_V_MAX, n] = 1.0
-        f, i = self.f, self.i
-        self.x_m, self.v_mps, self.a_mps2, self.length_m = f[X], f[V], f[A], f[LENGTH]
-        self.v_max_mps, self.inv_v_max, self.accel_mps2, self.u = f[V_MAX], f[INV_V_MAX], f[ACCEL], f[U]
-        self.lane, self.order, self.leader, self.collision = i[LANE], i[ORDER], i[LEADER], i[COLLISION]
-        self.sorted_u, self.sorted_x_m, self.sorted_v_mps = self.sorted[S_U], self.sorted[S_X], self.sorted[S_V]
-        self.sorted_lane, self.sorted_inv_v_max = self.sorted[S_LANE], self.sorted[S_INV_V_MAX]
+        i = self.i
+        self._bind_views()
         self.x_m[:], self.v_mps[:], self.lane[:] = x_m, v_mps, lane
         self.length_m[:], self.v_max_mps[:], self.accel_mps2[:] = length_m, v_max_mps, accel_mps2
         self.inv_v_max[:] = 1.0 / self.v_max_mps
@@ -100,6 +96,24 @@ class World:
         i[ORDER] = np.arange(n)  # a permutation, which each sort starts from
         self.t_s = 0.0
         self.sort()
+
+    def _bind_views(self) -> None:
+        f, i = self.f, self.i
+        self.x_m, self.v_mps, self.a_mps2, self.length_m = f[X], f[V], f[A], f[LENGTH]
+        self.v_max_mps, self.inv_v_max, self.accel_mps2, self.u = f[V_MAX], f[INV_V_MAX], f[ACCEL], f[U]
+        self.lane, self.order, self.leader, self.collision = i[LANE], i[ORDER], i[LEADER], i[COLLISION]
+        self.sorted_u, self.sorted_x_m, self.sorted_v_mps = self.sorted[S_U], self.sorted[S_X], self.sorted[S_V]
+        self.sorted_lane, self.sorted_inv_v_max = self.sorted[S_LANE], self.sorted[S_INV_V_MAX]
+
+    # Pickled, the named views would come back as copies: keep the packed rows, bind anew.
+    _STATE = ("dt_s", "n_lanes", "f", "i", "sorted", "is_ego", "t_s")
+
+    def __getstate__(self) -> dict:
+        return {k: self.__dict__[k] for k in self._STATE}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, rng: np.random.Generator) -> World:
