@@ -124,6 +124,8 @@ class HighwayEnv(ParallelEnv):
             raise ValueError(f"options = {options!r}: expected a dict (or None)")
         # A reset that is refused (a bad initial_state) leaves the env as it was: its
         # episode, world and random stream.
+        if isinstance(seed, np.integer):  # numpy's integers are the integers they hold
+            seed = int(seed)
         before = self.np_random, self.np_random.bit_generator.state, self._episodes_seeded
         if seed is not None or self.world is None:
             self.np_random, _ = seeding.np_random(seed)
@@ -361,7 +363,7 @@ class HighwayEnv(ParallelEnv):
                 w.v_mps[i] = v
             if "lane" in state:
                 lane = state["lane"]
-                if not (isinstance(lane, (int, np.integer)) and 1 <= lane <= sc.road.lanes):
+                if isinstance(lane, bool) or not (isinstance(lane, (int, np.integer)) and 1 <= lane <= sc.road.lanes):
                     raise ValueError(f"initial_state[{agent!r}]['lane'] = {lane!r}: allowed values "
                                      f"are 1 .. {sc.road.lanes}")
                 w.lane[i] = lane - 1

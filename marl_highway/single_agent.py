@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from .env import HighwayEnv
 from .wrappers import scripted_others
@@ -39,6 +40,11 @@ class SingleAgentEnv(gym.Env):
 
     def step(self, action):
         a = self.agent
+        if isinstance(action, np.ndarray) and action.ndim == 0:
+            action = action[()]
+        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+            raise ValueError(f"action = {action!r}: allowed values are integers 0 .. {self.action_space.n - 1} "
+                             "(Table I)")
         obs, rew, term, trunc, info = self.env.step({a: int(action)})
         mine = info[a]
         if term[a] or trunc[a]:  # SB3's convention: did the episode reach its goal (the finish, unhurt)?

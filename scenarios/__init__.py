@@ -26,6 +26,7 @@ __all__ = ["SECTIONS", "Comms", "Ego", "Episode", "Idm", "Mobil", "Observation",
            "Traffic", "describe", "load", "names", "parse_sets", "parse_value"]
 
 _DATA = resources.files(__package__) / "data"
+TOP_LEVEL_FIELDS = ("dt_s",)  # the one scenario field outside the sections that --set may change
 
 
 def names() -> list[str]:
@@ -80,7 +81,10 @@ def parse_sets(pairs: list[str]) -> dict[str, object]:
     out: dict[str, object] = {}
     for pair in pairs or []:
         key, eq, raw = pair.partition("=")
-        if not eq or "." not in key:
-            raise ValueError(f"--set {pair!r}: expected section.field=value, e.g. traffic.n_per_lane=10")
+        if not eq or ("." not in key and key not in TOP_LEVEL_FIELDS):
+            raise ValueError(f"--set {pair!r}: expected section.field=value, e.g. traffic.n_per_lane=10, "
+                             f"or a top-level field ({', '.join(TOP_LEVEL_FIELDS)})")
+        if key in out:
+            raise ValueError(f"--set {key}: given twice ({out[key]!r} and {raw!r}); give each field once")
         out[key] = parse_value(raw)
     return out

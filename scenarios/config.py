@@ -14,6 +14,8 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+import numpy as np
+
 INF = math.inf
 
 
@@ -38,6 +40,9 @@ class _Section:
             value = getattr(self, f.name)
             where = f"{self.section}.{f.name}" if self.section else f.name
             kind = hints[f.name]
+            if isinstance(value, np.generic):  # numpy's scalars are the plain values they hold
+                value = value.item()
+                object.__setattr__(self, f.name, value)
             if kind is float and isinstance(value, int) and not isinstance(value, bool):
                 object.__setattr__(self, f.name, float(value))
                 value = float(value)
@@ -134,6 +139,9 @@ class Ego(_Section):
         if self.start_speed_mps > self.v_max_mps:
             self._fail("start_speed_mps", self.start_speed_mps,
                        f"must not exceed ego.v_max_mps = {self.v_max_mps}")
+        if self.count > 1 and self.spacing_m < self.length_m:
+            self._fail("spacing_m", self.spacing_m, f"must be at least ego.length_m = {self.length_m} with "
+                       f"ego.count = {self.count}: the egos would start inside one another")
 
 
 @dataclass(frozen=True)
@@ -280,6 +288,9 @@ class Scenario(_Section):
         for key, cls in SECTIONS.items():
             if not isinstance(getattr(self, key), cls):
                 raise ValueError(f"{key} = {getattr(self, key)!r}: expected a {cls.__name__} section")
+        if self.ego.start_x_m >= self.road.finish_m:
+            raise ValueError(f"ego.start_x_m = {self.ego.start_x_m}: must be below road.finish_m = "
+                             f"{self.road.finish_m}, or the episode is over before it starts")
         if self.ego.start_lane > self.road.lanes:
             raise ValueError(f"ego.start_lane = {self.ego.start_lane}: allowed range is [1, {self.road.lanes}]"
                              f" (road.lanes = {self.road.lanes})")

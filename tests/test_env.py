@@ -152,6 +152,9 @@ def test_initial_state_places_vehicles_exactly_and_validates():
         env.reset(options={"initial_state": {"ego_0": {"v": 40.0}}})
     with pytest.raises(ValueError, match=r"\['lane'\] = 3: allowed values are 1 .. 2"):
         env.reset(options={"initial_state": {"ego_0": {"lane": 3}}})
+    with pytest.raises(ValueError, match=r"\['lane'\] = True: allowed values are 1 .. 2"):
+        env.reset(options={"initial_state": {"ego_0": {"lane": True}}})
+    env.reset(seed=np.int64(1))  # numpy's integers are integers
     with pytest.raises(ValueError, match="unknown agent 'car_9'"):
         env.reset(options={"initial_state": {"car_9": {"x": 1.0}}})
     with pytest.raises(ValueError, match="'ego_0' .* and 'veh_0' .* overlap in lane 1"):

@@ -31,3 +31,13 @@ def test_one_vehicle_drives_and_the_rest_are_scripted():
 def test_unknown_agent_is_refused():
     with pytest.raises(ValueError, match="agent = 'ego_7'"):
         marl_highway.single_agent_env("paper-n5", agent="ego_7")
+
+
+def test_the_single_agent_view_takes_integer_actions_only():
+    env = marl_highway.single_agent_env("paper-n5")
+    env.reset(seed=0)
+    env.step(np.int64(2))
+    env.step(np.array(2))
+    for bad in (2.7, True, "2", np.array([2, 3])):
+        with pytest.raises(ValueError, match="allowed values are integers 0 .. 5"):
+            env.step(bad)

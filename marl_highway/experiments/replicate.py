@@ -23,7 +23,7 @@ from ..files import check_writable
 from ..learners import Epsilon
 from .io import write_csv, write_json
 from .stats import MEDIUM, seeds_for
-from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, run
+from .train import EPISODE_COLUMNS, TRACE_COLUMNS, RunSpec, check_tabular, run
 
 PHASE = EPISODE_COLUMNS.index("phase")
 
@@ -79,7 +79,7 @@ def apply_variants(specs: list[RunSpec], variants: dict[str, Any]) -> list[RunSp
             overrides[VARIANT_SHORTHANDS.get(key, key)] = value
     if overrides:
         for name in {s.scenario for s in out}:
-            scenarios.load(name, **overrides)  # validates: names the field, value and range
+            check_tabular(scenarios.load(name, **overrides))  # validates: names the field, value and range
         out = [replace(s, overrides={**s.overrides, **overrides}) for s in out]
     return out
 

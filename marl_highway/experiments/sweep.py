@@ -31,7 +31,7 @@ from .. import __version__
 from ..learners import LEARNERS
 from .replicate import warm_up
 from .store import Store
-from .train import RunSpec, run
+from .train import RunSpec, check_tabular, run
 
 
 @dataclass(frozen=True)
@@ -48,9 +48,14 @@ class Sweep:
         for key, values in self.grid.items():
             if not values:
                 raise ValueError(f"--set {key}: no values")
+            repeated = sorted({repr(v) for v in values if values.count(v) > 1})
+            if repeated:
+                raise ValueError(f"--set {key}: {', '.join(repeated)} given more than once (each cell would run twice)")
+        if not self.algorithms or len(set(self.algorithms)) != len(self.algorithms):
+            raise ValueError(f"--algorithms {','.join(self.algorithms)!r}: give one or more algorithms, each once")
         keys = list(self.grid)
         for combo in itertools.product(*self.grid.values()):  # what will run, validated before any work
-            scenarios.load(self.scenario, **dict(zip(keys, combo)))
+            check_tabular(scenarios.load(self.scenario, **dict(zip(keys, combo))))
         for a in self.algorithms:
             if a not in LEARNERS:
                 raise ValueError(f"--algorithms {a!r}: allowed values are {', '.join(LEARNERS)}")
@@ -87,6 +92,8 @@ def parse_grid(pairs: list[str] | None) -> dict[str, list[Any]]:
         key, eq, raw = pair.partition("=")
         if not eq or "." not in key:
             raise ValueError(f"--set {pair!r}: expected section.field=v1,v2,..., e.g. comms.loss=0,0.3")
+        if key in grid:
+            raise ValueError(f"--set {key}: given twice; list all its values in one --set {key}=v1,v2")
         grid[key] = [scenarios.parse_value(v) for v in raw.split(",") if v != ""]
     return grid
 

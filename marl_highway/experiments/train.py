@@ -103,6 +103,13 @@ TRACE_COLUMNS = ("label", "algorithm", "n", "seed", "episode", "step", "t_s", "x
 ENGINES = ("auto", "compiled", "env")
 
 
+def check_tabular(scenario) -> None:
+    """A tabular learner needs the discrete observation: refuse any other before work starts."""
+    if scenario.observation.kind != "paper":
+        raise ValueError(f"observation.kind = {scenario.observation.kind!r}: tabular learners need the discrete "
+                         "'paper' observation")
+
+
 def run(spec: RunSpec, engine: str = "auto") -> dict[str, list[tuple]]:
     """Train for ``spec.episodes`` episodes; rows of ``EPISODE_COLUMNS`` and ``TRACE_COLUMNS``.
 
@@ -114,6 +121,7 @@ def run(spec: RunSpec, engine: str = "auto") -> dict[str, list[tuple]]:
     if engine not in ENGINES:
         raise ValueError(f"engine = {engine!r}: allowed values are {', '.join(ENGINES)}")
     env = parallel_env(spec.scenario, **spec.overrides)
+    check_tabular(env.scenario)
     learner_seed, traffic_seed = seed_streams(spec.seed)
     if engine == "compiled" or (engine == "auto" and training.unsupported(spec, env) is None):
         return _run_compiled(spec, env, learner_seed, traffic_seed)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import io
 import json
+import math
 import zipfile
 from abc import ABC, abstractmethod
 from pathlib import Path
@@ -102,8 +103,17 @@ class TabularLearner(ABC):
               terminated: bool) -> None:
         """One update of Q(s, a) towards r + beta * target(s', a'); no bootstrap past a
         terminal state."""
+        self._check_action("action", action)
+        if next_action is not None:
+            self._check_action("next_action", next_action)
+        if not math.isfinite(reward):
+            raise ValueError(f"reward = {reward!r}: must be a finite number")
         self.steps += 1
         self.update(obs.tobytes(), action, reward, next_obs.tobytes(), next_action, terminated)
+
+    def _check_action(self, name: str, action) -> None:
+        if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or not 0 <= action < self.n_actions:
+            raise ValueError(f"{name} = {action!r}: allowed values are integers 0 .. {self.n_actions - 1}")
 
     def update(self, key: bytes, action: int, reward: float, next_key: bytes, next_action: int | None,
                terminated: bool) -> None:

@@ -63,6 +63,8 @@ def test_variants_are_validated_before_any_work():
         apply_variants(specs, {"on_collision": "bounce"})
     with pytest.raises(ValueError, match="variant traffic = 'random'"):
         apply_variants(specs, {"traffic": "random"})
+    with pytest.raises(ValueError, match="tabular learners need the discrete 'paper' observation"):
+        apply_variants(specs, {"observation.kind": "kinematic"})
 
 
 def test_replicate_writes_every_artefact(tmp_path):

@@ -53,6 +53,15 @@ def test_grid_parsing_and_bad_input():
         Sweep("paper-n5-lossy", {"comms.loss": [0.1]}, algorithms=("ppo",))
     with pytest.raises(ValueError, match="expected section.field=v1,v2"):
         parse_grid(["loss=0.1"])
+    with pytest.raises(ValueError, match=r"--set comms.loss: 0.1 given more than once"):
+        Sweep("paper-n5-lossy", {"comms.loss": [0.1, 0.1]})
+    with pytest.raises(ValueError, match="--set comms.loss: given twice"):
+        parse_grid(["comms.loss=0.1", "comms.loss=0.2"])
+    for algorithms in ((), ("sarsa", "sarsa")):
+        with pytest.raises(ValueError, match="give one or more algorithms, each once"):
+            Sweep("paper-n5-lossy", {"comms.loss": [0.1]}, algorithms=algorithms)
+    with pytest.raises(ValueError, match="tabular learners need the discrete 'paper' observation"):
+        Sweep("paper-n5", {"observation.kind": ["kinematic"]})
     # A loss the scenario's channel would ignore is refused, not swept for nothing.
     with pytest.raises(ValueError, match=r"comms\.loss = 0\.5: comms\.model = 'ideal' has no loss of its own"):
         Sweep("paper-n5", parse_grid(["comms.loss=0,0.5"]))

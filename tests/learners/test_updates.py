@@ -228,3 +228,15 @@ def test_loading_reads_only_known_arrays_and_refuses_oversized_ones(tmp_path, mo
     monkeypatch.setattr(type(fresh), "MAX_ARRAY_BYTES", 4000)
     with pytest.raises(ValueError, match="array 'junk' takes 8,128 bytes, more than 4,000"):
         make("sarsa", 6, seed=0).load(path)
+
+
+@pytest.mark.parametrize("bad, message", [({"action": -1}, r"action = -1: allowed values are integers 0 \.\. 5"),
+                                          ({"action": True}, "action = True"),
+                                          ({"next_action": 6}, "next_action = 6"),
+                                          ({"reward": float("nan")}, "reward = nan: must be a finite number")])
+def test_learn_refuses_what_would_update_the_wrong_value(bad, message):
+    ln = learner("sarsa")
+    args = {"obs": S, "action": 1, "reward": -1.0, "next_obs": S2, "next_action": 2, "terminated": False, **bad}
+    with pytest.raises(ValueError, match=message):
+        ln.learn(**args)
+    assert ln.table == {} and ln.steps == 0

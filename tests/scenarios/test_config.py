@@ -70,3 +70,21 @@ def test_overrides_nested_and_dotted_agree():
 def test_round_trip_through_plain_data():
     sc = scenarios.load("paper-n10")
     assert Scenario.from_dict(sc.to_dict()) == sc
+
+
+def test_cross_field_nonsense_is_refused_and_numpy_scalars_are_their_values():
+    import numpy as np
+
+    with pytest.raises(ValueError, match=r"ego\.spacing_m = 3\.0: must be at least ego\.length_m = 5\.0"):
+        scenarios.load("multi-ego-3", **{"ego.spacing_m": 3.0})
+    with pytest.raises(ValueError, match=r"ego\.start_x_m = 1200\.0: must be below road\.finish_m = 1000\.0"):
+        scenarios.load("paper-n5", **{"ego.start_x_m": 1200.0, "traffic.spawn_start_m": 1300.0,
+                                      "traffic.placement": "platoon"})
+    sc = scenarios.load("paper-n5", **{"traffic.n_per_lane": np.int64(4), "comms.dead_reckoning": np.bool_(True)})
+    assert type(sc.traffic.n_per_lane) is int and sc.traffic.n_per_lane == 4 and sc.comms.dead_reckoning is True
+
+
+def test_set_takes_the_top_level_time_step_and_refuses_a_field_given_twice():
+    assert scenarios.parse_sets(["dt_s=0.5"]) == {"dt_s": 0.5}
+    with pytest.raises(ValueError, match="--set traffic.n_per_lane: given twice"):
+        scenarios.parse_sets(["traffic.n_per_lane=4", "traffic.n_per_lane=6"])
