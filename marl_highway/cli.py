@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sqlite3
 import sys
 import time
 
@@ -85,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ValueError as err:  # bad input: a clear message, no traceback
         print(f"marl-highway {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except sqlite3.DatabaseError as err:  # a damaged results database
+        print(f"marl-highway {args.command}: error: the SQLite database is damaged or not one ({err})",
+              file=sys.stderr)
         return 2
     except OSError as err:  # a path that cannot be read or written
         print(f"marl-highway {args.command}: error: {err.strerror or err}: {err.filename or ''}".rstrip(": "),

@@ -21,6 +21,8 @@ directly. Collisions and rewards always use the truth.
 
 from __future__ import annotations
 
+import math
+import os
 from functools import partial
 from typing import Any
 
@@ -61,6 +63,7 @@ class HighwayEnv(ParallelEnv):
         if "max_cycles" in overrides:  # PettingZoo's name for the episode's length in steps
             overrides["episode.max_steps"] = overrides.pop("max_cycles")
         self.scenario = scenarios.load(scenario, **overrides)
+        _check_memory(self.scenario)
         self.render_mode = render_mode
         sc = self.scenario
         self.possible_agents = self.agent_names(sc)
@@ -395,6 +398,35 @@ class HighwayEnv(ParallelEnv):
         """Global state: x, v and 1-based lane (0 off the road) of every vehicle."""
         w = self.world
         return np.stack([w.x_m, w.v_mps, np.where(w.lane == OFF_ROAD, 0, w.lane + 1)]).astype(np.float32).T
+
+
+def neighbour_table_bytes(sc: Scenario) -> int:
+    """About what the neighbour tables of a scenario take: a 48-byte record per receiver
+    for every sender in range, with the vehicles as dense as they start (spread over
+    [spawn_start_m, finish_m], or a platoon of the mean gap)."""
+    if sc.comms.model == "ground_truth":
+        return 0
+    t, n = sc.traffic, sc.n_vehicles
+    if t.placement == "spread":
+        span_m = sc.road.finish_m - t.spawn_start_m
+    else:
+        span_m = t.n_per_lane * (t.length_m + t.min_gap_m + t.gap_extra_max_m / 2)
+    heard = n - 1 if 2 * sc.comms.range_m >= span_m else min(n - 1, math.ceil(n * 2 * sc.comms.range_m / span_m))
+    return n * max(heard, 1) * 6 * 8
+
+
+def _check_memory(sc: Scenario) -> None:
+    """Refuse, before anything is allocated, a scenario whose tables would not fit in half the memory."""
+    try:
+        limit = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+    except (ValueError, OSError, AttributeError):  # no such query here: nothing to check against
+        return
+    need = neighbour_table_bytes(sc)
+    if need > limit:
+        raise ValueError(f"traffic.n_per_lane = {sc.traffic.n_per_lane}: the neighbour tables of {sc.n_vehicles} "
+                         f"vehicles within comms.range_m = {sc.comms.range_m:g} of one another would take about "
+                         f"{need / 2**30:.1f} GiB, more than half this machine's memory ({limit / 2**30:.1f} GiB); "
+                         "use fewer vehicles, a shorter comms.range_m or comms.model = \"ground_truth\"")
 
 
 def _stream(seq: np.random.SeedSequence, k: int) -> np.random.Generator:

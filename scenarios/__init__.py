@@ -37,7 +37,11 @@ def names() -> list[str]:
 def _read(name_or_path: str | Path) -> dict[str, Any]:
     path = Path(name_or_path)
     if path.suffix == ".toml" and path.is_file():
-        text = path.read_text(encoding="utf-8")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as err:
+            raise ValueError(f"scenario file {str(name_or_path)!r} is not UTF-8 text ({err.reason} at byte "
+                             f"{err.start})") from None
     elif str(name_or_path) in names():
         text = (_DATA / f"{name_or_path}.toml").read_text(encoding="utf-8")
     else:
@@ -47,6 +51,8 @@ def _read(name_or_path: str | Path) -> dict[str, Any]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"scenario file {str(name_or_path)!r} is not valid TOML: {err}") from err
+    except RecursionError:
+        raise ValueError(f"scenario file {str(name_or_path)!r}: nested too deeply to be a scenario") from None
     data.setdefault("name", path.stem if path.suffix == ".toml" else str(name_or_path))
     return data
 

@@ -69,3 +69,17 @@ def test_a_negative_seed_is_refused_by_name(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(command + ["--seed", "-1"])
     assert exit_.value.code == 2 and "argument --seed: -1: must be an integer >= 0" in capsys.readouterr().err
+
+
+def test_a_damaged_database_is_one_line(tmp_path, capsys):
+    db = tmp_path / "s.sqlite"
+    assert main(["sweep", "--scenario", "paper-n5-lossy", "--set", "comms.loss=0.1", "--seeds", "1", "--episodes",
+                 "1", "--db", str(db), "--quiet"]) == 0
+    raw = bytearray(db.read_bytes())
+    raw[100:4096] = bytes(len(raw[100:4096]))  # the first page's schema, zeroed
+    db.write_bytes(bytes(raw))
+    for f in tmp_path.glob("s.sqlite-*"):
+        f.unlink()
+    assert main(["export", "--db", str(db), "--csv", str(tmp_path / "out.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ("damaged" in err or "not a marl-highway sweep database" in err)

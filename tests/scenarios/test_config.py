@@ -88,3 +88,21 @@ def test_set_takes_the_top_level_time_step_and_refuses_a_field_given_twice():
     assert scenarios.parse_sets(["dt_s=0.5"]) == {"dt_s": 0.5}
     with pytest.raises(ValueError, match="--set traffic.n_per_lane: given twice"):
         scenarios.parse_sets(["traffic.n_per_lane=4", "traffic.n_per_lane=6"])
+
+
+def test_a_scenario_file_that_is_not_one_is_named(tmp_path):
+    deep, binary = tmp_path / "deep.toml", tmp_path / "binary.toml"
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    binary.write_bytes(b'name = "\xff\xfe"\n')
+    for path, message in ((deep, "nested too deeply|not valid TOML"), (binary, "is not UTF-8 text")):
+        with pytest.raises(ValueError, match=f"{path.name}.*({message})"):
+            scenarios.load(path)
+
+
+def test_a_scenario_whose_tables_would_not_fit_in_memory_is_refused_before_allocating():
+    import marl_highway
+
+    with pytest.raises(ValueError, match=r"neighbour tables of 20001 vehicles .* would take about 17\.9 GiB"):
+        marl_highway.parallel_env("paper-n5", **{"traffic.n_per_lane": 10000, "traffic.placement": "platoon"})
+    marl_highway.parallel_env("paper-n5", **{"traffic.n_per_lane": 10000, "traffic.placement": "platoon",
+                                             "comms.model": "ground_truth"})  # comms off: no tables
