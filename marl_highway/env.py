@@ -310,6 +310,8 @@ class HighwayEnv(ParallelEnv):
 
     def neighbour_table(self, agent: str) -> dict[str, dict[str, float]]:
         """What ``agent`` has heard: sender -> x [m], v [m/s], lane, a [m/s^2], t_sent [s], age [s]."""
+        if self.world is None:
+            raise RuntimeError("neighbour_table() called before reset(): there are no tables yet")
         if self.network is None:
             raise RuntimeError("this scenario has comms.model = 'ground_truth': there are no neighbour tables")
         now = self.world.t_s

@@ -83,3 +83,18 @@ def test_a_damaged_database_is_one_line(tmp_path, capsys):
     assert main(["export", "--db", str(db), "--csv", str(tmp_path / "out.csv")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and ("damaged" in err or "not a marl-highway sweep database" in err)
+
+
+@pytest.mark.parametrize("command", [["replicate"], ["sweep", "--set", "comms.loss=0.1"], ["study", "comm-degradation"],
+                                     ["readings"]])
+def test_workers_below_one_are_refused_by_name(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(command + ["--workers", "0"])
+    assert exit_.value.code == 2 and "argument --workers: 0: must be an integer >= 1" in capsys.readouterr().err
+
+
+def test_neighbour_table_before_reset_says_so():
+    import marl_highway
+
+    with pytest.raises(RuntimeError, match=r"neighbour_table\(\) called before reset\(\)"):
+        marl_highway.parallel_env("paper-n5").neighbour_table("ego_0")

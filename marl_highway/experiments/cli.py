@@ -19,6 +19,17 @@ def seed_arg(text: str) -> int:
     return value
 
 
+def workers_arg(text: str) -> int:
+    """--workers: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 1") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value}: must be an integer >= 1 (leave it out for one per core)")
+    return value
+
+
 def _command(args: argparse.Namespace) -> str:
     return "marl-highway " + " ".join(shlex.quote(a) for a in args.argv)
 
@@ -189,7 +200,7 @@ def register(sub) -> None:
     p.add_argument("--db", default="results/sweep.sqlite", help="SQLite database (default results/sweep.sqlite)")
     p.add_argument("--backend", default="local", choices=["local", "ray"], help="local process pool or Ray")
     p.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start one locally)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--workers", type=workers_arg, default=None, help="processes (default: one per core)")
     p.add_argument("--append", action="store_true", help="add these cells to a database of another sweep")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
@@ -202,7 +213,7 @@ def register(sub) -> None:
     p.add_argument("--quick", action="store_true", help="the study's small version (what CI runs)")
     p.add_argument("--out", default="results/comm", help="output folder (default results/comm)")
     p.add_argument("--backend", default="local", choices=["local", "ray"], help="local process pool or Ray")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--workers", type=workers_arg, default=None, help="processes (default: one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
     p = sub.add_parser("export", help="a sweep database as tidy CSV",
@@ -219,7 +230,7 @@ def _common(p, out: str) -> None:
                    help=f"seeds per configuration (default {DEFAULT_SEEDS}: power 0.8 for a medium paired effect)")
     p.add_argument("--episodes", type=int, default=200, help="episodes per run (default 200)")
     p.add_argument("--out", default=out, help=f"output folder (default {out})")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=workers_arg, default=None,
                    help="threads for compiled runs, else processes (default: one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 

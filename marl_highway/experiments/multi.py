@@ -194,6 +194,8 @@ class Trainer:
         for old in folder.glob("*.npz"):
             if old.name not in files.values():
                 old.unlink()
+        for stale in folder.glob(".*.tmp"):  # what a write killed half-way left behind
+            stale.unlink(missing_ok=True)
         return folder
 
     def resume(self) -> None:
@@ -208,6 +210,9 @@ class Trainer:
         done, files = saved.get("episodes_done") if isinstance(saved, dict) else None, None
         if isinstance(saved, dict):
             files = saved.get("files")
+        if isinstance(files, dict) and any(not isinstance(f, str) or Path(f).name != f or f in ("", ".", "..")
+                                           for f in files.values()):
+            raise ValueError(f"{path}: its files must be plain names inside {path.parent}, not {_short(files)}")
         if not (isinstance(done, int) and not isinstance(done, bool) and done >= 0 and isinstance(files, dict)):
             raise ValueError(f"{path}: not a marl-highway checkpoint manifest (expected a mapping with "
                              "episodes_done >= 0 and the files of the tables)")
@@ -235,7 +240,14 @@ class Trainer:
         if len(rows) < self._rows_for(self.done):
             raise ValueError(f"{self.out / 'agents.csv'}: holds {len(rows)} rows, the checkpoint needs "
                              f"{self._rows_for(self.done)}")
-        self.rows = [tuple(_typed(r)) for r in rows][: self._rows_for(self.done)]
+        self.rows = []
+        for line, r in enumerate(rows[: self._rows_for(self.done)], start=2):  # (line 1: the header)
+            try:
+                if len(r) != len(AGENT_COLUMNS):
+                    raise ValueError(f"{len(r)} fields, expected {len(AGENT_COLUMNS)}")
+                self.rows.append(tuple(_typed(r)))
+            except ValueError as err:
+                raise ValueError(f"{self.out / 'agents.csv'}, line {line}: not a row this run wrote ({err})") from None
 
     def _rows_for(self, episodes: int) -> int:
         return episodes * len(self.roster.learners)

@@ -156,6 +156,28 @@ def test_a_damaged_manifest_is_one_clear_error(tmp_path, manifest):
         train("multi-ego-3", {"ego_0": "sarsa"}, episodes=3, seed=2, out=tmp_path, resume=True)
 
 
+def test_resume_names_what_is_wrong_with_the_checkpoint_it_reads(tmp_path):
+    train("multi-ego-3", {"ego_0": "sarsa"}, episodes=2, seed=2, out=tmp_path)
+    manifest = tmp_path / "checkpoints" / "state.json"
+    good = manifest.read_text()
+    manifest.write_text(good.replace('"ego_0-000002.npz"', '"../../ego_0-000002.npz"'))
+    with pytest.raises(ValueError, match="its files must be plain names inside"):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=3, seed=2, out=tmp_path, resume=True)
+    manifest.write_text(good)
+    rows = (tmp_path / "agents.csv").read_text().splitlines()
+    (tmp_path / "agents.csv").write_text("\n".join(rows[:2] + [rows[2].replace(",", ";", 3)]) + "\n")
+    with pytest.raises(ValueError, match=r"agents\.csv, line 3: not a row this run wrote"):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=3, seed=2, out=tmp_path, resume=True)
+
+
+def test_a_temporary_file_left_by_a_kill_goes_at_the_next_checkpoint(tmp_path):
+    train("multi-ego-3", {"ego_0": "sarsa"}, episodes=1, seed=2, out=tmp_path)
+    stale = tmp_path / "checkpoints" / ".ego_0-000002.npz.abc123.tmp"
+    stale.write_bytes(b"half a table")
+    train("multi-ego-3", {"ego_0": "sarsa"}, episodes=2, seed=2, out=tmp_path, resume=True)
+    assert not stale.exists()
+
+
 def test_train_cli_runs_resumes_and_refuses_bad_names(tmp_path, capsys):
     out = str(tmp_path / "t")
     args = ["train", "--scenario", "multi-ego-3-idm", "--learner", "ego_0=sarsa", "--learner", "veh_4=qlearning",
