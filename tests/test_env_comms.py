@@ -107,8 +107,10 @@ def test_neighbour_table_graph_and_stats():
     stats = env.comm_stats()
     assert stats["sent"] == stats["delivered"] + stats["dropped"]
     assert 0.55 < stats["delivery_ratio"] < 0.85 and stats["aoi_mean_s"] >= 1.0
+    truth = marl_highway.parallel_env("paper-n5", comms={"model": "ground_truth"})
+    truth.reset(seed=0)
     with pytest.raises(RuntimeError, match="ground_truth"):
-        marl_highway.parallel_env("paper-n5", comms={"model": "ground_truth"}).neighbour_table("ego_0")
+        truth.neighbour_table("ego_0")
 
 
 @pytest.mark.parametrize("comms, message", [

@@ -3,6 +3,7 @@ valid run or one clear error (ValueError), never another exception."""
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -19,7 +20,8 @@ PLAUSIBLE = st.one_of(st.integers(0, 12), st.floats(0.0, 60.0), st.booleans(),
                       st.sampled_from(["paper", "kinematic", "ideal", "bernoulli", "ground_truth", "spread", "platoon",
                                        "continue", "terminate", "normalised", "signed", "idm_mobil"]))
 VALUES = st.one_of(NONSENSE, PLAUSIBLE, PLAUSIBLE, PLAUSIBLE)  # mostly what a user might try, some of it valid
-FUZZ = settings(max_examples=int(__import__("os").environ.get("FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", 60)), deadline=None,
+                suppress_health_check=[HealthCheck.too_slow])
 
 
 def _runs_a_little(sc) -> None:
