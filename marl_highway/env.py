@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 from functools import partial
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -62,6 +63,12 @@ class HighwayEnv(ParallelEnv):
                              f"{', '.join(self.metadata['render_modes'])} or None")
         if "max_cycles" in overrides:  # PettingZoo's name for the episode's length in steps
             overrides["episode.max_steps"] = overrides.pop("max_cycles")
+        if "config" in overrides:  # highway-env's habit: one nested dict of scenario fields
+            config = overrides.pop("config")
+            if not isinstance(config, dict):
+                raise ValueError(f"config = {config!r}: expected a dict of sections, e.g. "
+                                 "{'traffic': {'n_per_lane': 10}}")
+            overrides = {**config, **overrides}
         self.scenario = scenarios.load(scenario, **overrides)
         _check_memory(self.scenario)
         self.render_mode = render_mode
@@ -110,6 +117,11 @@ class HighwayEnv(ParallelEnv):
         """``ego_0`` .. ``ego_{k-1}``, then ``veh_0`` .. ``veh_{nL-1}``."""
         n_traffic = scenario.traffic.n_per_lane * scenario.road.lanes
         return [f"ego_{k}" for k in range(scenario.ego.count)] + [f"veh_{k}" for k in range(n_traffic)]
+
+    @property
+    def config(self) -> MappingProxyType:
+        """The scenario as a read-only nested mapping (highway-env's ``env.unwrapped.config``)."""
+        return _frozen(self.scenario.to_dict())
 
     def get_action_meanings(self) -> list[str]:
         """What each action code means (Table I), as Atari-style envs name them."""
@@ -400,6 +412,13 @@ class HighwayEnv(ParallelEnv):
         """Global state: x, v and 1-based lane (0 off the road) of every vehicle."""
         w = self.world
         return np.stack([w.x_m, w.v_mps, np.where(w.lane == OFF_ROAD, 0, w.lane + 1)]).astype(np.float32).T
+
+
+def _frozen(data):
+    """Nested dicts as read-only mappings (a scenario is frozen: its view should be too)."""
+    if isinstance(data, dict):
+        return MappingProxyType({k: _frozen(v) for k, v in data.items()})
+    return data
 
 
 def neighbour_table_bytes(sc: Scenario) -> int:

@@ -60,6 +60,11 @@ class SingleAgentEnv(gym.Env):
     def scenario(self):
         return self.unwrapped_env.scenario
 
+    @property
+    def config(self):
+        """The scenario as a read-only nested mapping (highway-env's ``env.unwrapped.config``)."""
+        return self.unwrapped_env.config
+
     def get_action_meanings(self) -> list[str]:
         return self.unwrapped_env.get_action_meanings()
 

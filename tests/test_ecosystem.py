@@ -152,3 +152,16 @@ def test_the_single_agent_view_reports_success_for_sb3():
         _, _, term, trunc, info = env.step(5)  # maintain speed in lane 2
         done = term or trunc
     assert info["is_success"] == (info["x"] >= 1000.0 and not info["collision"])
+
+
+def test_highway_env_habits_a_config_dict_and_a_read_only_config_view():
+    env = marl_highway.parallel_env("paper-n5", config={"traffic": {"n_per_lane": 3}, "episode": {"max_steps": 9}})
+    assert len(env.possible_agents) == 7 and env.config["episode"]["max_steps"] == 9
+    with pytest.raises(TypeError):
+        env.config["traffic"]["n_per_lane"] = 50  # a view, not a way to change a running env
+    with pytest.raises(ValueError, match=r"traffic\.n_per_lane = -1: allowed range"):
+        marl_highway.parallel_env("paper-n5", config={"traffic": {"n_per_lane": -1}})
+    with pytest.raises(ValueError, match="config = 3: expected a dict"):
+        marl_highway.parallel_env("paper-n5", config=3)
+    single = marl_highway.single_agent_env("paper-n5", config={"traffic": {"n_per_lane": 2}})
+    assert single.unwrapped.config["traffic"]["n_per_lane"] == 2
