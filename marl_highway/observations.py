@@ -175,19 +175,25 @@ class ObservationModel:
 
     ``paper``: MultiDiscrete [D_1..D_2L, V_1..V_2L]. D in 0..N_D (N_D: empty or at least
     x_max away); V in 0..N_V, or with signed relative speed -N_V..N_V shifted by +N_V.
-    ``kinematic``: float32 [dx, dv, present] per slot, then own speed [m/s] and lane.
+    ``kinematic``: float32 [dx, dv, present] per slot, then own speed [m/s] and lane; with
+    ``observation.normalised`` each divided by its bound, into [-1, 1].
     """
 
     def __init__(self, scenario: Scenario, v_cap_mps: float):
         self.cfg = cfg = scenario.observation
         self.n_slots = k = 2 * scenario.road.lanes
         self.signed = cfg.relative_speed == "signed"
+        self.scale = None
         if cfg.kind == "paper":
             n_speed = 2 * cfg.n_v + 1 if self.signed else cfg.n_v + 1
             self.space = spaces.MultiDiscrete([cfg.n_d + 1] * k + [n_speed] * k)
         else:
             lo = np.array([-cfg.x_max_m, -v_cap_mps, 0.0] * k + [0.0, 1.0], dtype=np.float32)
             hi = np.array([cfg.x_max_m, v_cap_mps, 1.0] * k + [v_cap_mps, k / 2], dtype=np.float32)
+            # normalised: each feature over its bound (dx / x_max, dv / v_cap, v / v_cap, lane / L)
+            self.scale = (1.0 / hi).astype(np.float32) if cfg.normalised else None
+            if self.scale is not None:
+                lo, hi = lo * self.scale, hi * self.scale
             self.space = spaces.Box(lo, hi, dtype=np.float32)
 
     def observe_table(self, world: World, observers: np.ndarray, table, now_s: float, sensor_range_m: float,
@@ -216,6 +222,8 @@ class ObservationModel:
         if cfg.kind == "kinematic":
             out = np.empty((n, 3 * self.n_slots + 2), dtype=np.float32)
             _encode_kinematic(s.dx_m, s.v_mps, own_v_mps, own_lane, cfg.x_max_m, out)
+            if self.scale is not None:
+                out *= self.scale
         else:
             out = np.empty((n, 2 * self.n_slots), dtype=np.int64)
             _encode_paper(s.dx_m, s.v_mps, s.inv_v_max, own_v_mps, cfg.n_d, cfg.n_v, cfg.x_max_m,

@@ -155,6 +155,13 @@ class Observation(_Section):
     x_max_m: float = between(100.0, 0.1, 1e6)
     # "absolute" is eq. (1) as printed; "signed" keeps whether the other is faster or slower.
     relative_speed: str = one_of("absolute", "signed")
+    # kinematic only: every feature divided by its bound, into [-1, 1] (as highway-env's "normalize")
+    normalised: bool = False
+
+    def _check(self) -> None:
+        if self.normalised and self.kind != "kinematic":
+            self._fail("normalised", self.normalised, "applies to observation.kind = \"kinematic\" (the paper's "
+                       "observation is discrete)")
 
 
 @dataclass(frozen=True)

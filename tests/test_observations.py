@@ -72,3 +72,18 @@ def test_kinematic_observation():
     np.testing.assert_allclose(o[6:9], [30.0, -2.0, 1.0])   # lane 2 front
     np.testing.assert_allclose(o[[2, 5, 11]], 0.0)          # empty slots
     assert o[12] == pytest.approx(20.0) and o[13] == 2.0
+
+
+def test_the_normalised_kinematic_observation_is_the_raw_one_over_its_bounds():
+    from gymnasium.utils.env_checker import check_env
+
+    raw, norm = (marl_highway.parallel_env("paper-n5", observation={"kind": "kinematic", "normalised": n})
+                 for n in (False, True))
+    a, b = raw.reset(seed=4)[0], norm.reset(seed=4)[0]
+    hi = raw.observation_space("ego_0").high
+    for agent in a:
+        np.testing.assert_allclose(b[agent], a[agent] / hi, rtol=1e-6)
+        assert norm.observation_space(agent).contains(b[agent]) and np.abs(b[agent]).max() <= 1.0
+    check_env(marl_highway.single_agent_env("paper-n5", observation={"kind": "kinematic", "normalised": True}))
+    with pytest.raises(ValueError, match="observation.normalised = True: applies to observation.kind"):
+        marl_highway.parallel_env("paper-n5", observation={"normalised": True})
