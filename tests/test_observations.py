@@ -75,6 +75,7 @@ def test_kinematic_observation():
 
 
 def test_the_normalised_kinematic_observation_is_the_raw_one_over_its_bounds():
+    import gymnasium
     from gymnasium.utils.env_checker import check_env
 
     raw, norm = (marl_highway.parallel_env("paper-n5", observation={"kind": "kinematic", "normalised": n})
@@ -84,6 +85,7 @@ def test_the_normalised_kinematic_observation_is_the_raw_one_over_its_bounds():
     for agent in a:
         np.testing.assert_allclose(b[agent], a[agent] / hi, rtol=1e-6)
         assert norm.observation_space(agent).contains(b[agent]) and np.abs(b[agent]).max() <= 1.0
-    check_env(marl_highway.single_agent_env("paper-n5", observation={"kind": "kinematic", "normalised": True}))
+    check_env(gymnasium.make("marl_highway/paper-n5-v0", observation={"kind": "kinematic", "normalised": True},
+                             render_mode="rgb_array").unwrapped)
     with pytest.raises(ValueError, match="observation.normalised = True: applies to observation.kind"):
         marl_highway.parallel_env("paper-n5", observation={"normalised": True})
