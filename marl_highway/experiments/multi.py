@@ -176,7 +176,8 @@ class Trainer:
         space = self.env.observation_space(self.env.possible_agents[0])
         return {"package_version": __version__, "run": self.run.to_json(), "episodes_done": self.done,
                 "scenario": self.env.scenario.to_dict(), "n_actions": self.env.n_actions,
-                "observation_nvec": np.asarray(space.nvec).tolist(),
+                "observation_nvec": np.asarray(space.nvec).tolist() if hasattr(space, "nvec") else None,
+                "observation_space": repr(space),
                 "tables": {name: {"algorithm": ln.name, "agents": agents}
                            for name, (ln, agents) in self.roster.tables.items()}}
 
@@ -217,8 +218,11 @@ class Trainer:
             raise ValueError(f"{path}: not a marl-highway checkpoint manifest (expected a mapping with "
                              "episodes_done >= 0 and the files of the tables)")
         mine = self._manifest()
-        for key, what in (("observation_nvec", "observation space"), ("n_actions", "action space"),
+        for key, what in (("observation_nvec", "observation space"), ("observation_space", "observation space"),
+                          ("n_actions", "action space"),
                           ("tables", "learners (agents and algorithms)"), ("scenario", "scenario")):
+            if key == "observation_space" and key not in saved:
+                continue  # (a manifest of an older version: its nvec said it)
             if saved.get(key) != mine[key]:
                 raise ValueError(f"{path}: the checkpoint was made with other {what}: saved "
                                  f"{_short(saved.get(key))}, now {_short(mine[key])}")

@@ -178,6 +178,16 @@ def test_a_temporary_file_left_by_a_kill_goes_at_the_next_checkpoint(tmp_path):
     assert not stale.exists()
 
 
+def test_a_run_without_tabular_learners_checkpoints_any_observation_kind(tmp_path):
+    kw = dict(episodes=2, seed=1, out=tmp_path, observation={"kind": "kinematic"})
+    first = train("paper-n5", {"ego_0": lambda o: 3}, **kw)
+    assert first.done == 2 and (tmp_path / "checkpoints" / "state.json").exists()  # (a policy has no rows)
+    with pytest.raises(ValueError, match="made with other observation space"):
+        train("paper-n5", {"ego_0": lambda o: 3}, **{**kw, "episodes": 3, "observation": {"kind": "kinematic",
+                                                                                           "normalised": True}},
+              resume=True)
+
+
 def test_train_cli_runs_resumes_and_refuses_bad_names(tmp_path, capsys):
     out = str(tmp_path / "t")
     args = ["train", "--scenario", "multi-ego-3-idm", "--learner", "ego_0=sarsa", "--learner", "veh_4=qlearning",
