@@ -1,20 +1,24 @@
 """A small resumable sweep over packet loss into SQLite, exported as CSV, summarised.
 
     python examples/comm_sweep.py    # run it twice: the second run finds every cell done
+
+Writes results/examples/comm-sweep.sqlite and .csv.
 """
 
 import csv
 from collections import defaultdict
+from pathlib import Path
 
 from marl_highway.experiments.sweep import Sweep, execute, export_csv, parse_grid
 
 sweep = Sweep("paper-n5", parse_grid(["comms.model=bernoulli", "comms.loss=0,0.5,0.9"]), seeds=2, episodes=30,
               algorithms=("sarsa",))
-print(execute(sweep, "comm-sweep.sqlite", progress=False))
-export_csv("comm-sweep.sqlite", "comm-sweep.csv")
+OUT = Path("results/examples")
+print(execute(sweep, OUT / "comm-sweep.sqlite", progress=False))
+export_csv(OUT / "comm-sweep.sqlite", OUT / "comm-sweep.csv")
 
 late = defaultdict(list)
-for row in csv.DictReader(open("comm-sweep.csv")):
+for row in csv.DictReader(open(OUT / "comm-sweep.csv")):
     if int(row["episode"]) > 20:
         late[row["comms_loss"]].append(int(row["collision"]))
 for loss, collisions in sorted(late.items()):

@@ -1,16 +1,19 @@
 """Three egos learn at once among scripted traffic, each with its own algorithm.
 
-    python examples/three_learning_egos.py      # then open three-egos/learning_curves.png
+    python examples/three_learning_egos.py      # then open results/examples/three-egos/learning_curves.png
 
 The same from the command line:
     marl-highway train --scenario multi-ego-3 --learner ego_0=sarsa --learner ego_1=qlearning \\
-        --learner ego_2=dyna_q --episodes 60 --out three-egos
+        --learner ego_2=dyna_q --episodes 60 --out results/examples/three-egos --force
+
+Each run starts afresh (overwrite=True, --force); resume=True (--resume) continues one instead.
 """
 
 from marl_highway.experiments.multi import AGENT_COLUMNS, train
 
+OUT = "results/examples/three-egos"
 trainer = train("multi-ego-3", {"ego_0": "sarsa", "ego_1": "qlearning", "ego_2": "dyna_q"}, episodes=60, seed=0,
-                out="three-egos")
+                out=OUT, overwrite=True)
 col = {c: k for k, c in enumerate(AGENT_COLUMNS)}
 for agent in ("ego_0", "ego_1", "ego_2"):
     rows = [r for r in trainer.rows if r[col["agent"]] == agent]
@@ -19,4 +22,4 @@ for agent in ("ego_0", "ego_1", "ego_2"):
     hits = [sum(r[col["collision"]] for r in part) for part in (early, late)]
     print(f"{agent} ({rows[0][col['algorithm']]}): collisions in episodes 1-20: {hits[0]}, 41-60: {hits[1]}; "
           f"collided with {', '.join(sorted(partners)) or 'nobody'}")
-print("rows, plots and checkpoints in three-egos/ (resume with train(..., out='three-egos', resume=True))")
+print(f"rows, plots and checkpoints in {OUT}/ (continue with train(..., out={OUT!r}, resume=True))")

@@ -1,6 +1,6 @@
 """Train the paper's Sarsa agent on paper-n5 through the plain PettingZoo loop.
 
-    python examples/train_sarsa.py
+    python examples/train_sarsa.py      # the table goes to results/examples/sarsa-paper-n5.npz
 
 On the default reading the ego starts from standstill behind traffic spread along the road;
 in some seeds' scenarios (7 of the replication's 34 at n = 5) the traffic drives away and the
@@ -30,4 +30,4 @@ for episode in range(100):
         me = infos["ego_0"]
         print(f"episode {episode + 1}: x = {me['x']:.0f} m, collision = {me['collision']}, "
               f"epsilon = {agent.epsilon:.3f}, states seen = {len(agent.table)}")
-agent.save("sarsa-paper-n5.npz")
+agent.save("results/examples/sarsa-paper-n5.npz")

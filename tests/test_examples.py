@@ -23,6 +23,8 @@ def test_example_runs(script, tmp_path):
     done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip()
+    # Outputs go under results/examples/, nothing else into the working folder.
+    assert {p.name for p in tmp_path.iterdir()} <= {"results"}
 
 
 def test_there_are_examples():
