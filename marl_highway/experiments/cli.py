@@ -8,26 +8,21 @@ import time
 from pathlib import Path
 
 
-def seed_arg(text: str) -> int:
-    """A seed on the command line: an integer >= 0 (what numpy's SeedSequence takes)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 0") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value}: must be an integer >= 0")
-    return value
+def int_at_least(low: int, hint: str = ""):
+    """An argparse type: an integer >= ``low``, refused by name otherwise."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= {low}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value}: must be an integer >= {low}{hint}")
+        return value
+    return parse
 
 
-def workers_arg(text: str) -> int:
-    """--workers: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 1") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value}: must be an integer >= 1 (leave it out for one per core)")
-    return value
+seed_arg = int_at_least(0)  # what numpy's SeedSequence takes
+workers_arg = int_at_least(1, " (leave it out for one per core)")
 
 
 def _command(args: argparse.Namespace) -> str:
