@@ -1,10 +1,11 @@
-"""Learner steps/s through the real env, and the full replication's wall time (on demand, not in CI).
+"""Learner steps/s of whole training runs, through the PettingZoo env and through the compiled
+engine side by side, and the full replication's wall time (on demand, not in CI).
 
     python benchmarks/bench_learners.py [--skip-replication]
 
-The figures below go through PettingZoo's dict API (the learner classes, one process);
-``experiments.train.run`` takes the compiled engine wherever it applies, which
-``bench_engine.py`` measures.
+``env``: the learner classes stepping ``parallel_env`` (the dict API, one process);
+``compiled``: the same run in one compiled call (``engine.training``, the same rows),
+for the learners it covers.
 """
 
 from __future__ import annotations
@@ -14,16 +15,17 @@ import tempfile
 import time
 from pathlib import Path
 
-from marl_highway.experiments.replicate import replicate, warm_up
+from marl_highway.engine import training
+from marl_highway.experiments.replicate import DEFAULT_SEEDS, replicate, warm_up
 from marl_highway.experiments.train import RunSpec, run
 from marl_highway.learners import LEARNERS
 
 
-def learner_steps_per_s(algorithm: str, seeds: int = 3) -> float:
+def learner_steps_per_s(algorithm: str, engine: str, seeds: int = 3) -> float:
     steps, wall = 0, 0.0
     for seed in range(seeds):
         t0 = time.perf_counter()
-        rows = run(RunSpec("bench", algorithm, seed=seed))["episodes"]
+        rows = run(RunSpec("bench", algorithm, seed=seed), engine=engine)["episodes"]
         wall += time.perf_counter() - t0
         steps += sum(r[12] for r in rows)
     return steps / wall
@@ -35,15 +37,20 @@ def main() -> None:
     args = parser.parse_args()
     warm_up()
     for name in LEARNERS:
-        print(f"{name:<15} {learner_steps_per_s(name):>10,.0f} env steps/s (one process, paper-n5, 200 episodes)")
+        env_rate = learner_steps_per_s(name, "env")
+        line = f"{name:<15} env {env_rate:>10,.0f} steps/s"
+        if training.unsupported(RunSpec("bench", name)) is None:
+            compiled = learner_steps_per_s(name, "compiled")
+            line += f"   compiled {compiled:>12,.0f} steps/s ({compiled / env_rate:,.0f}x)"
+        print(line + "   (one process, paper-n5, 200 episodes)")
     if not args.skip_replication:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             res = replicate(Path(tmp), progress=False)
             total = time.perf_counter() - t0
         steps = sum(r[12] for r in res.episodes)
-        print(f"full replication: 6 configurations x 10 seeds x 200 episodes = {steps:,} steps; "
-              f"training {res.meta['wall_s']} s, with figures and report {total:.1f} s "
+        print(f"full replication: 6 configurations x {DEFAULT_SEEDS} seeds x 200 episodes (and evaluations) = "
+              f"{steps:,} steps; training {res.meta['wall_s']} s, with figures and report {total:.1f} s "
               f"({res.meta['workers']} workers)")
 
 
