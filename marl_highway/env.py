@@ -82,11 +82,7 @@ class HighwayEnv(ParallelEnv):
         self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
         self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
         self.action_meanings = [f"lane {k // 3 + 1}: {MEANINGS[k % 3]}" for k in range(self.n_actions)]
-        n = len(self.possible_agents)
-        x_hi = float(sc.road.length_m) + max(v_cap, 1.0) * sc.dt_s * (sc.episode.max_steps + 1)
-        self.state_space = spaces.Box(np.tile(np.array([-x_hi, 0.0, 0.0], np.float32), (n, 1)),
-                                      np.tile(np.array([x_hi, v_cap, sc.road.lanes], np.float32), (n, 1)),
-                                      dtype=np.float32)
+        self._state_space: spaces.Box | None = None
         o, c = sc.observation, sc.comms
         self._params = pack(
             StepParam, dt=sc.dt_s, finish=sc.road.finish_m,
@@ -122,6 +118,19 @@ class HighwayEnv(ParallelEnv):
     def config(self) -> MappingProxyType:
         """The scenario as a read-only nested mapping (highway-env's ``env.unwrapped.config``)."""
         return _frozen(self.scenario.to_dict())
+
+    @property
+    def state_space(self) -> spaces.Box:
+        """The space of ``state()``: x, v and lane of every vehicle (made when first asked:
+        a Box this size takes longer to build than the env's other spaces)."""
+        if self._state_space is None:
+            sc, n = self.scenario, len(self.possible_agents)
+            v_cap = max(sc.ego.v_max_mps, sc.traffic.speed_max_mps)
+            x_hi = float(sc.road.length_m) + max(v_cap, 1.0) * sc.dt_s * (sc.episode.max_steps + 1)
+            self._state_space = spaces.Box(np.tile(np.array([-x_hi, 0.0, 0.0], np.float32), (n, 1)),
+                                           np.tile(np.array([x_hi, v_cap, sc.road.lanes], np.float32), (n, 1)),
+                                           dtype=np.float32)
+        return self._state_space
 
     def get_action_meanings(self) -> list[str]:
         """What each action code means (Table I), as Atari-style envs name them."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -31,7 +33,18 @@ TOP_LEVEL_FIELDS = ("dt_s",)  # the one scenario field outside the sections that
 
 def names() -> list[str]:
     """Names of the built-in scenarios, sorted."""
-    return sorted(p.name.removesuffix(".toml") for p in _DATA.iterdir() if p.name.endswith(".toml"))
+    return list(_names())
+
+
+@functools.lru_cache(maxsize=None)
+def _names() -> tuple[str, ...]:
+    return tuple(sorted(p.name.removesuffix(".toml") for p in _DATA.iterdir() if p.name.endswith(".toml")))
+
+
+@functools.lru_cache(maxsize=None)
+def _builtin(name: str) -> dict[str, Any]:
+    """A built-in scenario's data, parsed once (the package's files do not change under it)."""
+    return _parse((_DATA / f"{name}.toml").read_text(encoding="utf-8"), name, name)
 
 
 def _read(name_or_path: str | Path) -> dict[str, Any]:
@@ -43,17 +56,21 @@ def _read(name_or_path: str | Path) -> dict[str, Any]:
             raise ValueError(f"scenario file {str(name_or_path)!r} is not UTF-8 text ({err.reason} at byte "
                              f"{err.start})") from None
     elif str(name_or_path) in names():
-        text = (_DATA / f"{name_or_path}.toml").read_text(encoding="utf-8")
+        return copy.deepcopy(_builtin(str(name_or_path)))
     else:
         raise ValueError(f"scenario = {str(name_or_path)!r}: not a built-in scenario "
                          f"({', '.join(names())}) nor an existing .toml file")
+    return _parse(text, str(name_or_path), path.stem)
+
+
+def _parse(text: str, where: str, name: str) -> dict[str, Any]:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"scenario file {str(name_or_path)!r} is not valid TOML: {err}") from err
+        raise ValueError(f"scenario file {where!r} is not valid TOML: {err}") from err
     except RecursionError:
-        raise ValueError(f"scenario file {str(name_or_path)!r}: nested too deeply to be a scenario") from None
-    data.setdefault("name", path.stem if path.suffix == ".toml" else str(name_or_path))
+        raise ValueError(f"scenario file {where!r}: nested too deeply to be a scenario") from None
+    data.setdefault("name", name)
     return data
 
 

@@ -152,11 +152,11 @@ def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[s
     sc = env.scenario
     outcomes, traces, labels = training.run(spec, env, learner_seed, traffic_seed, eval_seed(spec.seed))
     n, dt = sc.traffic.n_per_lane, sc.dt_s
-    episodes = []
+    episodes, schedule = [], spec.epsilon.label
     for (phase, number), o in zip(labels, outcomes.tolist()):
         ratio = None if sc.comms.model == "ground_truth" else (1.0 if o[O.LINKS] else float("nan"))
         steps = int(o[O.STEPS])
-        episodes.append((spec.label, spec.algorithm, sc.name, n, spec.epsilon.label, spec.seed, number,
+        episodes.append((spec.label, spec.algorithm, sc.name, n, schedule, spec.seed, number,
                          int(o[O.COLLIDED]), int(o[O.REACHED]), int(o[O.STALLED]), o[O.DISTANCE_M], steps * dt, steps,
                          o[O.RETURN], o[O.EPSILON], o[O.MEAN_SPEED_MPS], o[O.MIN_TTC_S], o[O.SHARE_TTC_BELOW], ratio,
                          None, None, phase))
