@@ -445,11 +445,18 @@ def neighbour_table_bytes(sc: Scenario) -> int:
     return n * max(heard, 1) * 6 * 8
 
 
+def memory_limit_bytes() -> int | None:
+    """Half this machine's memory: what one env's tables may take (None: cannot tell here)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def _check_memory(sc: Scenario) -> None:
     """Refuse, before anything is allocated, a scenario whose tables would not fit in half the memory."""
-    try:
-        limit = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
-    except (ValueError, OSError, AttributeError):  # no such query here: nothing to check against
+    limit = memory_limit_bytes()
+    if limit is None:
         return
     need = neighbour_table_bytes(sc)
     if need > limit:
