@@ -100,9 +100,11 @@ def test_a_scenario_file_that_is_not_one_is_named(tmp_path):
 
 
 def test_a_scenario_whose_tables_would_not_fit_in_memory_is_refused_before_allocating(monkeypatch):
-    import marl_highway
-    import marl_highway.env as env_module
+    import importlib
 
+    import marl_highway
+
+    env_module = importlib.import_module("marl_highway.env")  # (marl_highway.env is also the AEC factory)
     monkeypatch.setattr(env_module, "memory_limit_bytes", lambda: 12 * 2**30)  # as on a 24 GiB machine
     with pytest.raises(ValueError, match=r"neighbour tables of 20001 vehicles .* would take about 17\.9 GiB"):
         marl_highway.parallel_env("paper-n5", **{"traffic.n_per_lane": 10000, "traffic.placement": "platoon"})
