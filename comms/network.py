@@ -34,7 +34,8 @@ class Network:
     def __init__(self, n_vehicles: int, channel, dt_s: float,
                  rng: np.random.Generator | Callable[[], np.random.Generator], *,
                  latency_s: float = 0.0, jitter_s: float = 0.0, beacon_hz: float = math.inf,
-                 max_age_s: float = math.inf, track_metrics: bool = False, aoi_range_m: float = math.inf):
+                 max_age_s: float = math.inf, track_metrics: bool = False, aoi_range_m: float = math.inf,
+                 equipped: np.ndarray | None = None):
         if latency_s < 0 or jitter_s < 0:
             raise ValueError(f"latency_s = {latency_s!r}, jitter_s = {jitter_s!r}: must be >= 0")
         if not beacon_hz > 0:
@@ -51,7 +52,12 @@ class Network:
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step
         self._state = flight.new_state(n_vehicles)  # comms.flight's queue state and scratch
         self._uniforms = np.zeros(0)  # pre-drawn for the loss draws of beacon steps
-        self._gone = np.zeros(n_vehicles, dtype=bool)
+        # Vehicles without V2X (``equipped`` False) are silent and deaf from the start: to every
+        # path, compiled or not, they are as vehicles already forgotten.
+        self.equipped = np.ones(n_vehicles, dtype=bool) if equipped is None else np.asarray(equipped, dtype=bool)
+        if self.equipped.shape != (n_vehicles,):
+            raise ValueError(f"equipped: shape {self.equipped.shape}; expected ({n_vehicles},), one per vehicle")
+        self._gone = ~self.equipped
         every_step = self.period_s <= dt_s
         # What the channel declares picks the compiled path. Receiving all in range with no
         # latency, tables are written straight from the state; with latency, or a constant

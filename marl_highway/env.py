@@ -48,6 +48,7 @@ from .world.world import X_PREV
 
 STREAMS = 0x5354  # the spawn-key branch of the per-episode streams ("ST")
 MEANINGS = ("accelerate", "decelerate", "maintain speed")  # Table I, within a lane
+EQUIPMENT = 0x4551  # the branch of an episode's network stream that draws who has V2X ("EQ")
 
 
 class HighwayEnv(ParallelEnv):
@@ -104,6 +105,7 @@ class HighwayEnv(ParallelEnv):
         self.np_random, _ = seeding.np_random(None)
         self._episodes_seeded = 0  # episodes since np_random was last seeded
         self._network_stream = self.traffic_stream = None
+        self.equipped = np.ones(len(self.possible_agents), dtype=bool)  # who has V2X this episode
         self.steps = 0
         self._live = np.zeros(0, dtype=np.int64)
         self._viewer = None
@@ -169,6 +171,7 @@ class HighwayEnv(ParallelEnv):
         # function that makes its Generator, called only if something draws.
         seq, k = self.np_random.bit_generator.seed_seq, 2 * self._episodes_seeded
         self._network_stream, self.traffic_stream = partial(_stream, seq, k), partial(_stream, seq, k + 1)
+        self.equipped = self._draw_equipped(partial(_stream, seq, k, EQUIPMENT))
         self._episodes_seeded += 1
         self.agents = self.possible_agents[:]
         self._live = np.arange(len(self.agents))
@@ -284,6 +287,18 @@ class HighwayEnv(ParallelEnv):
                                                     c.sensor_range_m, c.dead_reckoning)
 
     # -- communication ---------------------------------------------------------------------
+    def _draw_equipped(self, stream) -> np.ndarray:
+        """Who has V2X this episode: each vehicle with probability ``comms.penetration`` (from a
+        stream of its own, so the rest of the episode draws the same), egos always unless
+        ``comms.egos_equipped`` is false; everyone at penetration 1 (nothing drawn)."""
+        c, n = self.scenario.comms, len(self.possible_agents)
+        if c.penetration >= 1.0:
+            return np.ones(n, dtype=bool)
+        equipped = stream().random(n) < c.penetration
+        if c.egos_equipped:
+            equipped[:self.scenario.ego.count] = True
+        return equipped
+
     def _make_network(self) -> comms.Network | None:
         c = self.scenario.comms
         if c.model == "ground_truth":
@@ -295,7 +310,7 @@ class HighwayEnv(ParallelEnv):
             nakagami_m_far=c.nakagami_m_far, nakagami_breakpoint_m=c.nakagami_breakpoint_m)
         return comms.Network(self.world.n, channel, self.scenario.dt_s, self._network_stream,
                              latency_s=c.latency_s, jitter_s=c.jitter_s, beacon_hz=c.beacon_hz,
-                             max_age_s=c.max_age_s, track_metrics=c.metrics,
+                             max_age_s=c.max_age_s, track_metrics=c.metrics, equipped=self.equipped,
                              aoi_range_m=self.scenario.observation.x_max_m)  # AoI of whom observations may use
 
     def _step_mode(self) -> int:
@@ -346,9 +361,11 @@ class HighwayEnv(ParallelEnv):
         return comms.delivered_graph(self.network.last_links, self.possible_agents)
 
     def comm_stats(self) -> dict[str, float]:
-        """Counters since reset (sent, delivered, dropped, delivery ratio; AoI and position
-        error too with ``comms.metrics = true``)."""
-        return {} if self.network is None else self.network.metrics.summary()
+        """Counters since reset (sent, delivered, dropped, delivery ratio, the share of vehicles
+        with V2X; AoI and position error too with ``comms.metrics = true``)."""
+        if self.network is None:
+            return {}
+        return {**self.network.metrics.summary(), "equipped_share": float(self.equipped.mean())}
 
     def _name_partners(self, infos: dict[str, dict], hit: np.ndarray) -> None:
         """``infos[a]["collided_with"]``: the agents ``a`` collided with in this step."""
@@ -466,10 +483,11 @@ def _check_memory(sc: Scenario) -> None:
                          "use fewer vehicles, a shorter comms.range_m or comms.model = \"ground_truth\"")
 
 
-def _stream(seq: np.random.SeedSequence, k: int) -> np.random.Generator:
-    """Stream k of an env's seed: a spawn-key branch of its own, apart from np_random.spawn's."""
-    return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=seq.spawn_key + (STREAMS, k),
-                                                        pool_size=seq.pool_size))
+def _stream(seq: np.random.SeedSequence, k: int, *branch: int) -> np.random.Generator:
+    """Stream k of an env's seed (and a branch of it): a spawn-key branch of its own, apart from
+    np_random.spawn's."""
+    key = seq.spawn_key + (STREAMS, k, *branch)
+    return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=key, pool_size=seq.pool_size))
 
 
 def _copy_space(space: spaces.Space) -> spaces.Space:

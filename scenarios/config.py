@@ -214,6 +214,10 @@ class Comms(_Section):
     sensor_range_m: float = between(0.0, 0.0, 1e5)   # vehicles this close are known exactly; 0: no sensors
     dead_reckoning: bool = False                     # extrapolate heard positions by v * age
     metrics: bool = False                            # track AoI, position error, delivery by distance
+    # Market penetration: the share of vehicles with V2X, drawn per episode; the others
+    # neither send nor receive (sensors still see them). Egos are equipped unless egos_equipped = false.
+    penetration: float = between(1.0, 0.0, 1.0)
+    egos_equipped: bool = True
     tx_power_dbm: float = between(23.0, -50.0, 60.0)
     sensitivity_dbm: float = between(-85.0, -150.0, 0.0)
     shadowing_db: float = between(3.0, 0.0, 30.0)

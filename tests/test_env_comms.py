@@ -169,3 +169,44 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
 
     fused, parts = run(True), run(False)
     assert fused == parts and len(fused) > 10
+
+
+def test_penetration_draws_who_has_v2x_per_episode_and_the_others_neither_send_nor_receive():
+    from scipy import stats
+
+    env = marl_highway.parallel_env("paper-n10", comms={"penetration": 0.4, "sensor_range_m": 30.0})
+    counts, n_traffic = [], len(env.possible_agents) - 1
+    for episode in range(60):
+        env.reset(seed=7 if episode == 0 else None)
+        counts.append(int(env.equipped[1:].sum()))
+        assert env.equipped[0]  # the ego is equipped (comms.egos_equipped)
+    # Binomial(20, 0.4) per episode: the total over 60 episodes within its two-sided 99.9 % band.
+    assert stats.binomtest(sum(counts), 60 * n_traffic, 0.4).pvalue > 1e-3
+    env.reset(seed=3)
+    first = env.equipped.copy()
+    deaf = np.flatnonzero(~env.equipped)
+    for _ in range(5):
+        env.step({a: 2 for a in env.agents})
+    for i, agent in enumerate(env.possible_agents):
+        heard = set(env.neighbour_table(agent)) if agent in env.agents else set()
+        if not env.equipped[i]:
+            assert heard == set()  # deaf
+        assert not heard & {env.possible_agents[j] for j in deaf}  # and silent
+    assert env.comm_stats()["equipped_share"] == pytest.approx(first.mean())
+    env.reset(seed=3)
+    assert np.array_equal(env.equipped, first)  # reproducible from the seed
+    # Penetration 1 draws nothing: the other streams, and so the episode, are as without the option.
+    a, b = marl_highway.parallel_env("paper-n5"), marl_highway.parallel_env("paper-n5", comms={"penetration": 1.0})
+    assert all(np.array_equal(x, y) for x, y in zip(a.reset(seed=1)[0].values(), b.reset(seed=1)[0].values()))
+
+
+def test_unequipped_egos_and_what_sensors_still_see():
+    env = marl_highway.parallel_env("paper-n5", comms={"penetration": 0.0, "egos_equipped": False,
+                                                       "sensor_range_m": 1e4})
+    truth = marl_highway.parallel_env("paper-n5", comms={"model": "ground_truth"})
+    obs, ref = env.reset(seed=2)[0], truth.reset(seed=2)[0]
+    assert not env.equipped.any() and all(np.array_equal(obs[a], ref[a]) for a in obs)  # sensors see all
+    with pytest.raises(ValueError, match=r"comms\.penetration = 1\.5: allowed range is \[0\.0, 1\.0\]"):
+        marl_highway.parallel_env("paper-n5", comms={"penetration": 1.5})
+    from marl_highway.engine.highway import uncovered
+    assert uncovered(marl_highway.parallel_env("paper-n5", comms={"penetration": 0.5})) == "comms.penetration below 1"

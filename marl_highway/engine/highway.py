@@ -30,6 +30,8 @@ def uncovered(env) -> str | None:
         return "traffic other than random speeds"
     if sc.observation.kind != "paper":
         return "observations other than the paper's"
+    if sc.comms.penetration < 1:
+        return "comms.penetration below 1"
     if env.comms_path not in ("truth", "direct"):
         return f"comms {sc.comms.model} (not lossless and instantaneous every step)"
     return None
