@@ -91,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"marl-highway {args.command}: error: the SQLite database is damaged or not one ({err})",
               file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (``| head``): nothing left to say
+        sys.stderr.close()
+        return 141
     except OSError as err:  # a path that cannot be read or written
         print(f"marl-highway {args.command}: error: {err.strerror or err}: {err.filename or ''}".rstrip(": "),
               file=sys.stderr)
