@@ -49,6 +49,7 @@ def test_supersuit_vector_envs_step_and_reset_on_their_own(kind):
     assert episodes_ended >= 4  # every 25 steps at the latest, each copy resets by itself
 
 
+@pytest.mark.slow
 def test_rllib_parallel_pettingzoo_env_contract():
     pz = pytest.importorskip("ray.rllib.env.wrappers.pettingzoo_env")
     raw = marl_highway.parallel_env("multi-ego-3")

@@ -18,6 +18,7 @@ def test_example_compiles(script):
     compile(script.read_text(), str(script), "exec")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", CHEAP, ids=lambda p: p.name)
 def test_example_runs(script, tmp_path):
     done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)

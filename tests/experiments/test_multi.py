@@ -188,6 +188,7 @@ def test_a_run_without_tabular_learners_checkpoints_any_observation_kind(tmp_pat
               resume=True)
 
 
+@pytest.mark.slow
 def test_train_cli_runs_resumes_and_refuses_bad_names(tmp_path, capsys):
     out = str(tmp_path / "t")
     args = ["train", "--scenario", "multi-ego-3-idm", "--learner", "ego_0=sarsa", "--learner", "veh_4=qlearning",

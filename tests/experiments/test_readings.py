@@ -71,6 +71,7 @@ def test_bad_readings_are_refused_with_the_field():
         R.parse_reading("placement=diagonal", R.load())
 
 
+@pytest.mark.slow
 def test_readings_quick_writes_the_map_and_resumes(tmp_path, capsys):
     out = tmp_path / "readings"
     assert main(["readings", "--quick", "--out", str(out), "--quiet"]) == 0

@@ -6,6 +6,7 @@ from marl_highway.cli import main
 from marl_highway.experiments import study
 
 
+@pytest.mark.slow
 def test_quick_comm_degradation_study_end_to_end(tmp_path, capsys):
     out = tmp_path / "comm"
     assert main(["study", "comm-degradation", "--quick", "--out", str(out), "--quiet"]) == 0

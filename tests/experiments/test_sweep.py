@@ -93,6 +93,7 @@ def test_a_different_sweep_is_refused_unless_appending(tmp_path):
     assert execute(other, db, workers=1, progress=False, append=True)["done"] == 1
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_to_the_same_rows(tmp_path):
     reference = tmp_path / "ref.sqlite"
     execute(small(episodes=40), reference, workers=2, progress=False)
@@ -176,6 +177,7 @@ def test_export_never_writes_a_database(tmp_path, capsys):
     assert _digest(foreign) == snapshot and not (tmp_path / "x.csv").exists()
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_exactly_the_local_rows(tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is in the test extra; CI installs it")
     local, remote = tmp_path / "local.sqlite", tmp_path / "ray.sqlite"
