@@ -185,11 +185,12 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
                     t_s[b], scratch[2])
         observe_slots(fb, ib, sb, _observers(roles, alive, slots), data[b], counts[b, 0], p, t_s[b], scratch, obs[b])
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
-        over = clock[b, Clock.STEPS] >= max_steps or egos_left == 0 or focus_done
+        ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
+        over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
         clock[b, Clock.FOCUS_DONE] = focus_done
         for k in range(n):
             # The step that ends the episode truncates everyone in it, finishers too (as the env).
-            flags[b, Flag.TRUNCATED, k] = over and was_alive[k]
+            flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
         ended[b] = over
         if over:
             final_obs[b] = obs[b]

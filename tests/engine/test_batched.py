@@ -133,12 +133,13 @@ def test_bad_input_is_named():
         batch.reset(seed=-1)
 
 
-def test_vector_env_is_the_single_agent_view_of_the_batch():
-    vec = marl_highway.vector_env("paper-n5", 4, **{"ego.start_speed_mps": 20.0})
+@pytest.mark.parametrize("scenario, agent", [("paper-n5", "ego_0"), ("multi-ego-3", "veh_3")])
+def test_vector_env_is_the_single_agent_view_of_the_batch(scenario, agent):
+    vec = marl_highway.vector_env(scenario, 4, agent=agent, **{"ego.start_speed_mps": 20.0})
     assert vec.metadata["autoreset_mode"].value == "SameStep"
     obs, info = vec.reset(seed=1)
     assert obs.shape == (4, 8) and vec.observation_space.contains(obs) and vec.action_space.shape == (4,)
-    single = marl_highway.single_agent_env("paper-n5", **{"ego.start_speed_mps": 20.0})
+    single = marl_highway.single_agent_env(scenario, agent=agent, **{"ego.start_speed_mps": 20.0})
     o, _ = single.reset(seed=0, options={"initial_state": _start(vec.batch, 2)})
     assert (o == obs[2]).all()
     rng = np.random.default_rng(2)
