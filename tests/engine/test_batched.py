@@ -53,20 +53,27 @@ def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides):
     assert steps > 1
 
 
-def test_scripted_traffic_inside_the_call_drives_as_the_scripted_driver():
-    traffic = [f"veh_{k}" for k in range(10)]
-    batch, env, _ = _twins("paper-n5", scripted=traffic, **{"ego.start_speed_mps": 20.0})
-    driver = ScriptedDriver(env, {"ego_0"})
+@pytest.mark.parametrize("scenario, learners", [("paper-n5", ["ego_0"]), ("multi-ego-3", ["ego_0", "veh_4"])])
+def test_scripted_vehicles_inside_the_call_drive_as_the_scripted_driver(scenario, learners):
+    names = marl_highway.parallel_env(scenario).possible_agents
+    scripted = [a for a in names if a not in learners]  # (in multi-ego-3 two egos among them)
+    batch, env, _ = _twins(scenario, scripted=scripted, **{"ego.start_speed_mps": 20.0})
+    driver = ScriptedDriver(env, set(learners))
     driver.reset()
     rng = np.random.default_rng(3)
+    slots = [names.index(a) for a in learners]
     while env.agents:
-        ego = int(rng.integers(0, 6))
+        chosen = rng.integers(0, 6, len(learners))
         acts = driver.actions()
-        acts["ego_0"] = ego
+        acts.update((a, int(c)) for a, c in zip(learners, chosen) if a in env.agents)
         o, r, *_ = env.step(acts)
-        bo, br, _, _, binfo = batch.step(np.full((1, 11), ego))
+        full = np.zeros((1, len(names)), np.int64)
+        full[0, slots] = chosen
+        bo, br, _, _, binfo = batch.step(full)
         bo = binfo["final_obs"] if binfo["_final_obs"][0] else bo
-        assert (bo[0, 0] == o["ego_0"]).all() and br[0, 0] == r["ego_0"]
+        for a, k in zip(learners, slots):
+            if a in o:
+                assert (bo[0, k] == o[a]).all() and br[0, k] == r[a], a
         assert np.array_equal(binfo["x_m"][0], env.world.x_m) or not env.agents
 
 
