@@ -29,7 +29,7 @@ from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, reset_batch, step_ba
 from .engine.highway import highway_params, uncovered
 from .env import HighwayEnv
 from .world.placement import place_egos, placement_params
-from .world.world import World, _fixed_rows
+from .world.world import World, fixed_rows
 
 MAX_SEED = 2**64 - 1
 SLICES_PER_THREAD = 4
@@ -91,7 +91,7 @@ class BatchedEnv:
 
     def _allocate(self, env: HighwayEnv) -> dict[str, np.ndarray]:
         b, n, w = self.num_envs, len(self.agents), env.observation_model.n_slots * 2
-        one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *_fixed_rows(self.scenario)[3:])
+        one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *fixed_rows(self.scenario)[3:])
         return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
                 "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, 6)),
                 "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),

@@ -1,10 +1,10 @@
 """A whole tabular learning run (``experiments.train.RunSpec``) in one compiled call.
 
-``run(spec)`` gives the rows ``experiments.train.run`` gives through the PettingZoo env,
-bit for bit, wherever ``unsupported(spec)`` finds nothing in the way: one learning ego
+``run`` gives what ``experiments.train.run`` gets through the PettingZoo env, bit for
+bit, wherever ``unsupported(spec)`` finds nothing in the way: one learning ego
 among scripted random-speed traffic with fixed target speeds, paper observations of the
 truth or of the direct channel, and the learners of the paper. Initial states are placed
-in Python by the env's own code and stream, the exploration stream is the learner's
+by the env's own placement from its own stream, and exploration draws from the learner's
 Generator, so the two paths draw the same numbers in the same order.
 """
 
@@ -20,7 +20,7 @@ from ..env import HighwayEnv
 from ..learners import Epsilon
 from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
-from ..world.world import A, COLLISION, X, World, _fixed_rows
+from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, HighwayParam, LearnerParam, Outcome, pack
 from .highway import (communicate, highway_params, leave, move_and_score, observe, observe_scratch, reset_highway,
                       time_to_collision_s, uncovered)
@@ -120,8 +120,8 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
 
 
 def _fixed(env: HighwayEnv):
-    _, _, _, length, v_max, accel, is_ego = _fixed_rows(env.scenario)
-    return length, v_max, accel, is_ego
+    """Every vehicle's length, v_max, acceleration and whether it is an ego."""
+    return fixed_rows(env.scenario)[3:]
 
 
 @njit(cache=True, nogil=True)

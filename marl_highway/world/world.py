@@ -118,7 +118,7 @@ class World:
     @classmethod
     def from_scenario(cls, scenario: Scenario, rng: np.random.Generator) -> World:
         tx, tv, tl = place_traffic(scenario, rng)
-        ex, ev, el, length, v_max, accel, is_ego = _fixed_rows(scenario)
+        ex, ev, el, length, v_max, accel, is_ego = fixed_rows(scenario)
         return cls(scenario, x_m=np.concatenate([ex, tx]), v_mps=np.concatenate([ev, tv]),
                    lane=np.concatenate([el, tl]), length_m=length, v_max_mps=v_max, accel_mps2=accel, is_ego=is_ego)
 
@@ -154,7 +154,7 @@ class World:
 _FIXED_ROWS: dict[int, tuple[Scenario, tuple[np.ndarray, ...]]] = {}
 
 
-def _fixed_rows(scenario: Scenario) -> tuple[np.ndarray, ...]:
+def fixed_rows(scenario: Scenario) -> tuple[np.ndarray, ...]:
     """What every episode of a scenario starts with alike: the egos' x, v and lane, and
     every vehicle's length, v_max, acceleration and whether it is an ego (read only).
     Cached by identity: hashing a scenario would cost more than building the rows."""
