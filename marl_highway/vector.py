@@ -23,7 +23,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+import scenarios
+
 from .batched import BatchedEnv
+from .env import HighwayEnv
 
 
 class HighwayVectorEnv(VectorEnv):
@@ -33,19 +36,19 @@ class HighwayVectorEnv(VectorEnv):
 
     def __init__(self, scenario: Any = "paper-n5", num_envs: int = 1, agent: str = "ego_0", threads: int = 1,
                  **overrides: Any):
-        probe = BatchedEnv(scenario, 1, **overrides)
-        if agent not in probe.agents:
-            raise ValueError(f"agent = {agent!r}: allowed values are {probe.agents[0]} .. {probe.agents[-1]}")
-        others = [a for a in probe.agents if a != agent]
-        self.batch = BatchedEnv(probe.scenario, num_envs, scripted=others, observers=[agent], focus=agent,
-                                threads=threads)
-        self.agent, self._k = agent, probe.agents.index(agent)
+        sc = scenarios.load(scenario, **overrides)
+        names = HighwayEnv.agent_names(sc)
+        if agent not in names:
+            raise ValueError(f"agent = {agent!r}: allowed values are {names[0]} .. {names[-1]}")
+        self.batch = BatchedEnv(sc, num_envs, scripted=[a for a in names if a != agent], observers=[agent],
+                                focus=agent, threads=threads)
+        self.agent, self._k = agent, names.index(agent)
         self.num_envs = self.batch.num_envs
         self.single_observation_space = self.batch.single_observation_space
         self.single_action_space = self.batch.single_action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._actions = np.zeros((self.num_envs, len(probe.agents)), np.int64)
+        self._actions = np.zeros((self.num_envs, len(names)), np.int64)
         self.render_mode = None
         # Views of the batch's buffers, made once: a step returns them as they are.
         b, k = self.batch, self._k

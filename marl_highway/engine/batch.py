@@ -55,16 +55,26 @@ class Clock(IntEnum):
 
     EPISODE = 0
     STEPS = 1
-    FOCUS_DONE = 2
 
 
 BAD_NONE = -1
 
 
 @njit(cache=True)
+def call_scratch(p, n, obs):
+    """The buffers one call of ``reset_batch`` or ``step_batch`` reuses for every highway:
+    (uniforms, x0, v0, lane0, traffic x, traffic v, slots, (rows, observe's, delivery's))."""
+    lanes, n_per_lane = int(p[P.LANES]), int(p[P.N_PER_LANE])
+    return (np.empty((2, lanes, n_per_lane)), np.empty(n), np.empty(n), np.empty(n, np.int64),
+            np.empty((lanes, n_per_lane)), np.empty((lanes, n_per_lane)), np.empty(n, np.int64),
+            (np.empty(obs.shape[1:], np.int64), observe_scratch(n, obs.shape[2] // 2), delivery_scratch(n)))
+
+
+@njit(cache=True)
 def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed,
-                  env0, u, x0, v0, lane0, traffic_x, traffic_v, slots, scratch, obs):
+                  env0, buffers, obs):
     """Place highway ``b``'s vehicles from its episode's stream, deliver, observe."""
+    u, x0, v0, lane0, traffic_x, traffic_v, slots, scratch = buffers
     key = episode_key(seed, env0 + b, clock[b, Clock.EPISODE])
     lanes, n_per_lane = traffic_x.shape
     for c in range(u.size):
@@ -110,18 +120,14 @@ def _observers(roles, alive, out):
 @njit(cache=True, nogil=True)
 def reset_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, roles, p, placement, egos, seed, env0,
                 obs):
-    n = f.shape[2]
-    lanes, n_per_lane = int(p[P.LANES]), int(p[P.N_PER_LANE])
-    u, x0, v0, lane0 = np.empty((2, lanes, n_per_lane)), np.empty(n), np.empty(n), np.empty(n, np.int64)
-    tx, tv, slots = np.empty((lanes, n_per_lane)), np.empty((lanes, n_per_lane)), np.empty(n, np.int64)
-    scratch = np.empty(obs.shape[1:], np.int64), observe_scratch(n, obs.shape[2] // 2), delivery_scratch(n)
+    buffers = call_scratch(p, f.shape[2], obs)
+    x0, v0, lane0 = buffers[1], buffers[2], buffers[3]
     for b in range(f.shape[0]):
         clock[b, Clock.EPISODE] = 0
-        clock[b, Clock.FOCUS_DONE] = 0
         ended[b] = False
         flags[b, Flag.TERMINATED:] = False
         start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed,
-                      env0, u, x0, v0, lane0, tx, tv, slots, scratch, obs)
+                      env0, buffers, obs)
         out[b, Out.X_M], out[b, Out.V_MPS], out[b, Out.LANE] = x0, v0, lane0 + 1
         out[b, Out.REWARD] = 0.0
 
@@ -138,13 +144,11 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
         for k in range(n):
             if flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k] and not 0 <= actions[b, k] < n_actions:
                 return b * n + k
-    lanes, n_per_lane = int(p[P.LANES]), int(p[P.N_PER_LANE])
-    u, x0, v0, lane0 = np.empty((2, lanes, n_per_lane)), np.empty(n), np.empty(n), np.empty(n, np.int64)
-    tx, tv = np.empty((lanes, n_per_lane)), np.empty((lanes, n_per_lane))
+    buffers = call_scratch(p, n, obs)
+    u, slots, scratch = buffers[0], buffers[6], buffers[7]
     act, scripted_act, done = np.empty(n, np.int64), np.empty(n, np.int64), np.zeros(n, np.bool_)
     v_out, lane_out, was_alive = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_)
-    slots, leaving = np.empty(n, np.int64), np.empty(n, np.int64)
-    scratch = np.empty(obs.shape[1:], np.int64), observe_scratch(n, obs.shape[2] // 2), delivery_scratch(n)
+    leaving = np.empty(n, np.int64)
     scripted = np.flatnonzero(roles[Role.SCRIPTED])
     dt, max_steps, min_gap = p[P.DT_S], p[P.MAX_STEPS], p[P.MIN_GAP_M]
     p_change = p[P.P_SPEED_CHANGE]
@@ -187,7 +191,6 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
         ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
         over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
-        clock[b, Clock.FOCUS_DONE] = focus_done
         for k in range(n):
             # The step that ends the episode truncates everyone in it, finishers too (as the env).
             flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
@@ -196,5 +199,5 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
             final_obs[b] = obs[b]
             clock[b, Clock.EPISODE] += 1
             start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos,
-                          seed, env0, u, x0, v0, lane0, tx, tv, slots, scratch, obs)
+                          seed, env0, buffers, obs)
     return BAD_NONE

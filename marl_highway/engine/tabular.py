@@ -17,9 +17,6 @@ from numba.typed import Dict
 from .fields import Algorithm
 from .fields import LearnerParam as L
 
-NO_ROW = -1
-
-
 @njit(cache=True)
 def new_keys():
     return Dict.empty(key_type=types.int64, value_type=types.int64)
@@ -113,20 +110,20 @@ def act(keys, q, n_rows, lp, episode, steps, key, greedy, gen):
 @njit(cache=True)
 def update(keys, q, n_rows, lp, key, action, reward, next_key, next_action, terminated):
     """Q(s,a) <- Q(s,a) + alpha [r + beta target - Q(s,a)]: eq. (11) (Q-learning, Dyna-Q:
-    max_a' Q(s',a')) or eq. (12) (Sarsa: Q(s',a')); no bootstrap past a terminal state.
-    Returns the row of ``next_key`` (NO_ROW if it was not needed)."""
-    q_init = lp[L.Q_INIT]
-    r = row_of(keys, key, q, n_rows, q_init)
-    future, nr = 0.0, NO_ROW
+    max_a' Q(s',a')) or eq. (12) (Sarsa: Q(s',a')); no bootstrap past a terminal state."""
+    update_row(keys, q, n_rows, lp, row_of(keys, key, q, n_rows, lp[L.Q_INIT]), action, reward, next_key,
+               next_action, terminated)
+
+
+@njit(cache=True)
+def update_row(keys, q, n_rows, lp, r, action, reward, next_key, next_action, terminated):
+    """``update`` of row ``r`` (of a state met before: Dyna-Q's planning replays rows)."""
+    future = 0.0
     if not terminated:
-        nr = row_of(keys, next_key, q, n_rows, q_init)
-        if int(lp[L.ALGORITHM]) == Algorithm.SARSA:
-            target = q[nr, next_action]
-        else:
-            target = best_value(q, nr)
+        nr = row_of(keys, next_key, q, n_rows, lp[L.Q_INIT])
+        target = q[nr, next_action] if int(lp[L.ALGORITHM]) == Algorithm.SARSA else best_value(q, nr)
         future = lp[L.DISCOUNT] * target
     q[r, action] += lp[L.ALPHA] * (reward + future - q[r, action])
-    return nr
 
 
 @njit(cache=True)
@@ -144,14 +141,4 @@ def plan(keys, q, n_rows, lp, key, action, reward, next_key, terminated, model_r
     for _ in range(int(lp[L.PLANNING_STEPS])):
         k = seen[int(gen.random() * n_seen[0])]
         r_row, a = k // n_actions, k % n_actions
-        done = model_done[k] != 0
-        _replay(q, lp, keys, n_rows, r_row, a, model_r[k], model_next[k], done)
-
-
-@njit(cache=True)
-def _replay(q, lp, keys, n_rows, r, action, reward, next_key, terminated):
-    future = 0.0
-    if not terminated:
-        nr = row_of(keys, next_key, q, n_rows, lp[L.Q_INIT])
-        future = lp[L.DISCOUNT] * best_value(q, nr)
-    q[r, action] += lp[L.ALPHA] * (reward + future - q[r, action])
+        update_row(keys, q, n_rows, lp, r_row, a, model_r[k], model_next[k], -1, model_done[k] != 0)

@@ -208,9 +208,8 @@ class Trainer:
             raise ValueError(f"{path}: no checkpoint to resume from (run without --resume first)") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as err:
             raise ValueError(f"{path}: not a marl-highway checkpoint manifest ({err})") from None
-        done, files = saved.get("episodes_done") if isinstance(saved, dict) else None, None
-        if isinstance(saved, dict):
-            files = saved.get("files")
+        saved = saved if isinstance(saved, dict) else {}
+        done, files = saved.get("episodes_done"), saved.get("files")
         if isinstance(files, dict) and any(not isinstance(f, str) or Path(f).name != f or f in ("", ".", "..")
                                            for f in files.values()):
             raise ValueError(f"{path}: its files must be plain names inside {path.parent}, not {_short(files)}")
