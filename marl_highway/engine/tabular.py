@@ -115,7 +115,7 @@ def update(keys, q, n_rows, lp, key, action, reward, next_key, next_action, term
                next_action, terminated)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # (a call per update would cost the replication ~3 %)
 def update_row(keys, q, n_rows, lp, r, action, reward, next_key, next_action, terminated):
     """``update`` of row ``r`` (of a state met before: Dyna-Q's planning replays rows)."""
     future = 0.0
