@@ -96,7 +96,7 @@ class BatchedEnv:
         return index[agent]
 
     def _allocate(self, env: HighwayEnv) -> dict[str, np.ndarray]:
-        b, n, w = self.num_envs, len(self.agents), env.observation_model.n_slots * 2
+        b, n, w = self.num_envs, len(self.agents), env.observation_kind.width
         one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *fixed_rows(self.scenario)[3:])
         return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
                 "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, 6)),

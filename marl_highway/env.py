@@ -22,6 +22,7 @@ directly. Collisions and rewards always use the truth.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from functools import partial
@@ -38,7 +39,7 @@ import scenarios
 from scenarios import Scenario
 
 from . import render as rendering
-from .observations import ObservationModel
+from .observations import observation_factory
 from .world.fcd import fcd_start
 from .engine.fields import pack
 from .stepping import (COLLIDED, MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, P_DRAWS, P_LATENCY, P_MODE, P_NOW,
@@ -82,10 +83,9 @@ class HighwayEnv(ParallelEnv):
         sc = self.scenario
         self.possible_agents = self.agent_names(sc)
         self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}
-        v_cap = max(sc.ego.v_max_mps, sc.traffic.speed_max_mps)
-        self.observation_model = ObservationModel(sc, v_cap)
+        self.observation_kind = observation_factory(sc)
         # Spaces built once; each agent gets its own objects so seeding one samples independently.
-        self.observation_spaces = {a: _copy_space(self.observation_model.space) for a in self.possible_agents}
+        self.observation_spaces = {a: copy.deepcopy(self.observation_kind.space) for a in self.possible_agents}
         self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
         self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
         self.action_meanings = [f"lane {k // 3 + 1}: {MEANINGS[k % 3]}" for k in range(self.n_actions)]
@@ -105,7 +105,7 @@ class HighwayEnv(ParallelEnv):
             x_max=o.x_max_m, signed=o.relative_speed == "signed", mode=MODE_SCORE, now=0.0, range=c.range_m,
             max_age=c.max_age_s, sensor_range=c.sensor_range_m, dead_reckoning=c.dead_reckoning, receive=1.0,
             draws=False, latency=0.0)
-        self._obs_width = 2 * self.observation_model.n_slots
+        self._obs_width = self.observation_kind.width
         self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
         self._no_obs = np.empty((0, 0), dtype=np.int64)
         self._no_comms = (np.zeros((0, 0, 6)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool),
@@ -139,7 +139,7 @@ class HighwayEnv(ParallelEnv):
         a Box this size takes longer to build than the env's other spaces)."""
         if self._state_space is None:
             sc, n = self.scenario, len(self.possible_agents)
-            v_cap = max(sc.ego.v_max_mps, sc.traffic.speed_max_mps)
+            v_cap = sc.v_cap_mps
             x_hi = float(sc.road.length_m) + max(v_cap, 1.0) * sc.dt_s * (sc.episode.max_steps + 1)
             self._state_space = spaces.Box(np.tile(np.array([-x_hi, 0.0, 0.0], np.float32), (n, 1)),
                                            np.tile(np.array([x_hi, v_cap, sc.road.lanes], np.float32), (n, 1)),
@@ -299,9 +299,9 @@ class HighwayEnv(ParallelEnv):
 
     def _observe(self, observers: np.ndarray) -> np.ndarray:
         if self.network is None:
-            return self.observation_model.observe_truth(self.world, observers)
+            return self.observation_kind.observe_truth(self.world, observers)
         c = self.scenario.comms
-        return self.observation_model.observe_table(self.world, observers, self.network.table, self.world.t_s,
+        return self.observation_kind.observe_table(self.world, observers, self.network.table, self.world.t_s,
                                                     c.sensor_range_m, c.dead_reckoning)
 
     # -- communication ---------------------------------------------------------------------
@@ -339,7 +339,7 @@ class HighwayEnv(ParallelEnv):
         """What the step's compiled call does besides scoring: paper observations of the
         truth, or of tables it fills itself, from a direct channel or through the air.
         Large roads deliver through the network's own (multi-threaded) call instead."""
-        if self.scenario.observation.kind != "paper":
+        if not self.observation_kind.in_step:
             return MODE_SCORE
         if self.network is None:
             return MODE_TRUTH
@@ -523,8 +523,3 @@ def _stream(seq: np.random.SeedSequence, k: int, *branch: int) -> np.random.Gene
     key = seq.spawn_key + (STREAMS, k, *branch)
     return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=key, pool_size=seq.pool_size))
 
-
-def _copy_space(space: spaces.Space) -> spaces.Space:
-    if isinstance(space, spaces.MultiDiscrete):
-        return spaces.MultiDiscrete(space.nvec.copy())
-    return spaces.Box(space.low.copy(), space.high.copy(), dtype=space.dtype)

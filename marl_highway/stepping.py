@@ -15,7 +15,7 @@ from numba import njit
 from comms.flight import ROOM_LOW, beacon_step, room_low
 from comms.table import deliver_in_range
 
-from .observations import _observe_table_paper, observe_truth_paper
+from .observations.paper import _observe_table_paper, observe_truth_paper
 from .rewards import reward
 from .world.world import ACTION, COLLISION, IS_EGO, LANE, OFF_ROAD, A, V, V_MAX, X, step_world
 

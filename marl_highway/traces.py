@@ -26,6 +26,7 @@ from . import __version__
 from comms.network import links_of
 
 from .files import write_atomic
+from .observations import observation_factory
 from .world.world import A, V, X
 
 KINEMATICS = max(X, V, A) + 1  # the world's float rows copied each step: x, x_prev, v, a
@@ -322,10 +323,7 @@ def write_html(trace: Trace, out: str | Path) -> Path:
     for k, s, r, _, ok in trace.attempts.tolist():
         if not ok:
             lost_at[int(k)].append([int(s), int(r)])
-    o = sc.observation
-    width = trace.obs.shape[2]
-    labels = ([f"D{i + 1}" for i in range(width // 2)] + [f"V{i + 1}" for i in range(width // 2)]
-              if o.kind == "paper" else [f"f{i + 1}" for i in range(width)])
+    labels = observation_factory(sc).feature_names
     data = {"agents": agents, "is_ego": trace.is_ego.tolist(), "lanes": sc.road.lanes,
             "finish_m": sc.road.finish_m, "length_m": trace.length_m.tolist(),
             "view_m": 200.0, "obs_labels": labels, "scenario": sc.name, "seed": trace.meta.get("seed"),

@@ -164,12 +164,20 @@ class Ego(_Section):
                        f"ego.count = {self.count}: the egos would start inside one another")
 
 
+# The observation kinds a scenario may name: marl_highway.observations registers each kind
+# here when its module is imported (the config cannot import the env's layer).
+OBSERVATION_KINDS: list[str] = ["paper"]
+
+
 @dataclass(frozen=True)
 class Observation(_Section):
-    """Eq. (1), (4), (5): D_i = round(dx N_D / x_max), V_i = round(dv N_V / v_i,max)."""
+    """Eq. (1), (4), (5): D_i = round(dx N_D / x_max), V_i = round(dv N_V / v_i,max).
+
+    ``kind`` names a registered observation kind (``marl_highway.observations``); the other
+    fields are the parameters of the built-in kinds."""
 
     section: ClassVar[str] = "observation"
-    kind: str = one_of("paper", "kinematic")
+    kind: str = field(default="paper", metadata={"choices": OBSERVATION_KINDS})
     n_d: int = between(10, 1, 10_000)
     n_v: int = between(5, 1, 10_000)
     x_max_m: float = between(100.0, 0.1, 1e6)
@@ -368,6 +376,11 @@ class Scenario(_Section):
     @property
     def n_vehicles(self) -> int:
         return self.ego.count + self.traffic.n_per_lane * self.road.lanes
+
+    @property
+    def v_cap_mps(self) -> float:
+        """The fastest any vehicle may drive: the bound of speeds in observations and state."""
+        return max(self.ego.v_max_mps, self.traffic.speed_max_mps)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (TOML/JSON-ready) that ``from_dict`` turns back into an equal Scenario."""

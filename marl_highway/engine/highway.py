@@ -13,7 +13,8 @@ from numba import njit
 
 from comms.table import deliver_in_range_into
 
-from ..observations import _encode_paper, _table_slots, _truth_slots
+from ..observations.paper import _encode_paper
+from ..observations.slots import _table_slots, _truth_slots
 from ..rewards import reward
 from ..world.world import (A, ACTION, COLLISION, IS_EGO, LANE, LEADER, LENGTH, OFF_ROAD, V, V_MAX, X, X_PREV, _sort,
                            step_world)
@@ -28,7 +29,7 @@ def uncovered(env) -> str | None:
     sc = env.scenario
     if sc.traffic.policy != "random_speed":
         return "traffic other than random speeds"
-    if sc.observation.kind != "paper":
+    if not env.observation_kind.in_step:
         return "observations other than the paper's"
     if sc.comms.penetration < 1:
         return "comms.penetration below 1"

@@ -51,7 +51,7 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
 
 
 def _key_bits(env: HighwayEnv) -> int:
-    return int(np.max(env.observation_model.space.nvec) - 1).bit_length()
+    return int(np.max(env.observation_kind.space.nvec) - 1).bit_length()
 
 
 def learner_params(spec, n_actions: int) -> np.ndarray:

@@ -1,0 +1,107 @@
+"""Each observer's view of the others (``Slots``): the ground truth, or its neighbour table.
+
+For every observer, the believed offset, speed and 1/v_max of the nearest vehicle ahead of
+and behind it in each lane, with ``dx = +-inf`` for an empty slot. The ground-truth view is
+``truth_slots``; the communication layer fills the same arrays from each agent's neighbour
+table. Slot order: lane 1 front, lane 1 rear, lane 2 front, lane 2 rear, ...
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..world import LANE_STRIDE_M, World
+from ..world.world import INV_V_MAX, LANE, S_INV_V_MAX, S_LANE, S_U, S_V, S_X, X
+
+
+class Slots(NamedTuple):
+    """An observer's view of its 2L slot vehicles, each array of shape (observers, 2L)."""
+
+    dx_m: np.ndarray  # the slot vehicle's x minus the observer's; +-inf if there is none
+    v_mps: np.ndarray
+    inv_v_max: np.ndarray  # 1 / v_i,max of the slot vehicle
+
+
+def truth_slots(world: World, observers: np.ndarray) -> Slots:
+    """The ground-truth view: every vehicle on the road is known exactly."""
+    shape = (observers.size, 2 * world.n_lanes)
+    s = Slots(np.empty(shape), np.empty(shape), np.empty(shape))
+    _truth_slots(world.sorted, world.x_m[observers], world.lane[observers], s.dx_m, s.v_mps, s.inv_v_max)
+    return s
+
+
+@njit(cache=True)
+def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
+    """Slot vehicles are the sorted neighbours of the observer's x shifted into each lane.
+
+    In the observer's own lane the key equal to its own is itself and is skipped; a
+    vehicle level with it in another lane counts as in front. A neighbour in the sorted
+    order that is in another lane (or the sentinel, reached by index -1 and n) means
+    the slot is empty: +inf ahead, -inf behind. Offsets are taken from x, not u, so they
+    are exact.
+    """
+    sorted_u, sorted_x, sorted_lane = sorted_[S_U], sorted_[S_X], sorted_[S_LANE]
+    sorted_v, sorted_inv = sorted_[S_V], sorted_[S_INV_V_MAX]
+    for r in range(obs_x.size):
+        for lane in range(dx.shape[1] // 2):
+            left = np.searchsorted(sorted_u, lane * LANE_STRIDE_M + obs_x[r])
+            front = left + 1 if obs_lane[r] == lane else left
+            for s, p, empty in ((2 * lane, front, np.inf), (2 * lane + 1, left - 1, -np.inf)):
+                if sorted_lane[p] == lane:
+                    dx[r, s] = sorted_x[p] - obs_x[r]
+                else:
+                    dx[r, s] = empty
+                v[r, s] = sorted_v[p]
+                inv[r, s] = sorted_inv[p]
+
+
+def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor_range_m: float,
+                dead_reckoning: bool) -> Slots:
+    """The view through communication: each observer's neighbour table, plus the vehicles
+    its on-board sensors see exactly (within ``sensor_range_m``; 0: no sensors), whatever
+    the channel did.
+    A slot holds the nearest believed vehicle of that lane, ahead or behind; a vehicle
+    the observer never heard of (and cannot sense) is not there."""
+    if sensor_range_m > 0:
+        s = truth_slots(world, observers)
+    else:  # no sensors: nothing to look up, the table fills every slot
+        shape = (observers.size, 2 * world.n_lanes)
+        s = Slots(np.empty(shape), np.empty(shape), np.empty(shape))
+    _table_slots(table.data, table.count, now_s, observers, world.f, world.i, sensor_range_m, dead_reckoning,
+                 s.dx_m, s.v_mps, s.inv_v_max)
+    return s
+
+
+@njit(cache=True)
+def _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, v, inv):
+    """On entry the slots hold the ground truth (or anything, with no sensors: range 0);
+    keep what the sensors see, then let the table's entries for vehicles beyond sensor
+    range compete for each slot."""
+    x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
+    sensing = sensor_range > 0
+    for r in range(observers.size):
+        i = observers[r]
+        for s in range(dx.shape[1]):
+            if not sensing or abs(dx[r, s]) > sensor_range:
+                dx[r, s] = np.inf if s % 2 == 0 else -np.inf  # not sensed: empty until heard
+                v[r, s] = inv[r, s] = 0.0
+        for e in range(count[i]):
+            # (sender, x, v, lane, a, t_sent): comms.table's record layout, read element by
+            # element (a view of the record would cost more than the work on it).
+            j, ln = int(data[i, e, 0]), int(data[i, e, 3])
+            if sensing and abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
+                continue  # sensed exactly, already in the slots
+            v_heard = data[i, e, 2]
+            believed = data[i, e, 1] + (v_heard * (now - data[i, e, 5]) if dead_reckoning else 0.0)
+            d = believed - x[i]
+            if d > 0 or (d == 0 and ln != lane[i]):
+                slot = 2 * ln
+                if d < dx[r, slot]:
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
+            elif d < 0:
+                slot = 2 * ln + 1
+                if d > dx[r, slot]:
+                    dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
