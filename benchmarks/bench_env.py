@@ -136,7 +136,7 @@ def scale_vehicle_steps_per_s(scenario: str, seconds: float) -> tuple[float, flo
     return world_rate, comms_rate, env_rate, links
 
 
-LOSSY = {"model": "bernoulli", "loss": 0.1}
+LOSSY = {"model": "bernoulli", "channel": {"loss": 0.1}}
 
 
 def world_comms_stepper(scenario: str, comms: dict):

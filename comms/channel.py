@@ -1,5 +1,10 @@
 """Channel models: who receives a beacon, as a probability of the sender-receiver distance.
 
+Every model is a dataclass whose fields are its parameters, each with its allowed range
+(``param``); ``@model("name")`` registers it, and ``make_channel(name, **params)`` builds
+it, so a model and its parameters are declared once, here. A scenario's
+``[comms.channel]`` table is passed through as ``params``.
+
 One small interface: ``reception_probability(d_m)`` (the analytic curve, numpy in and
 out) and ``receive(d_m, link_keys, rng)`` (one Bernoulli draw per link, from the
 model's curve, or from its per-link state for Gilbert-Elliott). A range cut-off
@@ -12,8 +17,10 @@ TVT 2021: WINNER+ B1), Killat & Hartenstein (2009: Nakagami-m) and Blazek & Meck
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numba import vectorize
@@ -35,11 +42,41 @@ def _sensed(margin_db: np.ndarray, shadowing_db: float) -> np.ndarray:
     return 0.5 * (1.0 + _erf(margin_db / (shadowing_db * math.sqrt(2.0))))
 
 
+CHANNELS: dict[str, type] = {}
+
+
+def model(name: str):
+    """Class decorator: the channel ``make_channel(name)`` builds."""
+    def add(cls: type) -> type:
+        CHANNELS[name] = cls
+        return cls
+    return add
+
+
+def param(default: float, lo: float, hi: float) -> Any:
+    """A channel parameter with its inclusive allowed range."""
+    return field(default=default, metadata={"range": (lo, hi)})
+
+
+def _check_ranges(channel) -> None:
+    for f in dataclasses.fields(channel):
+        value = getattr(channel, f.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{f.name} = {value!r}: expected a number")
+        lo, hi = f.metadata["range"]
+        if not lo <= value <= hi:
+            raise ValueError(f"{f.name} = {value!r}: allowed range is [{lo}, {hi}]")
+
+
+@model("ideal")
 @dataclass(frozen=True)
 class Channel:
     """Base: every message within ``range_m`` arrives (the ideal channel, or a unit disk)."""
 
-    range_m: float = math.inf
+    range_m: float = param(math.inf, 0.0, math.inf)
+
+    def __post_init__(self) -> None:
+        _check_ranges(self)
 
     @property
     def constant_reception(self) -> float | None:
@@ -64,11 +101,23 @@ class Channel:
         return rng.random(d_m.size) < self.reception_probability(d_m)
 
 
+@model("unit_disk")
+@dataclass(frozen=True)
+class UnitDisk(Channel):
+    """Everything within a finite ``range_m`` arrives, nothing beyond (ns-3's default range: 250 m)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not math.isfinite(self.range_m):
+            raise ValueError("range_m = inf: the unit_disk model needs a finite range (ns-3's default is 250 m)")
+
+
+@model("bernoulli")
 @dataclass(frozen=True)
 class Bernoulli(Channel):
     """i.i.d. loss with probability ``loss`` per message."""
 
-    loss: float = 0.0
+    loss: float = param(0.0, 0.0, 1.0)
 
     @property
     def constant_reception(self) -> float | None:
@@ -82,16 +131,17 @@ class Bernoulli(Channel):
         return (rng.random(d_m.size) < 1.0 - self.loss) & (d_m <= self.range_m)
 
 
+@model("log_distance")
 @dataclass(frozen=True)
 class LogDistance(Channel):
     """Log-distance path loss PL(d) = PL0 + 10 n log10(d / 1 m) with log-normal shadowing
     (ns-3 defaults: n = 3, PL0 = 46.68 dB at 1 m)."""
 
-    tx_power_dbm: float = 23.0
-    sensitivity_dbm: float = -85.0
-    shadowing_db: float = 3.0
-    exponent: float = 3.0
-    reference_loss_db: float = 46.68
+    tx_power_dbm: float = param(23.0, -50.0, 60.0)
+    sensitivity_dbm: float = param(-85.0, -150.0, 0.0)
+    shadowing_db: float = param(3.0, 0.0, 30.0)
+    exponent: float = param(3.0, 1.0, 8.0)
+    reference_loss_db: float = param(46.68, 0.0, 200.0)
 
     constant_reception = None  # it falls with distance
 
@@ -102,14 +152,26 @@ class LogDistance(Channel):
         return _sensed(self.tx_power_dbm - self.path_loss_db(d_m) - self.sensitivity_dbm, self.shadowing_db)
 
 
+@model("winner_b1")
 @dataclass(frozen=True)
-class WinnerB1(LogDistance):
+class WinnerB1(Channel):
     """WINNER+ B1 line-of-sight path loss (Sepulcre et al., IEEE TVT 2021), with the
     breakpoint d_bp = 4 (h - h_e)^2 f_c / c; P(d) = 1/2 [1 + erf((P_t - PL(d) - P_sens) / (sigma sqrt 2))]."""
 
-    frequency_ghz: float = 5.9
-    antenna_height_m: float = 1.5
-    effective_height_m: float = 0.5
+    tx_power_dbm: float = param(23.0, -50.0, 60.0)
+    sensitivity_dbm: float = param(-85.0, -150.0, 0.0)
+    shadowing_db: float = param(3.0, 0.0, 30.0)
+    frequency_ghz: float = param(5.9, 0.1, 100.0)
+    antenna_height_m: float = param(1.5, 0.0, 100.0)
+    effective_height_m: float = param(0.5, 0.0, 100.0)
+
+    constant_reception = None  # it falls with distance
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.effective_height_m >= self.antenna_height_m:
+            raise ValueError(f"effective_height_m = {self.effective_height_m!r}: must be below antenna_height_m "
+                             f"= {self.antenna_height_m!r}")
 
     @property
     def breakpoint_m(self) -> float:
@@ -123,17 +185,26 @@ class WinnerB1(LogDistance):
         far = 40.0 * np.log10(d) + 7.56 - 17.3 * np.log10(h * h) + 2.7 * np.log10(f)
         return np.where(d < self.breakpoint_m, near, far)
 
+    success = LogDistance.success
 
+
+@model("nakagami")
 @dataclass(frozen=True)
-class Nakagami(LogDistance):
+class Nakagami(Channel):
     """Nakagami-m fading on top of log-distance mean power, no shadowing (ns-3/Veins:
     m = 1.5 below 80 m, 0.75 beyond). Received power ~ Gamma(m, mean / m); a message
     arrives when it reaches the sensitivity: P = Q(m, m * P_sens / mean)."""
 
-    shadowing_db: float = 0.0
-    m_near: float = 1.5
-    m_far: float = 0.75
-    breakpoint_m: float = 80.0
+    tx_power_dbm: float = param(23.0, -50.0, 60.0)
+    sensitivity_dbm: float = param(-85.0, -150.0, 0.0)
+    exponent: float = param(3.0, 1.0, 8.0)
+    reference_loss_db: float = param(46.68, 0.0, 200.0)
+    m_near: float = param(1.5, 0.5, 20.0)
+    m_far: float = param(0.75, 0.5, 20.0)
+    breakpoint_m: float = param(80.0, 0.0, 1e5)
+
+    constant_reception = None  # it falls with distance
+    path_loss_db = LogDistance.path_loss_db
 
     def _mean_over_threshold(self, d_m):
         return 10.0 ** ((self.tx_power_dbm - self.path_loss_db(d_m) - self.sensitivity_dbm) / 10.0)
@@ -154,6 +225,8 @@ class Nakagami(LogDistance):
         return (power >= 1.0) & (d <= self.range_m)
 
 
+@model("gilbert_elliott")
+@dataclass(eq=False)  # it keeps each link's state: one instance per network
 class GilbertElliott:
     """Burst loss: a two-state Markov chain per link, everything lost in the bad state.
 
@@ -163,17 +236,19 @@ class GilbertElliott:
     stationary state; each message on a link is one step of its chain.
     """
 
+    loss: float = param(0.0, 0.0, 1.0)
+    burst_length: float = param(1.0, 1.0, 1e6)  # [messages]
+    range_m: float = param(math.inf, 0.0, math.inf)
+
     forget_after = 1000  # calls without a message after which a link's state is dropped
     constant_reception = None  # each link's chance depends on its history
 
-    def __init__(self, loss: float, burst_length: float, range_m: float = math.inf):
-        if not 0.0 <= loss < 1.0:
-            raise ValueError(f"loss = {loss!r}: Gilbert-Elliott needs a mean loss in [0, 1)")
-        if burst_length < 1.0:
-            raise ValueError(f"burst_length = {burst_length!r}: must be at least 1 message")
-        self.loss, self.burst_length, self.range_m = loss, burst_length, range_m
-        self.r = 1.0 / burst_length
-        self.p = loss * self.r / (1.0 - loss)
+    def __post_init__(self) -> None:
+        _check_ranges(self)
+        if self.loss >= 1.0:
+            raise ValueError(f"loss = {self.loss!r}: Gilbert-Elliott needs a mean loss below 1")
+        self.r = 1.0 / self.burst_length
+        self.p = self.loss * self.r / (1.0 - self.loss)
         self._keys = np.zeros(0, dtype=np.int64)  # sorted keys of links with a state
         self._bad = np.zeros(0, dtype=bool)
         self._used = np.zeros(0, dtype=np.int64)
@@ -206,30 +281,18 @@ class GilbertElliott:
         return ~bad & (np.asarray(d_m) <= self.range_m)
 
 
-MODELS = ("ideal", "unit_disk", "bernoulli", "log_distance", "winner_b1", "nakagami", "gilbert_elliott")
+MODELS = tuple(CHANNELS)  # the names make_channel knows
 
 
-def make_channel(model: str, *, range_m: float = math.inf, loss: float = 0.0, burst_length: float = 1.0,
-                 tx_power_dbm: float = 23.0, sensitivity_dbm: float = -85.0, shadowing_db: float = 3.0,
-                 path_loss_exponent: float = 3.0, reference_loss_db: float = 46.68, frequency_ghz: float = 5.9,
-                 nakagami_m_near: float = 1.5, nakagami_m_far: float = 0.75, nakagami_breakpoint_m: float = 80.0):
-    """A channel by name, with the range cut-off on top of the model."""
-    if model in ("ideal", "unit_disk"):
-        if model == "unit_disk" and not math.isfinite(range_m):
-            raise ValueError("range_m = inf: the unit_disk model needs a finite range (ns-3's default is 250 m)")
-        return Channel(range_m)
-    if model == "bernoulli":
-        return Bernoulli(range_m, loss)
-    radio = dict(tx_power_dbm=tx_power_dbm, sensitivity_dbm=sensitivity_dbm, exponent=path_loss_exponent,
-                 reference_loss_db=reference_loss_db)
-    if model == "log_distance":
-        return LogDistance(range_m, shadowing_db=shadowing_db, **radio)
-    if model == "winner_b1":
-        return WinnerB1(range_m, tx_power_dbm=tx_power_dbm, sensitivity_dbm=sensitivity_dbm,
-                        shadowing_db=shadowing_db, frequency_ghz=frequency_ghz)
-    if model == "nakagami":
-        return Nakagami(range_m, m_near=nakagami_m_near, m_far=nakagami_m_far,
-                        breakpoint_m=nakagami_breakpoint_m, **radio)
-    if model == "gilbert_elliott":
-        return GilbertElliott(loss, burst_length, range_m)
-    raise ValueError(f"model = {model!r}: allowed values are {', '.join(MODELS)}")
+def make_channel(name: str, range_m: float = math.inf, **params: Any):
+    """The channel ``name`` with its ``params`` (its dataclass fields) and the range cut-off
+    on top. A parameter the model does not have is refused, naming the ones it has."""
+    if name not in CHANNELS:
+        raise ValueError(f"model = {name!r}: allowed values are {', '.join(MODELS)}")
+    cls = CHANNELS[name]
+    allowed = [f.name for f in dataclasses.fields(cls) if f.name != "range_m"]
+    for key, value in params.items():
+        if key not in allowed:
+            has = f"its parameters are {', '.join(allowed)}" if allowed else "it has no parameters"
+            raise ValueError(f"{key} = {value!r}: model {name!r} has no parameter {key!r}; {has}")
+    return cls(range_m=range_m, **params)

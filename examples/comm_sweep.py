@@ -11,8 +11,8 @@ from pathlib import Path
 
 from marl_highway.experiments.sweep import Sweep, execute, export_csv, parse_grid
 
-sweep = Sweep("paper-n5", parse_grid(["comms.model=bernoulli", "comms.loss=0,0.5,0.9"]), seeds=2, episodes=30,
-              algorithms=("sarsa",))
+grid = parse_grid(["comms.model=bernoulli", "comms.channel.loss=0,0.5,0.9"])
+sweep = Sweep("paper-n5", grid, seeds=2, episodes=30, algorithms=("sarsa",))
 OUT = Path("results/examples")
 print(execute(sweep, OUT / "comm-sweep.sqlite", progress=False))
 export_csv(OUT / "comm-sweep.sqlite", OUT / "comm-sweep.csv")
@@ -20,6 +20,6 @@ export_csv(OUT / "comm-sweep.sqlite", OUT / "comm-sweep.csv")
 late = defaultdict(list)
 for row in csv.DictReader(open(OUT / "comm-sweep.csv")):
     if int(row["episode"]) > 20:
-        late[row["comms_loss"]].append(int(row["collision"]))
+        late[row["comms_channel_loss"]].append(int(row["collision"]))
 for loss, collisions in sorted(late.items()):
     print(f"loss {loss}: collision rate in episodes 21-30 = {sum(collisions) / len(collisions):.2f}")

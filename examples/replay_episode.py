@@ -15,7 +15,8 @@ from marl_highway.traces import recorded, write_fcd, write_html, write_video
 
 OUT = Path("results/examples/replay")
 
-env = recorded(marl_highway.parallel_env("paper-n10", comms={"model": "bernoulli", "loss": 0.3}), dropped=True)
+lossy = {"model": "bernoulli", "channel": {"loss": 0.3}}
+env = recorded(marl_highway.parallel_env("paper-n10", comms=lossy), dropped=True)
 summary = run_episode(env, {"ego_0": lambda obs: 3}, seed=0)
 trace = env.trace
 trace.save(OUT / "episode")

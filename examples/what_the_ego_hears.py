@@ -7,8 +7,8 @@ import marl_highway
 from comms import components
 from marl_highway.runner import ScriptedDriver
 
-for comms in ({"model": "ideal"}, {"model": "bernoulli", "loss": 0.5, "latency_s": 1.0},
-              {"model": "winner_b1", "tx_power_dbm": 10.0, "sensor_range_m": 30.0}):
+for comms in ({"model": "ideal"}, {"model": "bernoulli", "channel": {"loss": 0.5}, "latency_s": 1.0},
+              {"model": "winner_b1", "channel": {"tx_power_dbm": 10.0}, "sensor_range_m": 30.0}):
     env = marl_highway.parallel_env("paper-n10", comms={**comms, "metrics": True})
     obs, _ = env.reset(seed=1)
     driver = ScriptedDriver(env, learners=set())  # every vehicle scripted

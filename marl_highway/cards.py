@@ -24,7 +24,9 @@ def env_card(name: str) -> str:
     else:
         beacons = "every step" if c.beacon_hz == float("inf") else f"at {c.beacon_hz:g} Hz"
         link = (f"`{c.model}` channel, range {c.range_m:g} m, beacons {beacons}, latency {c.latency_s:g} s, "
-                f"loss {c.loss:g}, entries kept {c.max_age_s:g} s, penetration {c.penetration:g}")
+                f"entries kept {c.max_age_s:g} s, penetration {c.penetration:g}")
+        if c.channel:
+            link += "; channel " + ", ".join(f"{k} {v:g}" for k, v in c.channel.items())
     if c.sensor_range_m > 0:
         link += f"; on-board sensors see {c.sensor_range_m:g} m"
     rows = [

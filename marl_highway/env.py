@@ -321,11 +321,7 @@ class HighwayEnv(ParallelEnv):
         c = self.scenario.comms
         if c.model == "ground_truth":
             return None
-        channel = comms.make_channel(
-            c.model, range_m=c.range_m, loss=c.loss, burst_length=c.burst_length, tx_power_dbm=c.tx_power_dbm,
-            sensitivity_dbm=c.sensitivity_dbm, shadowing_db=c.shadowing_db, path_loss_exponent=c.path_loss_exponent,
-            reference_loss_db=c.reference_loss_db, frequency_ghz=c.frequency_ghz, nakagami_m_near=c.nakagami_m_near,
-            nakagami_m_far=c.nakagami_m_far, nakagami_breakpoint_m=c.nakagami_breakpoint_m)
+        channel = c.make_channel()
         load = comms.ChannelLoad(comms.load.airtime_s(c.packet_bytes, c.data_rate_mbps, c.phy_overhead_us),
                                  sense_range_m=c.sense_range_m, interference=c.interference,
                                  dcc=c.dcc == "reactive") if c.channel_load else None

@@ -16,6 +16,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+import comms
+
 INF = math.inf
 
 
@@ -216,15 +218,16 @@ class Comms(_Section):
     """The V2V communication layer each agent observes the road through.
 
     ``ground_truth``: no messages, every vehicle known exactly (the comms-off baseline).
-    Other models send beacons through a channel; ``range_m`` cuts off any model.
+    Other models send beacons through a channel; ``range_m`` cuts off any model. The
+    ``channel`` table holds the model's own parameters, passed through to
+    ``comms.make_channel`` (its dataclass fields: e.g. ``loss`` of bernoulli,
+    ``tx_power_dbm`` of winner_b1); a parameter the model lacks is refused.
     """
 
     section: ClassVar[str] = "comms"
-    model: str = one_of("ground_truth", "ideal", "unit_disk", "bernoulli", "log_distance", "winner_b1",
-                        "nakagami", "gilbert_elliott")
+    model: str = one_of("ground_truth", *comms.MODELS)
+    channel: dict = field(default_factory=dict)
     range_m: float = between(INF, 0.0, INF)
-    loss: float = between(0.0, 0.0, 1.0)             # i.i.d. loss, or Gilbert-Elliott mean loss
-    burst_length: float = between(1.0, 1.0, 1e6)     # Gilbert-Elliott mean burst [messages]
     latency_s: float = between(0.0, 0.0, 60.0)
     jitter_s: float = between(0.0, 0.0, 60.0)        # extra delay ~ U(0, jitter_s)
     beacon_hz: float = between(INF, 1e-6, INF)       # inf: every step (at most one beacon per step)
@@ -236,15 +239,6 @@ class Comms(_Section):
     # neither send nor receive (sensors still see them). Egos are equipped unless egos_equipped = false.
     penetration: float = between(1.0, 0.0, 1.0)
     egos_equipped: bool = True
-    tx_power_dbm: float = between(23.0, -50.0, 60.0)
-    sensitivity_dbm: float = between(-85.0, -150.0, 0.0)
-    shadowing_db: float = between(3.0, 0.0, 30.0)
-    path_loss_exponent: float = between(3.0, 1.0, 8.0)
-    reference_loss_db: float = between(46.68, 0.0, 200.0)
-    frequency_ghz: float = between(5.9, 0.1, 100.0)
-    nakagami_m_near: float = between(1.5, 0.5, 20.0)
-    nakagami_m_far: float = between(0.75, 0.5, 20.0)
-    nakagami_breakpoint_m: float = between(80.0, 0.0, 1e5)
     # Channel load (comms.load): every vehicle's channel busy ratio from the transmitters
     # within sense_range_m; with interference, hidden terminals destroy packets; with
     # dcc = "reactive", ETSI's reactive congestion control sets each one's beacon interval.
@@ -257,25 +251,33 @@ class Comms(_Section):
     phy_overhead_us: float = between(40.0, 0.0, 10_000.0)  # 802.11p preamble + SIGNAL at 10 MHz
 
     def _check(self) -> None:
+        if not isinstance(self.channel, dict):
+            self._fail("channel", self.channel, "expected a table of the channel model's parameters")
+        if self.model == "ground_truth":
+            if self.channel:
+                self._fail("channel", self.channel, "comms.model = 'ground_truth' has no channel; set comms.model too")
+        else:
+            if "range_m" in self.channel:
+                self._fail("channel.range_m", self.channel["range_m"], "the range cuts off every model: set "
+                           "comms.range_m")
+            try:
+                comms.make_channel(self.model, range_m=self.range_m, **self.channel)
+            except ValueError as err:  # the model's own check, named as the scenario's field
+                where = "comms.range_m" if str(err).startswith("range_m") else "comms.channel."
+                raise ValueError(f"{where}{str(err).removeprefix('range_m')}") from None
         if (self.interference or self.dcc != "off") and not self.channel_load:
             self._fail("channel_load", self.channel_load, "interference and dcc act on the channel's load: "
                        "set comms.channel_load = true too")
         if self.channel_load and self.model == "ground_truth":
             self._fail("channel_load", self.channel_load, "comms.model = 'ground_truth' sends nothing to load a "
                        "channel with")
-        if self.model == "unit_disk" and self.range_m == INF:
-            self._fail("range_m", self.range_m, "the unit_disk model needs a finite range (ns-3 default: 250 m)")
-        if self.model == "gilbert_elliott" and self.loss >= 1.0:
-            self._fail("loss", self.loss, "Gilbert-Elliott needs a mean loss below 1")
-        if self.loss != 0 and self.model not in LOSS_MODELS:
-            self._fail("loss", self.loss, f"comms.model = {self.model!r} has no loss of its own; loss applies to "
-                       f"{' and '.join(LOSS_MODELS)} (set comms.model too)")
-        if self.burst_length != 1 and self.model != "gilbert_elliott":
-            self._fail("burst_length", self.burst_length, f"comms.model = {self.model!r} has no bursts; "
-                       "burst_length applies to gilbert_elliott")
 
-
-LOSS_MODELS = ("bernoulli", "gilbert_elliott")  # the models a comms.loss is a parameter of
+    def make_channel(self):
+        """The channel this section describes (None for ground truth); one per network, as
+        a channel may keep per-link state."""
+        if self.model == "ground_truth":
+            return None
+        return comms.make_channel(self.model, range_m=self.range_m, **self.channel)
 
 
 @dataclass(frozen=True)
@@ -417,19 +419,27 @@ def _build_section(cls: type[_Section], key: str, values: dict[str, Any]) -> _Se
 
 
 def merge_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
-    """Merge overrides into raw scenario data: nested tables merge, dotted keys address a field."""
-    merged = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    """Merge overrides into raw scenario data: nested tables merge, dotted keys address a
+    field (``"comms.latency_s"``) or a field of a table in a section (``"comms.channel.loss"``)."""
+    merged = _merged(data, {})
     for key, value in overrides.items():
-        section, dot, name = key.partition(".")
-        if dot:
-            if "." in name:
-                raise ValueError(f"unknown key {key!r}: expected section.field")
-            table = merged.setdefault(section, {})
-            if not isinstance(table, dict):
-                raise ValueError(f"unknown key {key!r}: {section!r} is not a section")
-            table[name] = value
-        elif isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key].update(value)
+        *path, name = key.split(".")
+        table = merged
+        for depth, part in enumerate(path):
+            inner = table.setdefault(part, {})
+            if not isinstance(inner, dict):
+                raise ValueError(f"unknown key {key!r}: {'.'.join(path[:depth + 1])!r} is not a table")
+            table = inner
+        if isinstance(value, dict) and isinstance(table.get(name), dict):
+            table[name] = _merged(table[name], value)
         else:
-            merged[key] = value
+            table[name] = value
     return merged
+
+
+def _merged(under: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``under`` with ``over`` on top, tables merged at every depth; neither is changed."""
+    out = {k: _merged(v, {}) if isinstance(v, dict) else v for k, v in under.items()}
+    for k, v in over.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out

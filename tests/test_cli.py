@@ -73,8 +73,8 @@ def test_a_negative_seed_is_refused_by_name(command, capsys):
 
 def test_a_damaged_database_is_one_line(tmp_path, capsys):
     db = tmp_path / "s.sqlite"
-    assert main(["sweep", "--scenario", "paper-n5-lossy", "--set", "comms.loss=0.1", "--seeds", "1", "--episodes",
-                 "1", "--db", str(db), "--quiet"]) == 0
+    assert main(["sweep", "--scenario", "paper-n5-lossy", "--set", "comms.channel.loss=0.1", "--seeds", "1",
+                 "--episodes", "1", "--db", str(db), "--quiet"]) == 0
     raw = bytearray(db.read_bytes())
     raw[100:4096] = bytes(len(raw[100:4096]))  # the first page's schema, zeroed
     db.write_bytes(bytes(raw))
@@ -85,8 +85,8 @@ def test_a_damaged_database_is_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and ("damaged" in err or "not a marl-highway sweep database" in err)
 
 
-@pytest.mark.parametrize("command", [["replicate"], ["sweep", "--set", "comms.loss=0.1"], ["study", "comm-degradation"],
-                                     ["readings"]])
+@pytest.mark.parametrize("command", [["replicate"], ["sweep", "--set", "comms.channel.loss=0.1"],
+                                     ["study", "comm-degradation"], ["readings"]])
 def test_workers_below_one_are_refused_by_name(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(command + ["--workers", "0"])

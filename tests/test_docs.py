@@ -58,7 +58,7 @@ def test_the_readme_gif_is_a_small_replay_the_example_makes():
     gif = ROOT / "docs" / "replay.gif"
     assert "![An episode replayed](docs/replay.gif)" in (ROOT / "README.md").read_text()
     assert gif.stat().st_size <= 1_000_000
-    env = marl_highway.parallel_env("paper-n10", comms={"model": "bernoulli", "loss": 0.3})
+    env = marl_highway.parallel_env("paper-n10", comms={"model": "bernoulli", "channel": {"loss": 0.3}})
     from marl_highway.runner import run_episode
 
     steps = run_episode(env, {"ego_0": lambda obs: 3}, seed=0).steps  # examples/replay_episode.py's episode

@@ -58,19 +58,21 @@ def test_traffic_meets_the_same_draws_under_every_channel():
         return np.array(out)
 
     truth = positions({"model": "ground_truth"})
-    for comms in ({"model": "ideal"}, {"model": "bernoulli", "loss": 0.5, "latency_s": 0.3, "jitter_s": 0.2}):
+    lossy = {"model": "bernoulli", "channel": {"loss": 0.5}, "latency_s": 0.3, "jitter_s": 0.2}
+    for comms in ({"model": "ideal"}, lossy):
         assert np.array_equal(positions(comms), truth)
 
 
 def test_lossy_channel_changes_what_agents_see():
-    assert not np.array_equal(rollout({"model": "ground_truth"}), rollout({"model": "bernoulli", "loss": 0.5}))
+    lossy = {"model": "bernoulli", "channel": {"loss": 0.5}}
+    assert not np.array_equal(rollout({"model": "ground_truth"}), rollout(lossy))
 
 
 def test_unheard_vehicle_is_an_empty_slot_and_sensors_see_it():
     state = {"ego_0": {"x": 100.0, "v": 20.0, "lane": 1}, "veh_0": {"x": 130.0, "v": 10.0, "lane": 1}}
     state.update({f"veh_{k}": {"x": 3000.0 + 40 * k} for k in range(1, 10)})
-    for comms, d1 in [({"model": "bernoulli", "loss": 1.0}, 10), ({"model": "bernoulli", "loss": 1.0,
-                                                                    "sensor_range_m": 40.0}, 3)]:
+    deaf = {"model": "bernoulli", "channel": {"loss": 1.0}}
+    for comms, d1 in [(deaf, 10), ({**deaf, "sensor_range_m": 40.0}, 3)]:
         env = marl_highway.parallel_env("paper-n5", comms=comms)
         obs, _ = env.reset(seed=0, options={"initial_state": state})
         assert obs["ego_0"][0] == d1
@@ -114,17 +116,26 @@ def test_neighbour_table_graph_and_stats():
 
 
 @pytest.mark.parametrize("comms, message", [
-    ({"loss": 1.5}, r"comms\.loss = 1\.5: allowed range is \[0\.0, 1\.0\]"),
+    ({"model": "bernoulli", "channel": {"loss": 1.5}},
+     r"comms\.channel\.loss = 1\.5: allowed range is \[0\.0, 1\.0\]$"),
     ({"range_m": -1.0}, r"comms\.range_m = -1\.0: allowed range"),
     ({"latency_s": -0.1}, r"comms\.latency_s = -0\.1: allowed range"),
     ({"beacon_hz": 0.0}, r"comms\.beacon_hz = 0\.0: allowed range"),
     ({"model": "smoke-signals"}, r"comms\.model = 'smoke-signals': allowed values are ground_truth, ideal"),
     ({"model": "unit_disk"}, r"comms\.range_m = inf: the unit_disk model needs a finite range"),
-    ({"model": "gilbert_elliott", "loss": 1.0}, r"comms\.loss = 1\.0: Gilbert-Elliott needs a mean loss below 1"),
-    ({"model": "ideal", "loss": 0.3}, r"comms\.loss = 0\.3: comms\.model = 'ideal' has no loss of its own; loss "
-                                      r"applies to bernoulli and gilbert_elliott"),
-    ({"model": "bernoulli", "burst_length": 4.0}, r"comms\.burst_length = 4\.0: comms\.model = 'bernoulli' has no "
-                                                  r"bursts"),
+    ({"model": "gilbert_elliott", "channel": {"loss": 1.0}},
+     r"comms\.channel\.loss = 1\.0: Gilbert-Elliott needs a mean loss below 1"),
+    ({"model": "ideal", "channel": {"loss": 0.3}},
+     r"comms\.channel\.loss = 0\.3: model 'ideal' has no parameter 'loss'; it has no parameters"),
+    ({"model": "bernoulli", "channel": {"burst_length": 4.0}},
+     r"comms\.channel\.burst_length = 4\.0: model 'bernoulli' has no parameter 'burst_length'; its parameters "
+     r"are loss"),
+    ({"model": "winner_b1", "channel": {"tx_power_dbm": "high"}},
+     r"comms\.channel\.tx_power_dbm = 'high': expected a number"),
+    ({"model": "bernoulli", "channel": {"range_m": 10.0}}, r"comms\.channel\.range_m = 10\.0: the range cuts off"),
+    ({"model": "ground_truth", "channel": {"loss": 0.1}},
+     r"comms\.channel = \{'loss': 0\.1\}: comms\.model = 'ground_truth' has no channel"),
+    ({"model": "bernoulli", "channel": 0.3}, r"comms\.channel = 0\.3: expected a table"),
     ({"colour": "blue"}, r"unknown key comms\.colour"),
 ])
 def test_bad_comms_config_is_named(comms, message):
@@ -133,8 +144,8 @@ def test_bad_comms_config_is_named(comms, message):
 
 
 def test_same_seed_same_observations_through_a_lossy_channel():
-    a = rollout({"model": "gilbert_elliott", "loss": 0.4, "burst_length": 3.0}, seed=4)
-    b = rollout({"model": "gilbert_elliott", "loss": 0.4, "burst_length": 3.0}, seed=4)
+    a = rollout({"model": "gilbert_elliott", "channel": {"loss": 0.4, "burst_length": 3.0}}, seed=4)
+    b = rollout({"model": "gilbert_elliott", "channel": {"loss": 0.4, "burst_length": 3.0}}, seed=4)
     assert np.array_equal(a, b)
 
 
@@ -142,7 +153,7 @@ def test_same_seed_same_observations_through_a_lossy_channel():
     ("paper-n5", {}), ("paper-n10", {"comms": {"model": "ground_truth"}}), ("multi-ego-3", {}),
     ("paper-n5", {"comms": {"model": "unit_disk", "range_m": 60.0, "sensor_range_m": 20.0}}),
     ("paper-n5-lossy", {}), ("paper-n10", {"comms": {"model": "unit_disk", "range_m": 80.0, "latency_s": 1.5}}),
-    ("paper-n5", {"comms": {"model": "bernoulli", "loss": 0.4, "latency_s": 2.5, "max_age_s": 4.0}}),
+    ("paper-n5", {"comms": {"model": "bernoulli", "channel": {"loss": 0.4}, "latency_s": 2.5, "max_age_s": 4.0}}),
     ("scale-100", {})])
 def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
     """The compiled step that also delivers beacons and observes gives what the separate
@@ -210,3 +221,34 @@ def test_unequipped_egos_and_what_sensors_still_see():
         marl_highway.parallel_env("paper-n5", comms={"penetration": 1.5})
     from marl_highway.engine.highway import uncovered
     assert uncovered(marl_highway.parallel_env("paper-n5", comms={"penetration": 0.5})) == "comms.penetration below 1"
+
+
+def test_the_config_offers_every_channel_model_and_passes_each_parameter_through():
+    """Models and their parameters are declared once, by the channel classes: the scenario's
+    choices are comms.MODELS, and every field of every model reaches the env's channel."""
+    import dataclasses
+
+    import comms
+    from scenarios import Comms
+
+    model = next(f for f in dataclasses.fields(Comms) if f.name == "model")
+    assert model.metadata["choices"] == ("ground_truth", *comms.MODELS)
+    assert set(comms.MODELS) == set(comms.channel.CHANNELS)
+    for name, cls in comms.channel.CHANNELS.items():
+        for f in dataclasses.fields(cls):
+            lo, hi = f.metadata["range"]
+            if f.name == "range_m" or lo == hi:
+                continue
+            for value in (f.default + 0.1 * (hi - f.default), f.default - 0.1 * (f.default - lo)):
+                try:
+                    cls(**{f.name: value}, range_m=250.0)
+                except ValueError:
+                    continue  # (a value that another field's bound rules out: try the other side)
+                env = marl_highway.parallel_env("paper-n5", comms={"model": name, "range_m": 250.0,
+                                                                   "channel": {f.name: value}})
+                env.reset(seed=0)
+                assert getattr(env.network.channel, f.name) == value, (name, f.name)
+                assert isinstance(env.network.channel, cls)
+                break
+            else:
+                raise AssertionError(f"no value tried for {name}.{f.name}")

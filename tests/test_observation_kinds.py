@@ -43,7 +43,7 @@ def test_the_config_offers_exactly_the_registered_kinds():
 
 
 @pytest.mark.parametrize("comms", [{"model": "ground_truth"}, {"model": "ideal"},
-                                   {"model": "bernoulli", "loss": 0.3, "sensor_range_m": 20.0}])
+                                   {"model": "bernoulli", "channel": {"loss": 0.3}, "sensor_range_m": 20.0}])
 def test_a_registered_kind_runs_through_the_env_and_its_api_tests(comms):
     env = marl_highway.parallel_env("paper-n5", observation={"kind": "test_gaps"}, comms=comms)
     parallel_api_test(env, num_cycles=30)

@@ -19,3 +19,15 @@ def test_ci_runs_the_readme_test_command():
     ci = (ROOT / ".ci" / "run").read_text()
     command = "python -m pytest -q"
     assert f"&& {command}\n" in README and f"\n{command}\n" in ci
+
+
+def test_the_readme_lists_each_channel_model_with_the_parameters_its_class_declares():
+    import dataclasses
+
+    import comms
+
+    rows = dict(re.findall(r"^\| ((?:`[a-z_0-9]+`(?:, )?)+) \| (.*) \|$", README, re.M))
+    for name, cls in comms.channel.CHANNELS.items():
+        row = next(v for k, v in rows.items() if f"`{name}`" in k)
+        declared = [(f.name, f.default) for f in dataclasses.fields(cls) if f.name != "range_m"]
+        assert re.findall(r"`([a-z_0-9]+)` (-?[0-9.]+)", row) == [(n, f"{d:g}") for n, d in declared], name

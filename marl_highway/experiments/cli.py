@@ -188,7 +188,7 @@ def register(sub) -> None:
                                    "resume: done cells are skipped, unfinished and failed ones rerun.")
     p.add_argument("--scenario", default="paper-n5", help="built-in name or TOML path (default paper-n5)")
     p.add_argument("--set", action="append", metavar="SECTION.FIELD=V1,V2",
-                   help="a swept scenario field and its values, e.g. --set comms.loss=0,0.3,0.6 (repeatable)")
+                   help="a swept scenario field and its values, e.g. --set comms.channel.loss=0,0.3,0.6 (repeatable)")
     p.add_argument("--seeds", type=int, default=10, help="seeds per cell (default 10)")
     p.add_argument("--episodes", type=int, default=200, help="episodes per cell (default 200)")
     p.add_argument("--algorithms", default="sarsa", help="comma-separated (default sarsa)")

@@ -26,7 +26,7 @@ def _sql_type(column: str) -> str:
 
 
 def column_name(param: str) -> str:
-    """SQL-safe column for a dotted scenario field: comms.loss -> comms_loss."""
+    """SQL-safe column for a dotted scenario field: comms.channel.loss -> comms_channel_loss."""
     name = re.sub(r"[^0-9a-zA-Z_]", "_", param)
     if name in EPISODE_COLUMNS or name in ("cell_id",):
         name = f"param_{name}"

@@ -87,7 +87,7 @@ def parse_grid(pairs: list[str] | None) -> dict[str, list[Any]]:
     for pair in pairs or []:
         key, eq, raw = pair.partition("=")
         if not eq or "." not in key:
-            raise ValueError(f"--set {pair!r}: expected section.field=v1,v2,..., e.g. comms.loss=0,0.3")
+            raise ValueError(f"--set {pair!r}: expected section.field=v1,v2,..., e.g. comms.channel.loss=0,0.3")
         if key in grid:
             raise ValueError(f"--set {key}: given twice; list all its values in one --set {key}=v1,v2")
         grid[key] = [scenarios.parse_value(v) for v in raw.split(",") if v != ""]

@@ -34,7 +34,7 @@ def metrics_vs_loss(summary, study, measures):
             levels = summary.get((sc, "loss", algorithm))
             if not levels:
                 continue
-            x = np.array([p["comms.loss"] for p, _ in levels])
+            x = np.array([p["comms.channel.loss"] for p, _ in levels])
             colour = f"C{k}"
             for ax, (m, _, label) in zip(axes.flat, measures):
                 stats = np.array([_mean_ci(s[m]) for _, s in levels])
@@ -63,11 +63,12 @@ def heatmap_loss_latency(summary, study):
         for j, algorithm in enumerate(algs):
             ax = axes[i, j]
             levels = summary.get((sc, "loss_x_latency", algorithm), [])
-            losses = sorted({p["comms.loss"] for p, _ in levels})
+            losses = sorted({p["comms.channel.loss"] for p, _ in levels})
             lats = sorted({p["comms.latency_s"] for p, _ in levels})
             grid = np.full((len(lats), len(losses)), np.nan)
             for p, s in levels:
-                grid[lats.index(p["comms.latency_s"]), losses.index(p["comms.loss"])] = _mean_ci(s["collision"])[0]
+                cell = lats.index(p["comms.latency_s"]), losses.index(p["comms.channel.loss"])
+                grid[cell] = _mean_ci(s["collision"])[0]
             im = ax.imshow(grid, origin="lower", cmap="magma_r", vmin=0, vmax=1, aspect="auto")
             ax.set_xticks(range(len(losses)), [f"{v:g}" for v in losses])
             ax.set_yticks(range(len(lats)), [f"{v:g}" for v in lats])
@@ -123,8 +124,8 @@ def learning_curves(data, study, grids):
     columns, rows = data[sc, "loss"]
     col = {c: i for i, c in enumerate(columns)}
     fig, ax = plt.subplots(figsize=(7, 4))
-    for k, loss in enumerate(grids["loss"]["comms.loss"]):
-        pick = [r for r in rows if r[col["algorithm"]] == algorithm and r[col["comms_loss"]] == loss]
+    for k, loss in enumerate(grids["loss"]["comms.channel.loss"]):
+        pick = [r for r in rows if r[col["algorithm"]] == algorithm and r[col["comms_channel_loss"]] == loss]
         seeds = sorted({r[col["seed"]] for r in pick})
         curve = np.full((len(seeds), study["episodes"]), np.nan)
         for r in pick:

@@ -124,7 +124,8 @@ def test_mean_age_of_information_matches_kaul():
 def test_same_seed_same_deliveries(seed, model):
     def deliveries():
         t, x, v = moving(20, 0.1, 15, seed=7)
-        channel = make_channel(model, loss=0.3, burst_length=3.0, range_m=600.0)
+        params = {"bernoulli": {"loss": 0.3}, "gilbert_elliott": {"loss": 0.3, "burst_length": 3.0}}.get(model, {})
+        channel = make_channel(model, range_m=600.0, **params)
         net = Network(20, channel, 0.1, np.random.default_rng(seed), beacon_hz=5.0)
         out = []
         for _ in run(net, t, x, v):

@@ -139,7 +139,7 @@ def test_bad_input_is_named():
     with pytest.raises(ValueError, match="does not cover traffic other than random speeds; use parallel_env"):
         BatchedEnv("paper-n5", 2, **{"traffic.policy": "idm_mobil"})
     with pytest.raises(ValueError, match="does not cover comms bernoulli"):
-        BatchedEnv("paper-n5", 2, **{"comms.model": "bernoulli", "comms.loss": 0.2})
+        BatchedEnv("paper-n5", 2, **{"comms.model": "bernoulli", "comms.channel.loss": 0.2})
     with pytest.raises(ValueError, match="seed = -1"):
         batch.reset(seed=-1)
 

@@ -56,7 +56,7 @@ def test_the_compiled_run_gives_the_env_runs_bits(case, seed):
 def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     spec = RunSpec("x", "sarsa", "paper-n5", episodes=3, seed=2)
     assert training.unsupported(spec) is None
-    lossy = replace(spec, overrides={"comms.model": "bernoulli", "comms.loss": 0.3})
+    lossy = replace(spec, overrides={"comms.model": "bernoulli", "comms.channel.loss": 0.3})
     assert "comms bernoulli" in training.unsupported(lossy)
     assert_same_rows(run(lossy, engine="env")["episodes"], run(lossy)["episodes"])
     with pytest.raises(ValueError, match="does not cover comms bernoulli"):

@@ -14,7 +14,7 @@ from marl_highway.cli import main
 from marl_highway.experiments import sweep as sweep_mod
 from marl_highway.experiments.sweep import Sweep, execute, parse_grid
 
-GRID = ["comms.loss=0,0.5", "comms.latency_s=0,1"]
+GRID = ["comms.channel.loss=0,0.5", "comms.latency_s=0,1"]
 
 
 def small(**kw):
@@ -41,32 +41,32 @@ def cell_table(db):
 
 
 def test_grid_parsing_and_bad_input():
-    assert parse_grid(["comms.loss=0,0.3", "traffic.n_per_lane=5,10"]) == {"comms.loss": [0, 0.3],
-                                                                          "traffic.n_per_lane": [5, 10]}
+    assert parse_grid(["comms.channel.loss=0,0.3", "traffic.n_per_lane=5,10"]) == {
+        "comms.channel.loss": [0, 0.3], "traffic.n_per_lane": [5, 10]}
     with pytest.raises(ValueError, match="unknown key comms.lossiness"):
         Sweep("paper-n5", {"comms.lossiness": [0.1]})
-    with pytest.raises(ValueError, match=r"comms\.loss = 1\.5: allowed range"):
-        Sweep("paper-n5", {"comms.loss": [0.0, 1.5]})
+    with pytest.raises(ValueError, match=r"comms\.channel\.loss = 1\.5: allowed range"):
+        Sweep("paper-n5-lossy", {"comms.channel.loss": [0.0, 1.5]})
     with pytest.raises(ValueError, match=r"traffic\.n_per_lane = 'many': expected int"):
         Sweep("paper-n5", parse_grid(["traffic.n_per_lane=many"]))
     with pytest.raises(ValueError, match="empty grid"):
         Sweep("paper-n5", {})
     with pytest.raises(ValueError, match="--algorithms 'ppo'"):
-        Sweep("paper-n5-lossy", {"comms.loss": [0.1]}, algorithms=("ppo",))
+        Sweep("paper-n5-lossy", {"comms.channel.loss": [0.1]}, algorithms=("ppo",))
     with pytest.raises(ValueError, match="expected section.field=v1,v2"):
         parse_grid(["loss=0.1"])
-    with pytest.raises(ValueError, match=r"--set comms.loss: 0.1 given more than once"):
-        Sweep("paper-n5-lossy", {"comms.loss": [0.1, 0.1]})
-    with pytest.raises(ValueError, match="--set comms.loss: given twice"):
-        parse_grid(["comms.loss=0.1", "comms.loss=0.2"])
+    with pytest.raises(ValueError, match=r"--set comms.channel.loss: 0.1 given more than once"):
+        Sweep("paper-n5-lossy", {"comms.channel.loss": [0.1, 0.1]})
+    with pytest.raises(ValueError, match="--set comms.channel.loss: given twice"):
+        parse_grid(["comms.channel.loss=0.1", "comms.channel.loss=0.2"])
     for algorithms in ((), ("sarsa", "sarsa")):
         with pytest.raises(ValueError, match="give one or more algorithms, each once"):
-            Sweep("paper-n5-lossy", {"comms.loss": [0.1]}, algorithms=algorithms)
+            Sweep("paper-n5-lossy", {"comms.channel.loss": [0.1]}, algorithms=algorithms)
     with pytest.raises(ValueError, match="tabular learners need the discrete 'paper' observation"):
         Sweep("paper-n5", {"observation.kind": ["kinematic"]})
     # A loss the scenario's channel would ignore is refused, not swept for nothing.
-    with pytest.raises(ValueError, match=r"comms\.loss = 0\.5: comms\.model = 'ideal' has no loss of its own"):
-        Sweep("paper-n5", parse_grid(["comms.loss=0,0.5"]))
+    with pytest.raises(ValueError, match=r"comms\.channel\.loss = 0: model 'ideal' has no parameter 'loss'"):
+        Sweep("paper-n5", parse_grid(["comms.channel.loss=0,0.5"]))
 
 
 def test_sweep_writes_one_row_per_episode_and_resumes(tmp_path):
@@ -80,7 +80,7 @@ def test_sweep_writes_one_row_per_episode_and_resumes(tmp_path):
     con = sqlite3.connect(db)
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     cols = {r[1] for r in con.execute("PRAGMA table_info(episodes)")}
-    assert {"comms_loss", "comms_latency_s", "collision", "travel_time_s"} <= cols
+    assert {"comms_channel_loss", "comms_latency_s", "collision", "travel_time_s"} <= cols
     cfg, version = con.execute("SELECT config, package_version FROM cells LIMIT 1").fetchone()
     assert '"comms"' in cfg and version
     con.close()
@@ -89,7 +89,7 @@ def test_sweep_writes_one_row_per_episode_and_resumes(tmp_path):
 def test_a_different_sweep_is_refused_unless_appending(tmp_path):
     db = tmp_path / "s.sqlite"
     execute(small(seeds=1, episodes=2), db, workers=1, progress=False)
-    other = Sweep("paper-n5-lossy", {"comms.loss": [0.9]}, seeds=1, episodes=2)
+    other = Sweep("paper-n5-lossy", {"comms.channel.loss": [0.9]}, seeds=1, episodes=2)
     with pytest.raises(ValueError, match="holds a different sweep"):
         execute(other, db, workers=1, progress=False)
     assert execute(other, db, workers=1, progress=False, append=True)["done"] == 1
@@ -145,7 +145,7 @@ def test_export_csv(tmp_path, capsys):
     execute(small(seeds=1, episodes=2), db, workers=1, progress=False)
     assert main(["export", "--db", str(db), "--csv", str(out)]) == 0
     table = list(csv.DictReader(out.open()))
-    assert len(table) == 8 * 2 and {"comms_loss", "comms_latency_s", "algorithm", "seed"} <= set(table[0])
+    assert len(table) == 8 * 2 and {"comms_channel_loss", "comms_latency_s", "algorithm", "seed"} <= set(table[0])
     assert main(["export", "--db", str(tmp_path / "none.sqlite"), "--csv", str(out)]) == 2
 
 
@@ -245,7 +245,7 @@ def test_a_worker_that_dies_fails_its_cell_and_the_sweep_goes_on(tmp_path, monke
     real = sweep_mod.run
 
     def dies(spec):
-        if spec.seed == 1 and spec.algorithm == "qlearning" and spec.overrides["comms.loss"] == 0.5:
+        if spec.seed == 1 and spec.algorithm == "qlearning" and spec.overrides["comms.channel.loss"] == 0.5:
             os._exit(3)  # the worker process itself dies
         return real(spec)
     monkeypatch.setattr(sweep_mod, "run", dies)  # forked workers inherit the patch
@@ -273,10 +273,10 @@ def test_a_database_of_an_older_version_gains_the_new_columns(tmp_path):
     con.commit()
     con.close()
     store = Store(db)
-    store.claim({"x": 1}, ["comms.loss"], append=False)
+    store.claim({"x": 1}, ["comms.channel.loss"], append=False)
     cols = {r[1] for r in store.db.execute("PRAGMA table_info(episodes)")}
     store.close()
-    assert "phase" in cols and "comms_loss" in cols
+    assert "phase" in cols and "comms_channel_loss" in cols
 
 
 @pytest.mark.slow
@@ -285,7 +285,7 @@ def test_a_killed_driver_takes_its_local_ray_cluster_with_it(tmp_path):
     (without the reaper Ray's agents live on about a minute, its workers until their task ends)."""
     pytest.importorskip("ray", reason="Ray is in the test extra; CI installs it")
     cmd = [sys.executable, "-m", "marl_highway.cli", "sweep", "--quiet", "--scenario", "paper-n5-lossy", "--set",
-           "comms.loss=0.3", "--seeds", "2", "--episodes", "100000", "--db", str(tmp_path / "s.sqlite"),
+           "comms.channel.loss=0.3", "--seeds", "2", "--episodes", "100000", "--db", str(tmp_path / "s.sqlite"),
            "--backend", "ray", "--workers", "2"]
     proc = subprocess.Popen(cmd)
     deadline, cluster, working = time.time() + 120, set(), []

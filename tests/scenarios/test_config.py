@@ -126,14 +126,14 @@ def test_a_scenario_whose_tables_would_not_fit_in_memory_is_refused_before_alloc
 def test_a_scenario_file_can_be_a_variant_of_a_base_scenario(tmp_path):
     variant = tmp_path / "mine.toml"
     variant.write_text('base = "paper-n5"\ndescription = "paper-n5, 40 % loss"\n[comms]\nmodel = "bernoulli"\n'
-                       'loss = 0.4\n')
+                       '[comms.channel]\nloss = 0.4\n')
     got = scenarios.load(variant)
-    want = scenarios.load("paper-n5", **{"comms.model": "bernoulli", "comms.loss": 0.4})
+    want = scenarios.load("paper-n5", **{"comms.model": "bernoulli", "comms.channel.loss": 0.4})
     assert got.to_dict() == {**want.to_dict(), "name": "mine", "description": "paper-n5, 40 % loss"}
     # A variant of a variant, and the built-in variants are their base plus their own file.
     (tmp_path / "deeper.toml").write_text(f'base = "{variant}"\n[traffic]\nn_per_lane = 7\n')
     deeper = scenarios.load(tmp_path / "deeper.toml")
-    assert deeper.comms.loss == 0.4 and deeper.traffic.n_per_lane == 7 and deeper.ego == want.ego
+    assert deeper.comms.channel == {"loss": 0.4} and deeper.traffic.n_per_lane == 7 and deeper.ego == want.ego
     assert scenarios.load("paper-n5-lossy").traffic == scenarios.load("paper-n5").traffic
     loop = tmp_path / "loop.toml"
     loop.write_text(f'base = "{loop}"\n')
