@@ -27,6 +27,7 @@ from .highway import (communicate, highway_params, leave, move_and_score, observ
 from .tabular import act, epsilon, grown, grown_flags, new_keys, pack_key, plan, update
 
 ALGORITHMS = {"qlearning": Algorithm.QLEARNING, "sarsa": Algorithm.SARSA, "dyna_q": Algorithm.DYNA_Q}
+COMPILED_OPTIONS = {"alpha", "discount", "epsilon", "q_init", "planning_steps"}  # what learner_params packs
 EGO = 0  # ego_0: the first vehicle
 TTC_THRESHOLD_S = 3.0
 TRAIN, EVAL = 0, 1
@@ -38,6 +39,9 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
     """Why ``spec`` needs the PettingZoo path, or None when the compiled run gives its bits."""
     if spec.algorithm not in ALGORITHMS:
         return f"algorithm {spec.algorithm}"
+    other = set(spec.options.values()) - COMPILED_OPTIONS
+    if other:  # an option added to a learner runs through the env until the compiled run learns it
+        return f"learner option {sorted(other)[0]}"
     env = env or HighwayEnv(spec.scenario, **spec.overrides)
     sc = env.scenario
     if sc.ego.count != 1:
@@ -55,10 +59,11 @@ def _key_bits(env: HighwayEnv) -> int:
 
 
 def learner_params(spec, n_actions: int) -> np.ndarray:
-    e: Epsilon = spec.epsilon
-    return pack(LearnerParam, algorithm=ALGORITHMS[spec.algorithm], alpha=spec.alpha, discount=spec.discount,
-                epsilon_start=e.start, epsilon_decay=e.decay, epsilon_per_step=e.per == "step", q_init=spec.q_init,
-                planning_steps=spec.planning_steps if spec.algorithm == "dyna_q" else 0, n_actions=n_actions)
+    o = spec.options
+    e: Epsilon = o.epsilon
+    return pack(LearnerParam, algorithm=ALGORITHMS[spec.algorithm], alpha=o.alpha, discount=o.discount,
+                epsilon_start=e.start, epsilon_decay=e.decay, epsilon_per_step=e.per == "step", q_init=o.q_init,
+                planning_steps=getattr(o, "planning_steps", 0), n_actions=n_actions)
 
 
 def _starts(env: HighwayEnv, rng: np.random.Generator, count: int) -> np.ndarray:

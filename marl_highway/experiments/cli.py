@@ -97,16 +97,14 @@ def _cmd_train(args: argparse.Namespace) -> int:
     import scenarios
 
     from ..env import HighwayEnv
-    from ..learners import Epsilon
-    from .multi import LearnerSettings, MultiRun, Trainer, parse_learners
+    from ..learners.options import given
+    from .multi import MultiRun, Trainer, parse_learners
 
     overrides = scenarios.parse_sets(args.set)
     agents = HighwayEnv.agent_names(scenarios.load(args.scenario, **overrides))
     mapping = parse_learners(args.learner, args.everyone, agents)
-    settings = LearnerSettings(alpha=args.alpha, discount=args.discount, epsilon=Epsilon.parse(args.epsilon),
-                               planning_steps=args.planning_steps, q_init=args.q_init)
     run = MultiRun(scenario=args.scenario, overrides=overrides, learners=mapping, share=args.share,
-                   settings=settings, seed=args.seed, episodes=args.episodes, traffic=args.traffic,
+                   options=given(args), seed=args.seed, episodes=args.episodes, traffic=args.traffic,
                    checkpoint_every=args.checkpoint_every)
     trainer = Trainer(run, args.out, overwrite=args.force)
     if args.resume:
@@ -125,6 +123,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
+    from ..learners import OPTION_CLASSES
+    from ..learners.options import add_flags
+
     p = sub.add_parser("train", help="train any set of vehicles at once (multi-learner), resumable",
                        description="Train tabular learners on any vehicles of a scenario together; every other "
                                    "vehicle follows the scenario's traffic policy. Writes agents.csv (one row per "
@@ -142,13 +143,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=seed_arg, default=0, help="seed (default 0)")
     p.add_argument("--traffic", default="fixed", choices=["fixed", "redraw"],
                    help="the seed's one scenario every episode (fixed), or a new one per episode (redraw)")
-    p.add_argument("--alpha", type=float, default=0.9, help="learning rate (default 0.9, the paper's)")
-    p.add_argument("--discount", type=float, default=0.2, help="discount (default 0.2, the paper's)")
-    p.add_argument("--epsilon", default="0.1*0.99^t", help="exploration: a number or START*DECAY^t, t in episodes "
-                                                          "(default 0.1*0.99^t, the paper's)")
-    p.add_argument("--planning-steps", type=int, default=5, help="Dyna-Q planning updates per step (default 5)")
-    p.add_argument("--q-init", type=float, default=0.0, help="initial Q value of every table (default 0, as the "
-                                                             "MDP toolbox; negative is pessimistic)")
+    add_flags(p, OPTION_CLASSES)  # one flag per learner option: --alpha, --planning-steps, ...
     p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
                    help="override a scenario field, e.g. --set traffic.policy=idm_mobil (repeatable)")
     p.add_argument("--out", default="results/train", help="output folder (default results/train)")
@@ -166,7 +161,8 @@ def register(sub) -> None:
     p.add_argument("--variant", action="append", metavar="KEY=VALUE",
                    help="one reading of the paper: epsilon_per=episode|step, traffic=fixed|redraw, "
                         "on_collision=terminate|continue, speed_units=normalised|mps, "
-                        "relative_speed=absolute|signed, or any scenario field section.field=value (repeatable)")
+                        "relative_speed=absolute|signed, any learner option (q_init=-100, planning_steps=2; "
+                        "the runs whose learner has it), or any scenario field section.field=value (repeatable)")
     p.add_argument("--engine", default="auto", choices=["auto", "compiled", "env"],
                    help="compiled: each run in one compiled call; env: through the PettingZoo env (the same "
                         "bits, slower); auto (default): compiled wherever it applies")

@@ -22,12 +22,13 @@ from gymnasium import spaces
 
 from .. import __version__, parallel_env
 from ..env import HighwayEnv
-from ..learners import LEARNERS, TabularLearner, make
+from ..learners import LEARNERS, OPTION_CLASSES, TabularLearner, make, options_for
+from ..learners.options import build, fields_of
 from ..runner import ScriptedDriver
 from ..traces import recorded
 from .io import read_csv_rows, write_csv, write_json
 from .rows import AGENT_COLUMNS, AgentEpisode
-from .train import LearnerSettings, seed_streams
+from .train import seed_streams
 
 MANIFEST = "state.json"
 RESUMABLE_CHANGES = {"episodes", "checkpoint_every"}  # what a resumed run may set anew
@@ -74,9 +75,10 @@ def _check_names(mapping: Mapping[str, Any], possible_agents: list[str]) -> None
 
 
 def build_roster(env: HighwayEnv, mapping: Mapping[str, str | TabularLearner | Callable], seed: int,
-                 share: bool = False, settings: LearnerSettings = LearnerSettings()) -> Roster:
+                 share: bool = False, options: Mapping[str, Any] | None = None) -> Roster:
     """Learners for ``mapping``, seeded from ``seed`` in table order. With ``share``,
-    agents given the same algorithm name share one table."""
+    agents given the same algorithm name share one table; ``options``: option values by
+    name, each learner taking those it has."""
     _check_names(mapping, env.possible_agents)
     space = env.observation_space(env.possible_agents[0])
     if not isinstance(space, spaces.MultiDiscrete) and not all(_is_policy(w) for w in mapping.values()):
@@ -95,7 +97,8 @@ def build_roster(env: HighwayEnv, mapping: Mapping[str, str | TabularLearner | C
             if share and what in by_name:
                 learner = by_name[what]
             else:
-                learner = make(what, env.n_actions, seed=next(seeds), **settings.kwargs(what))
+                learner = make(what, env.n_actions, seed=next(seeds),
+                               options=options_for(what, options, strict=False))
                 by_name[what] = learner
         else:
             learner = what
@@ -133,7 +136,9 @@ class MultiRun:
     overrides: dict[str, Any] = field(default_factory=dict)
     learners: dict[str, str] = field(default_factory=dict)
     share: bool = False
-    settings: LearnerSettings = LearnerSettings()
+    # Learner options by name (``learners.options``), each learner taking those it has; the
+    # rest are the defaults, and the run records every one.
+    options: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
     episodes: int = 200
     traffic: str = "fixed"
@@ -146,10 +151,18 @@ class MultiRun:
             raise ValueError(f"episodes = {self.episodes!r}: must be at least 1")
         if self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every = {self.checkpoint_every!r}: must be at least 1")
+        known = fields_of(OPTION_CLASSES)
+        for name in self.options:
+            if name not in known:
+                raise ValueError(f"option {name!r}: no learner has it; the options are {', '.join(known)}")
+        resolved: dict[str, Any] = {}
+        for cls in OPTION_CLASSES:  # each value checked by the options of a learner that has it
+            resolved.update(build(cls, dict(self.options), strict=False).values())
+        object.__setattr__(self, "options", resolved)
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
-        d["settings"]["epsilon"] = asdict(self.settings.epsilon)
+        d["options"] = {k: asdict(v) if hasattr(v, "__dataclass_fields__") else v for k, v in self.options.items()}
         return d
 
 
@@ -162,7 +175,7 @@ class Trainer:
         self.overwrite, self._resumed = overwrite, False
         self.env = parallel_env(run.scenario, **run.overrides)
         mapping = dict(mapping or run.learners) or parse_learners(None, None, self.env.possible_agents)
-        self.roster = build_roster(self.env, mapping, run.seed, run.share, run.settings)
+        self.roster = build_roster(self.env, mapping, run.seed, run.share, run.options)
         names = {a: (w if isinstance(w, str) else w.name if isinstance(w, TabularLearner) else "policy")
                  for a, w in mapping.items()}
         self.run = replace(run, learners=names)
@@ -347,7 +360,7 @@ class Trainer:
 
 
 def train(scenario: str = "multi-ego-3", learners: Mapping[str, Any] | None = None, *, episodes: int = 200,
-          seed: int = 0, share: bool = False, settings: LearnerSettings = LearnerSettings(), traffic: str = "fixed",
+          seed: int = 0, share: bool = False, options: Mapping[str, Any] | None = None, traffic: str = "fixed",
           out: str | Path | None = None, resume: bool = False, checkpoint_every: int = 50, progress: bool = False,
           overwrite: bool = False, **overrides: Any) -> Trainer:
     """Train the mapped learners together; returns the ``Trainer`` (its ``rows``, ``roster``).
@@ -357,7 +370,7 @@ def train(scenario: str = "multi-ego-3", learners: Mapping[str, Any] | None = No
     ``resume=True`` continues from its last checkpoint; a checkpoint there is otherwise
     refused, unless ``overwrite``.
     """
-    run = MultiRun(scenario=scenario, overrides=overrides, share=share, settings=settings, seed=seed,
+    run = MultiRun(scenario=scenario, overrides=overrides, share=share, options=dict(options or {}), seed=seed,
                    episodes=episodes, traffic=traffic, checkpoint_every=checkpoint_every)
     trainer = Trainer(run, out, learners, overwrite=overwrite)
     if resume:

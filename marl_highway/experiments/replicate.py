@@ -20,7 +20,8 @@ import scenarios
 from .. import __version__
 from ..engine import training
 from ..files import check_writable
-from ..learners import Epsilon
+from ..learners import OPTION_CLASSES, Epsilon, options_for
+from ..learners.options import fields_of
 from .io import write_csv, write_json
 from .stats import MEDIUM, seeds_for
 from .rows import EPISODE_COLUMNS, TRACE_COLUMNS, Episode, Trace
@@ -34,14 +35,16 @@ def configurations(episodes: int, epsilon_per: str = "step") -> list[RunSpec]:
     decay = Epsilon(0.1, 0.99, epsilon_per)
     last = (episodes - 1,)
     specs = [
-        RunSpec("qlearning-n5", "qlearning", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
-        RunSpec("sarsa-n5", "sarsa", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
-        RunSpec("sarsa-n10", "sarsa", "paper-n10", epsilon=decay, episodes=episodes, trace_episodes=last),
-        RunSpec("sarsa-n5-eps0.9", "sarsa", "paper-n5", epsilon=Epsilon(0.1, 0.9, epsilon_per),
+        RunSpec("qlearning-n5", "qlearning", "paper-n5", options={"epsilon": decay}, episodes=episodes,
+                trace_episodes=last),
+        RunSpec("sarsa-n5", "sarsa", "paper-n5", options={"epsilon": decay}, episodes=episodes, trace_episodes=last),
+        RunSpec("sarsa-n10", "sarsa", "paper-n10", options={"epsilon": decay}, episodes=episodes, trace_episodes=last),
+        RunSpec("sarsa-n5-eps0.9", "sarsa", "paper-n5", options={"epsilon": Epsilon(0.1, 0.9, epsilon_per)},
                 episodes=episodes, trace_episodes=last),
-        RunSpec("sarsa-n5-eps-fixed", "sarsa", "paper-n5", epsilon=Epsilon(0.1, 1.0, epsilon_per),
+        RunSpec("sarsa-n5-eps-fixed", "sarsa", "paper-n5", options={"epsilon": Epsilon(0.1, 1.0, epsilon_per)},
                 episodes=episodes, trace_episodes=last),
-        RunSpec("dyna_q-n5", "dyna_q", "paper-n5", epsilon=decay, episodes=episodes, trace_episodes=last),
+        RunSpec("dyna_q-n5", "dyna_q", "paper-n5", options={"epsilon": decay}, episodes=episodes,
+                trace_episodes=last),
     ]
     return [replace(s, eval_every=EVAL_EVERY) for s in specs]
 
@@ -52,8 +55,10 @@ DEFAULT_SEEDS = seeds_for(MEDIUM, paired=True)
 
 
 # Readings of the paper that `--variant KEY=VALUE` selects: run options (their allowed values;
-# None: any finite number), or any scenario field.
-RUN_OPTIONS = {"epsilon_per": ("episode", "step"), "traffic": ("fixed", "redraw"), "q_init": None}
+# None: what the learner's option allows), or any scenario field. Every learner option
+# (``learners.options``: alpha, q_init, planning_steps, ...) is a run option by its name.
+RUN_OPTIONS: dict[str, tuple[str, ...] | None] = {"epsilon_per": ("episode", "step"), "traffic": ("fixed", "redraw"),
+                                                  **dict.fromkeys(fields_of(OPTION_CLASSES))}
 VARIANT_SHORTHANDS = {"on_collision": "episode.on_collision", "speed_units": "reward.speed_units",
                       "relative_speed": "observation.relative_speed"}
 
@@ -63,20 +68,20 @@ def apply_variants(specs: list[RunSpec], variants: dict[str, Any]) -> list[RunSp
     out = specs
     overrides: dict[str, Any] = {}
     for key, value in variants.items():
-        if key in RUN_OPTIONS:
-            if RUN_OPTIONS[key] is None:
-                if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-                    raise ValueError(f"variant {key} = {value!r}: expected a finite number")
-                out = [replace(s, **{key: float(value)}) for s in out]
-                continue
-            if value not in RUN_OPTIONS[key]:
-                raise ValueError(f"variant {key} = {value!r}: allowed values are {', '.join(RUN_OPTIONS[key])}")
-            if key == "traffic":
-                out = [replace(s, traffic=value) for s in out]
-            else:
-                out = [replace(s, epsilon=replace(s.epsilon, per=value)) for s in out]
-        else:
+        if key not in RUN_OPTIONS:
             overrides[VARIANT_SHORTHANDS.get(key, key)] = value
+        elif RUN_OPTIONS[key] is None:  # a learner option: each run whose learner has it takes it
+            try:
+                out = [replace(s, options=options_for(s.algorithm, {**s.options.values(), key: value}, strict=False))
+                       for s in out]
+            except ValueError as err:
+                raise ValueError(f"variant {err}") from None
+        elif value not in RUN_OPTIONS[key]:
+            raise ValueError(f"variant {key} = {value!r}: allowed values are {', '.join(RUN_OPTIONS[key])}")
+        elif key == "traffic":
+            out = [replace(s, traffic=value) for s in out]
+        else:
+            out = [s.with_options(epsilon=replace(s.options.epsilon, per=value)) for s in out]
     if overrides:
         for name in {s.scenario for s in out}:
             check_tabular(scenarios.load(name, **overrides))  # validates: names the field, value and range
@@ -189,8 +194,7 @@ def replicate(out_dir: Path, seeds: int = DEFAULT_SEEDS, episodes: int = 200, va
         "variants": variants, "wall_s": round(wall, 2),
         "workers": workers or min(os.cpu_count() or 1, len(specs) * seeds),
         "runs": [{"label": s.label, "engine": _engine_of(s, engine), "algorithm": s.algorithm,
-                  "epsilon": s.epsilon.label, "alpha": s.alpha,
-                  "discount": s.discount, "traffic": s.traffic, "planning_steps": s.planning_steps,
+                  **s.options.to_json(), "epsilon": s.options.epsilon.label, "traffic": s.traffic,
                   "scenario": scenarios.load(s.scenario, **s.overrides).to_dict()} for s in specs],
     }
     meta["replays"] = record_replays(specs, seed_list[0], out_dir)

@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from .. import parallel_env
 from ..engine import training
 from ..engine.fields import Outcome as O
 from ..engine.highway import time_to_collision_s
-from ..learners import PAPER_EPSILON, Epsilon, make
+from ..learners import Options, make, options_for
+from ..observations import observation_factory
 from ..runner import ScriptedDriver
 from ..traces import recorded
 from ..world.kinematics import displacement_m, speed_update
@@ -36,11 +38,8 @@ class RunSpec:
     algorithm: str = "sarsa"
     scenario: str = "paper-n5"
     overrides: dict[str, Any] = field(default_factory=dict)
-    epsilon: Epsilon = PAPER_EPSILON
-    alpha: float = 0.9
-    discount: float = 0.2
-    planning_steps: int = 5
-    q_init: float = 0.0
+    # The learner's hyper-parameters (its ``Options``), or option values by name; None: the defaults.
+    options: Options | dict[str, Any] | None = None
     seed: int = 0
     episodes: int = 200
     traffic: str = "fixed"
@@ -54,28 +53,11 @@ class RunSpec:
             raise ValueError(f"episodes = {self.episodes!r}: must be at least 1")
         if self.eval_every < 0:
             raise ValueError(f"eval_every = {self.eval_every!r}: must be at least 0 (0: no evaluation)")
+        object.__setattr__(self, "options", options_for(self.algorithm, self.options))
 
-    def learner_kwargs(self) -> dict[str, Any]:
-        return LearnerSettings(self.alpha, self.discount, self.epsilon, self.planning_steps,
-                               self.q_init).kwargs(self.algorithm)
-
-
-@dataclass(frozen=True)
-class LearnerSettings:
-    """Hyper-parameters of learners built from algorithm names (the paper's by default)."""
-
-    alpha: float = 0.9
-    discount: float = 0.2
-    epsilon: Epsilon = PAPER_EPSILON
-    planning_steps: int = 5
-    q_init: float = 0.0
-
-    def kwargs(self, algorithm: str) -> dict[str, Any]:
-        kw: dict[str, Any] = {"alpha": self.alpha, "discount": self.discount, "epsilon": self.epsilon,
-                              "q_init": self.q_init}
-        if algorithm == "dyna_q":
-            kw["planning_steps"] = self.planning_steps
-        return kw
+    def with_options(self, **values: Any) -> RunSpec:
+        """A copy with these option values changed."""
+        return replace(self, options={**self.options.values(), **values})
 
 
 def seed_streams(seed: int) -> tuple[np.random.SeedSequence, int]:
@@ -95,7 +77,7 @@ ENGINES = ("auto", "compiled", "env")
 
 def check_tabular(scenario) -> None:
     """A tabular learner needs the discrete observation: refuse any other before work starts."""
-    if scenario.observation.kind != "paper":
+    if not isinstance(observation_factory(scenario).space, spaces.MultiDiscrete):
         raise ValueError(f"observation.kind = {scenario.observation.kind!r}: tabular learners need the discrete "
                          "'paper' observation")
 
@@ -122,7 +104,7 @@ def run(spec: RunSpec, engine: str = "auto", record: tuple[int, ...] = ()) -> di
     learner_seed, traffic_seed = seed_streams(spec.seed)
     if not record and (engine == "compiled" or (engine == "auto" and training.unsupported(spec, env) is None)):
         return _run_compiled(spec, env, learner_seed, traffic_seed)
-    learner = make(spec.algorithm, env.n_actions, seed=learner_seed, **spec.learner_kwargs())
+    learner = make(spec.algorithm, env.n_actions, seed=learner_seed, options=spec.options)
     driver = ScriptedDriver(env, {EGO})
     judge = None  # the evaluation env and its driver, made at the first evaluation
     episodes, traces, recordings = [], [], {}
@@ -152,7 +134,7 @@ def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[s
     sc = env.scenario
     outcomes, traces, labels = training.run(spec, env, learner_seed, traffic_seed, eval_seed(spec.seed))
     n, dt = sc.traffic.n_per_lane, sc.dt_s
-    episodes, schedule = [], spec.epsilon.label
+    episodes, schedule = [], spec.options.epsilon.label
     for (phase, number), o in zip(labels, outcomes.tolist()):
         ratio = None if sc.comms.model == "ground_truth" else (1.0 if o[O.LINKS] else float("nan"))
         steps = int(o[O.STEPS])

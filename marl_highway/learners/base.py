@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_atomic
-from .schedules import PAPER_EPSILON, Epsilon
+from .options import Options, build
 
 _BLOCK = 4096  # uniforms drawn from the Generator at a time; the stream stays seeded
 
@@ -32,20 +32,22 @@ class TabularLearner(ABC):
     """
 
     name = "tabular"
+    Options = Options  # its hyper-parameters (``learners.options``); subclasses may extend them
 
-    def __init__(self, n_actions: int, alpha: float = 0.9, discount: float = 0.2,
-                 epsilon: float | str | Epsilon = PAPER_EPSILON, seed: int | None = None, q_init: float = 0.0):
-        if not 0.0 <= alpha <= 1.0:
-            raise ValueError(f"alpha = {alpha!r}: allowed range is [0, 1]")
-        if not 0.0 <= discount <= 1.0:
-            raise ValueError(f"discount = {discount!r}: allowed range is [0, 1]")
+    def __init__(self, n_actions: int, options: Options | None = None, seed: int | None = None, **values):
+        """``options``, or the option ``values`` by name (``alpha=0.5``), the rest the defaults."""
         if n_actions < 1:
             raise ValueError(f"n_actions = {n_actions!r}: must be at least 1")
-        if not (isinstance(q_init, (int, float)) and not isinstance(q_init, bool) and np.isfinite(q_init)):
-            raise ValueError(f"q_init = {q_init!r}: expected a finite number")
-        self.q_init = float(q_init)
-        self.n_actions, self.alpha, self.discount = n_actions, alpha, discount
-        self.schedule = Epsilon.parse(epsilon)
+        if options is None:
+            options = build(self.Options, values)
+        elif values:
+            raise ValueError(f"{next(iter(values))}: give options or option values, not both")
+        elif not isinstance(options, self.Options):
+            raise ValueError(f"options = {options!r}: {self.name} takes {self.Options.__name__}")
+        self.options = options
+        self.n_actions, self.alpha, self.discount, self.q_init = n_actions, options.alpha, options.discount, \
+            options.q_init
+        self.schedule = options.epsilon
         self.rng = np.random.default_rng(seed)
         self.table: dict[bytes, list[float]] = {}
         self.state_size: int | None = None  # observation length, when known: checked on load

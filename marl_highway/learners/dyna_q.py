@@ -1,8 +1,16 @@
 """Dyna-Q (Sutton 1990): Q-learning from real steps plus k planning updates from a learnt model."""
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .options import Options, option
 from .q_learning import QLearning
+
+
+@dataclass(frozen=True)
+class DynaOptions(Options):
+    planning_steps: int = option(5, "Dyna-Q planning updates per real step", 0)
 
 
 class DynaQ(QLearning):
@@ -11,12 +19,11 @@ class DynaQ(QLearning):
     replayed through the same eq. (11) update."""
 
     name = "dyna_q"
+    Options = DynaOptions
 
-    def __init__(self, *args, planning_steps: int = 5, **kwargs):
+    def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        if planning_steps < 0:
-            raise ValueError(f"planning_steps = {planning_steps!r}: must be at least 0")
-        self.planning_steps = planning_steps
+        self.planning_steps = self.options.planning_steps
         self.model: dict[tuple[bytes, int], tuple[float, bytes, bool]] = {}
         self._seen: list[tuple[bytes, int]] = []
 

@@ -28,8 +28,8 @@ CASES = {
     "dyna_q-traced-twice": RunSpec("d", "dyna_q", "paper-n5", episodes=25, eval_every=10, trace_episodes=(0, 24)),
     "sarsa-n10": RunSpec("s", "sarsa", "paper-n10", episodes=25, eval_every=7, trace_episodes=(24,)),
     "redraw": RunSpec("r", "sarsa", "paper-n5", episodes=25, traffic="redraw", eval_every=5),
-    "per-episode-q_init": RunSpec("e", "qlearning", "paper-n5", episodes=20, q_init=-5.0,
-                                  epsilon=Epsilon(0.3, 0.9, "episode")),
+    "per-episode-q_init": RunSpec("e", "qlearning", "paper-n5", episodes=20, options={
+        "q_init": -5.0, "epsilon": Epsilon(0.3, 0.9, "episode")}),
     "continue": RunSpec("c", "sarsa", "paper-n5", episodes=20, overrides={"episode.on_collision": "continue"}),
     "truth-signed": RunSpec("t", "dyna_q", "paper-n5", episodes=20, overrides={
         "comms.model": "ground_truth", "observation.relative_speed": "signed"}),

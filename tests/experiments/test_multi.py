@@ -6,7 +6,7 @@ import pytest
 
 import marl_highway
 from marl_highway.cli import main
-from marl_highway.experiments.multi import AGENT_COLUMNS, LearnerSettings, train
+from marl_highway.experiments.multi import AGENT_COLUMNS, train
 from marl_highway.learners import make
 
 C = {c: k for k, c in enumerate(AGENT_COLUMNS)}
@@ -138,7 +138,7 @@ def test_a_checkpoint_is_never_lost_or_mixed_with_another_run(tmp_path, capsys):
     with pytest.raises(ValueError, match="holds a checkpoint of an earlier run: --resume it, --force"):
         train("multi-ego-3", mapping, episodes=2, seed=2, out=tmp_path)
     for change, message in (({"seed": 3}, "made with seed = 2, now 3"), ({"traffic": "redraw"}, "traffic"),
-                            ({"settings": LearnerSettings(alpha=0.5)}, "settings")):
+                            ({"options": {"alpha": 0.5}}, "options")):
         with pytest.raises(ValueError, match=message):
             train("multi-ego-3", mapping, **{"episodes": 4, "seed": 2, **change}, out=tmp_path, resume=True)
     assert (tmp_path / "checkpoints" / "state.json").read_text() == manifest  # untouched by the refusals
@@ -214,8 +214,22 @@ def test_train_cli_runs_resumes_and_refuses_bad_names(tmp_path, capsys):
     assert main(["train", "--learner", "ego_0=sarsa", "--everyone", "tabu", "--out", out]) == 2
 
 
-def test_learner_settings_reach_the_learners():
-    tr = train("multi-ego-3", {"ego_0": "dyna_q"}, episodes=1, settings=LearnerSettings(alpha=0.5, discount=0.9,
-                                                                                        planning_steps=2))
-    ln = tr.roster.learners["ego_0"]
-    assert (ln.alpha, ln.discount, ln.planning_steps) == (0.5, 0.9, 2)
+def test_learner_options_reach_the_learners_that_have_them(tmp_path):
+    tr = train("multi-ego-3", {"ego_0": "dyna_q", "ego_1": "sarsa"}, episodes=1,
+               options={"alpha": 0.5, "discount": 0.9, "planning_steps": 2})
+    dyna, sarsa = tr.roster.learners["ego_0"], tr.roster.learners["ego_1"]
+    assert (dyna.alpha, dyna.discount, dyna.planning_steps) == (0.5, 0.9, 2)
+    assert (sarsa.alpha, sarsa.discount) == (0.5, 0.9) and not hasattr(sarsa.options, "planning_steps")
+    with pytest.raises(ValueError, match="option 'temperature': no learner has it; the options are alpha, "):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=1, options={"temperature": 2.0})
+    with pytest.raises(ValueError, match=r"planning_steps = -1: allowed range is \[0, inf\]"):
+        train("multi-ego-3", {"ego_0": "sarsa"}, episodes=1, options={"planning_steps": -1})
+    # The CLI's flags are the options' fields; what a run was given is recorded whole.
+    from marl_highway.cli import main
+    out = tmp_path / "run"
+    assert main(["train", "--learner", "ego_0=dyna_q", "--episodes", "1", "--planning-steps", "3", "--alpha", "0.4",
+                 "--out", str(out), "--quiet"]) == 0
+    import json
+    options = json.loads((out / "run.json").read_text())["run"]["options"]
+    assert options["planning_steps"] == 3 and options["alpha"] == 0.4 and options["discount"] == 0.2
+    assert options["epsilon"] == {"start": 0.1, "decay": 0.99, "per": "step"}

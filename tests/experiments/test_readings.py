@@ -32,8 +32,8 @@ def test_the_shipped_defaults_are_the_default_reading():
         plain = scenarios.load(name)
         fields = {k: v for k, v in var.items() if k not in ("epsilon_per", "traffic", "q_init")}
         assert scenarios.load(name, **fields) == plain
-    assert RunSpec("x").q_init == var["q_init"] and RunSpec("x").traffic == var["traffic"]
-    assert RunSpec("x").epsilon.per == var["epsilon_per"]
+    assert RunSpec("x").options.q_init == var["q_init"] and RunSpec("x").traffic == var["traffic"]
+    assert RunSpec("x").options.epsilon.per == var["epsilon_per"]
 
 
 def test_literal_order_starts_at_the_text_and_never_moves_away_faster():

@@ -56,8 +56,11 @@ def test_variants_are_validated_before_any_work():
     out = apply_variants(specs, {"on_collision": "continue", "epsilon_per": "episode", "traffic": "redraw",
                                  "q_init": -100})
     assert all(s.overrides == {"episode.on_collision": "continue"} for s in out)
-    assert all(s.epsilon.per == "episode" and s.traffic == "redraw" and s.q_init == -100.0 for s in out)
-    with pytest.raises(ValueError, match="variant q_init = 'low': expected a finite number"):
+    assert all(s.options.epsilon.per == "episode" and s.traffic == "redraw" and s.options.q_init == -100.0
+               for s in out)
+    dyna = [s for s in apply_variants(specs, {"planning_steps": 2}) if s.algorithm == "dyna_q"]
+    assert dyna and all(s.options.planning_steps == 2 for s in dyna)  # the learners without it leave it
+    with pytest.raises(ValueError, match="variant q_init = 'low': expected a number"):
         apply_variants(specs, {"q_init": "low"})
     with pytest.raises(ValueError, match="episode.on_collision = 'bounce'"):
         apply_variants(specs, {"on_collision": "bounce"})
