@@ -7,13 +7,12 @@ meets traffic that reacts to it; the [idm] and [mobil] tables of a scenario hold
 standard parameters (see paper-n5-idm).
 """
 
-from marl_highway.experiments.multi import AGENT_COLUMNS, train
+from marl_highway.experiments.multi import train
 
-col = {c: k for k, c in enumerate(AGENT_COLUMNS)}
 for scenario in ("paper-n5", "paper-n5-idm"):
     rows = train(scenario, {"ego_0": "sarsa"}, episodes=80, seed=0, traffic="redraw").rows
     late = rows[-40:]
-    reached = [r for r in late if r[col["reached"]]]
-    mean_time = sum(r[col["travel_time_s"]] for r in reached) / len(reached) if reached else float("nan")
-    print(f"{scenario:>13}: episodes 41-80: {sum(r[col['collision']] for r in late)} collisions, "
+    reached = [r for r in late if r.reached]  # one AgentEpisode per episode
+    mean_time = sum(r.travel_time_s for r in reached) / len(reached) if reached else float("nan")
+    print(f"{scenario:>13}: episodes 41-80: {sum(r.collision for r in late)} collisions, "
           f"{len(reached)} reached the finish, mean travel time {mean_time:.1f} s")

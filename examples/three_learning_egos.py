@@ -9,17 +9,16 @@ The same from the command line:
 Each run starts afresh (overwrite=True, --force); resume=True (--resume) continues one instead.
 """
 
-from marl_highway.experiments.multi import AGENT_COLUMNS, train
+from marl_highway.experiments.multi import train
 
 OUT = "results/examples/three-egos"
 trainer = train("multi-ego-3", {"ego_0": "sarsa", "ego_1": "qlearning", "ego_2": "dyna_q"}, episodes=60, seed=0,
                 out=OUT, overwrite=True)
-col = {c: k for k, c in enumerate(AGENT_COLUMNS)}
 for agent in ("ego_0", "ego_1", "ego_2"):
-    rows = [r for r in trainer.rows if r[col["agent"]] == agent]
+    rows = [r for r in trainer.rows if r.agent == agent]  # one AgentEpisode per episode
     early, late = rows[:20], rows[-20:]
-    partners = {p for r in rows for p in r[col["collided_with"]].split(";") if p}
-    hits = [sum(r[col["collision"]] for r in part) for part in (early, late)]
-    print(f"{agent} ({rows[0][col['algorithm']]}): collisions in episodes 1-20: {hits[0]}, 41-60: {hits[1]}; "
+    partners = {p for r in rows for p in r.collided_with.split(";") if p}
+    hits = [sum(r.collision for r in part) for part in (early, late)]
+    print(f"{agent} ({rows[0].algorithm}): collisions in episodes 1-20: {hits[0]}, 41-60: {hits[1]}; "
           f"collided with {', '.join(sorted(partners)) or 'nobody'}")
 print(f"rows, plots and checkpoints in {OUT}/ (continue with train(..., out={OUT!r}, resume=True))")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -38,32 +39,83 @@ class ScriptedDriver:
 
 @dataclass
 class EpisodeSummary:
+    """What one episode did: for every agent its return and collisions (steps it collided
+    in) and distance; for the agents that were driven by ``agents`` also their live
+    steps, speed sum, whom they collided with, their last info and how they ended."""
+
     steps: int = 0
     collisions: dict[str, int] = field(default_factory=dict)
     returns: dict[str, float] = field(default_factory=dict)
     distance_m: dict[str, float] = field(default_factory=dict)
+    epsilon: dict[str, float] = field(default_factory=dict)       # a learner's exploration in this episode
+    live_steps: dict[str, int] = field(default_factory=dict)
+    speed_sum_mps: dict[str, float] = field(default_factory=dict)
+    partners: dict[str, set[str]] = field(default_factory=dict)
+    last_info: dict[str, dict] = field(default_factory=dict)
+    terminated: dict[str, bool] = field(default_factory=dict)
+    truncated: dict[str, bool] = field(default_factory=dict)
 
 
-def run_episode(env: HighwayEnv, policies: Mapping[str, Callable] | None = None, seed: int | None = None,
+def run_episode(env: HighwayEnv, agents: Mapping[str, Any] | None = None, seed: int | None = None, *,
+                driver: ScriptedDriver | None = None, greedy: bool = False,
                 on_step: Callable[[dict, dict, dict, dict, dict], None] | None = None) -> EpisodeSummary:
-    """Run one episode; ``policies[agent]`` is a callable ``obs -> action``, every other
-    agent is driven by the scripted ``RandomSpeedPolicy``."""
-    policies = dict(policies or {})
-    driver = ScriptedDriver(env, set(policies))
+    """Run one episode to its end: the one loop of the replication, multi-learner training and
+    the examples.
+
+    ``agents[a]`` is a learner (``act(obs, greedy)`` and ``learn(...)``, as
+    ``learners.TabularLearner``), which learns from each of its steps unless ``greedy``, or a
+    callable ``obs -> action``; the scenario's traffic policy drives every other agent
+    (``driver``: a ``ScriptedDriver`` of this env for them, kept across episodes).
+    ``on_step(obs, rewards, terminations, truncations, infos)`` sees every step.
+    """
+    agents = dict(agents or {})
+    learners = {a: x for a, x in agents.items() if hasattr(x, "learn")}
+    policies = {a: x for a, x in agents.items() if a not in learners}
+    driver = driver or ScriptedDriver(env, set(agents))
     obs, _ = env.reset(seed=seed)
     driver.reset()
-    summary = EpisodeSummary(collisions=dict.fromkeys(env.possible_agents, 0),
-                             returns=dict.fromkeys(env.possible_agents, 0.0))
+    s = EpisodeSummary(collisions=dict.fromkeys(env.possible_agents, 0),
+                       returns=dict.fromkeys(env.possible_agents, 0.0), live_steps=dict.fromkeys(agents, 0),
+                       speed_sum_mps=dict.fromkeys(agents, 0.0), partners={a: set() for a in agents})
+    s.epsilon = {a: 0.0 if greedy else ln.epsilon for a, ln in learners.items()}
+    # On-policy order (eq. (12)): a learner picks its first action before the first step,
+    # and each next one from what it sees before it learns from the step.
+    state = {a: obs[a] for a in learners}
+    action = {a: ln.act(obs[a], greedy) for a, ln in learners.items()}
     while env.agents:
+        live = env.agents
         actions = driver.actions()
-        live = set(env.agents)
-        actions.update((a, p(obs[a])) for a, p in policies.items() if a in live)
+        for a in live:
+            if a in action:
+                actions[a] = action[a]
+            elif a in policies:
+                actions[a] = policies[a](obs[a])
         obs, rew, term, trunc, info = env.step(actions)
-        summary.steps += 1
+        s.steps += 1
         for a, r in rew.items():
-            summary.returns[a] += r
-            summary.collisions[a] += info[a]["collision"]
+            s.returns[a] += r
+            s.collisions[a] += info[a]["collision"]
+        for a in live:
+            if a not in agents:
+                continue
+            me = info[a]
+            s.live_steps[a] += 1
+            s.speed_sum_mps[a] += me["v"]
+            s.partners[a].update(me.get("collided_with", ()))
+            s.last_info[a], s.terminated[a], s.truncated[a] = me, term[a], trunc[a]
+            if a in action:
+                ln, done = learners[a], term[a]
+                next_action = None if done else ln.act(obs[a], greedy)
+                if not greedy:
+                    ln.learn(state[a], action[a], rew[a], obs[a], next_action, done)
+                if done or trunc[a]:
+                    del action[a]
+                else:
+                    state[a], action[a] = obs[a], next_action
         if on_step is not None:
             on_step(obs, rew, term, trunc, info)
-    summary.distance_m = dict(zip(env.possible_agents, (env.world.x_m - env.start_x_m).tolist()))
-    return summary
+    if not greedy:
+        for ln in {id(ln): ln for ln in learners.values()}.values():  # a shared table ends its episode once
+            ln.end_episode()
+    s.distance_m = dict(zip(env.possible_agents, (env.world.x_m - env.start_x_m).tolist()))
+    return s

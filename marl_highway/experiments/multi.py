@@ -24,7 +24,7 @@ from .. import __version__, parallel_env
 from ..env import HighwayEnv
 from ..learners import LEARNERS, OPTION_CLASSES, TabularLearner, make, options_for
 from ..learners.options import build, fields_of
-from ..runner import ScriptedDriver
+from ..runner import ScriptedDriver, run_episode
 from ..traces import recorded
 from .io import read_csv_rows, write_csv, write_json
 from .rows import AGENT_COLUMNS, AgentEpisode
@@ -290,55 +290,24 @@ class Trainer:
             self.write_outputs(time.perf_counter() - t0)
         return self.rows
 
-    def episode(self, k: int) -> list[tuple]:
+    def episode(self, k: int) -> list[AgentEpisode]:
+        """Episode ``k`` (0-based) of every learner (``runner.run_episode``), as its rows."""
         # The last episode of a run that writes its outputs is recorded for its replay.
         last = self.out is not None and k == self.run.episodes - 1
         env, roster = (recorded(self.env) if last else self.env), self.roster
         seed = self.traffic_seed if self.run.traffic == "fixed" else episode_seed(self.traffic_seed, k)
-        obs, _ = env.reset(seed=seed)
-        self.driver.reset()
-        learners = roster.learners
-        eps = {a: ln.epsilon for a, ln in learners.items()}
-        state = {a: obs[a] for a in learners}
-        action = {a: ln.act(obs[a]) for a, ln in learners.items()}
-        stats = {a: [0.0, 0.0, 0, False, set(), None] for a in learners}  # return, speed sum, steps, hit, with, info
-        x0 = dict(zip(env.possible_agents, env.world.x_m.tolist()))
-        while env.agents:
-            live = env.agents
-            actions = self.driver.actions()
-            for a in live:
-                if a in action:
-                    actions[a] = action[a]
-                elif a in roster.policies:
-                    actions[a] = roster.policies[a](obs[a])
-            obs, rew, term, trunc, info = env.step(actions)
-            for a in [a for a in live if a in action]:
-                ln, me, s = learners[a], info[a], stats[a]
-                done, over = term[a], trunc[a]
-                nxt = obs[a]
-                nxt_action = None if done else ln.act(nxt)
-                ln.learn(state[a], action[a], rew[a], nxt, nxt_action, done)
-                s[0] += rew[a]
-                s[1] += me["v"]
-                s[2] += 1
-                s[3] |= me["collision"]
-                s[4].update(me.get("collided_with", ()))
-                s[5] = me
-                if done or over:
-                    del action[a]
-                else:
-                    state[a], action[a] = nxt, nxt_action
-        for ln, _ in roster.tables.values():
-            ln.end_episode()
+        s = run_episode(env, {**roster.learners, **roster.policies}, seed, driver=self.driver)
         finish, dt = env.scenario.road.finish_m, env.scenario.dt_s
         rows = []
-        for a in learners:
-            ret, speed, steps, hit, partners, me = stats[a]
+        for a, learner in roster.learners.items():
+            me, steps, hit = s.last_info[a], s.live_steps[a], s.collisions[a] > 0
             rows.append(AgentEpisode(
-                seed=self.run.seed, episode=k + 1, agent=a, learner=roster.table_of[a], algorithm=learners[a].name,
-                collision=int(hit), collided_with=";".join(sorted(partners)),
-                reached=int(me["x"] >= finish and not hit), distance_m=me["x"] - x0[a], travel_time_s=steps * dt,
-                steps=steps, return_=ret, epsilon=eps[a], mean_speed_mps=speed / steps))
+                seed=self.run.seed, episode=k + 1, agent=a, learner=roster.table_of[a], algorithm=learner.name,
+                collision=int(hit), collided_with=";".join(sorted(s.partners[a])),
+                reached=int(me["x"] >= finish and not hit),
+                distance_m=float(me["x"] - env.start_x_m[env.agent_index[a]]),
+                travel_time_s=steps * dt, steps=steps, return_=s.returns[a], epsilon=s.epsilon[a],
+                mean_speed_mps=s.speed_sum_mps[a] / steps))
         if last:
             self.last_trace = env.trace
         return rows

@@ -14,7 +14,7 @@ from ..engine.fields import Outcome as O
 from ..engine.highway import time_to_collision_s
 from ..learners import Options, make, options_for
 from ..observations import observation_factory
-from ..runner import ScriptedDriver
+from ..runner import ScriptedDriver, run_episode
 from ..traces import recorded
 from ..world.kinematics import displacement_m, speed_update
 from .rows import EPISODE_COLUMNS, TRACE_COLUMNS, Episode, Trace  # noqa: F401  (the columns: re-exported)
@@ -157,54 +157,35 @@ def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[s
 
 
 def _episode(spec: RunSpec, env, driver: ScriptedDriver, learner, seed: int | None, number: int, phase: str,
-             trace: list | None) -> tuple:
-    """One episode of ``EGO`` driven by ``learner``: learning (``phase = "train"``) or greedy
-    without updates (``"eval"``); appends (episode, step, t, x, v, a, lane) to ``trace``."""
-    sc = env.scenario
-    greedy = phase == "eval"
-    obs, info = env.reset(seed=seed)
-    driver.reset()
-    epsilon = 0.0 if greedy else learner.epsilon
-    ego = env.agent_index[EGO]
-    state = obs[EGO]
-    action = learner.act(state, greedy)
-    total, speed_sum, steps, collided, stalled = 0.0, 0.0, 0, False, False
-    min_ttc, below = float("inf"), 0
-    world = env.world
-    x_start = world.x_m[ego]
-    while env.agents:
-        actions = driver.actions()
-        actions[EGO] = action
-        obs, rew, term, trunc, info = env.step(actions)
-        steps += 1
-        ttc = time_to_collision_s(world.f, world.i, ego)
-        min_ttc, below = min(min_ttc, ttc), below + (ttc < TTC_THRESHOLD_S)
-        nxt, reward, done = obs[EGO], rew[EGO], term[EGO]
-        nxt_action = None if done else learner.act(nxt, greedy)
-        if not greedy:
-            learner.learn(state, action, reward, nxt, nxt_action, done)
-        total += reward
-        me = info[EGO]
-        speed_sum += me["v"]
-        collided |= me["collision"]
-        if trace is not None:
-            trace.append((number, steps, steps * sc.dt_s, me["x"], me["v"], float(world.a_mps2[ego]), me["lane"]))
-        if done or trunc[EGO]:
-            stalled = trunc[EGO] and not done
-            break
-        state, action = nxt, nxt_action
-    if not greedy:
-        learner.end_episode()
+             trace: list | None) -> Episode:
+    """One episode of ``EGO`` driven by ``learner`` (``runner.run_episode``): learning
+    (``phase = "train"``) or greedy without updates (``"eval"``); appends (episode, step,
+    t, x, v, a, lane) to ``trace``."""
+    sc, ego = env.scenario, env.agent_index[EGO]
+    ttc = [float("inf"), 0]  # the least time to collision, and the steps below the threshold
+
+    def watch(obs, rew, term, trunc, info) -> None:
+        if EGO not in info:  # (the ego is done; the others drive on)
+            return
+        world, me = env.world, info[EGO]
+        t = time_to_collision_s(world.f, world.i, ego)
+        ttc[0], ttc[1] = min(ttc[0], t), ttc[1] + (t < TTC_THRESHOLD_S)
+        if trace is not None:  # (the ego drives from the first step: its step is the env's)
+            k = env.steps
+            trace.append((number, k, k * sc.dt_s, me["x"], me["v"], float(world.a_mps2[ego]), me["lane"]))
+
+    s = run_episode(env, {EGO: learner}, seed, driver=driver, greedy=phase == "eval", on_step=watch)
+    me, steps, collided = s.last_info[EGO], s.live_steps[EGO], s.collisions[EGO] > 0
     comm = env.comm_stats()
-    reached = me["x"] >= sc.road.finish_m and not collided
     return Episode(
         label=spec.label, algorithm=spec.algorithm, scenario=sc.name, n=sc.traffic.n_per_lane,
         epsilon_schedule=learner.schedule.label, seed=spec.seed, episode=number, collision=int(collided),
-        reached=int(reached), stalled=int(stalled), distance_m=float(me["x"] - x_start),
-        travel_time_s=steps * sc.dt_s, steps=steps, return_=total, epsilon=epsilon, mean_speed_mps=speed_sum / steps,
-        min_ttc_s=min_ttc, share_ttc_below_3s=below / steps, delivery_ratio=comm.get("delivery_ratio"),
-        aoi_mean_s=comm.get("aoi_mean_s"), position_error_m=comm.get("position_error_mean_m"),
-        cbr_mean=comm.get("cbr_mean"), phase=phase)
+        reached=int(me["x"] >= sc.road.finish_m and not collided),
+        stalled=int(s.truncated[EGO] and not s.terminated[EGO]), distance_m=float(me["x"] - env.start_x_m[ego]),
+        travel_time_s=steps * sc.dt_s, steps=steps, return_=s.returns[EGO], epsilon=s.epsilon[EGO],
+        mean_speed_mps=s.speed_sum_mps[EGO] / steps, min_ttc_s=ttc[0], share_ttc_below_3s=ttc[1] / steps,
+        delivery_ratio=comm.get("delivery_ratio"), aoi_mean_s=comm.get("aoi_mean_s"),
+        position_error_m=comm.get("position_error_mean_m"), cbr_mean=comm.get("cbr_mean"), phase=phase)
 
 
 def kinematic_minimum_s(scenario) -> float:
