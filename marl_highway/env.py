@@ -1,24 +1,4 @@
-"""
-# marl_highway_v0: the two-lane highway overtaking task of Liu et al. as a PettingZoo ParallelEnv
-
-| | |
-|---|---|
-| Agents | `ego_0` .. `ego_{k-1}` (the learners), then `veh_0` .. `veh_{nL-1}` (traffic, lane by lane) |
-| Actions | `Discrete(3L)`, Table I order: `3 (lane - 1) + {0 accelerate, 1 decelerate, 2 maintain}` |
-| Observations | `paper`: `MultiDiscrete` D_1..D_2L, V_1..V_2L (eq. (1), (4), (5)); `kinematic`: float32 Box |
-| Reward | eq. (6) for every agent: `collision_reward` on collision, else `-w (v - v_max)^2` |
-| Termination | an ego that reaches `road.finish_m`, or collides (`episode.on_collision = "terminate"`) |
-| Truncation | every agent after `episode.max_steps` steps or once all egos are done (a finisher then both) |
-| Infos | `x` [m], `v` [m/s], `lane` (1-based), `collision`; with a collision, `collided_with` (names) |
-| Action masks | `action_masks=True` adds `action_mask` to the infos: int8, all ones (every action is legal) |
-| Version | v0: initial release |
-
-A lane action names the lane to drive in; a vehicle moves one lane per step towards it
-(on two lanes, a direct switch). Vehicles that are done leave the road. Each agent
-observes the others through its own neighbour table (`comms`, the scenario's `[comms]`
-table) plus its own exact state; `comms.model = "ground_truth"` observes the truth
-directly. Collisions and rewards always use the truth.
-"""
+"""The highway as a PettingZoo ParallelEnv (at import, its env card becomes this docstring: the end of the file)."""
 
 from __future__ import annotations
 
@@ -38,6 +18,7 @@ import comms
 import scenarios
 from scenarios import Scenario
 
+from . import cards
 from . import render as rendering
 from .observations import observation_factory
 from .world.fcd import fcd_start
@@ -50,7 +31,6 @@ from .world.world import X_PREV
 
 
 STREAMS = 0x5354  # the spawn-key branch of the per-episode streams ("ST")
-MEANINGS = ("accelerate", "decelerate", "maintain speed")  # Table I, within a lane
 EQUIPMENT = 0x4551  # the branch of an episode's network stream that draws who has V2X ("EQ")
 
 
@@ -88,7 +68,7 @@ class HighwayEnv(ParallelEnv):
         self.observation_spaces = {a: copy.deepcopy(self.observation_kind.space) for a in self.possible_agents}
         self.n_actions = 3 * sc.road.lanes  # Table I: three actions per lane
         self.action_spaces = {a: spaces.Discrete(self.n_actions) for a in self.possible_agents}
-        self.action_meanings = [f"lane {k // 3 + 1}: {MEANINGS[k % 3]}" for k in range(self.n_actions)]
+        self.action_meanings = cards.action_meanings(sc)
         # Every action is legal in every state (a lane action moves one lane a step towards the
         # named lane; speeds clip at their limits): one read-only mask, shared by all infos.
         self._action_mask = np.ones(self.n_actions, dtype=np.int8)
@@ -122,11 +102,7 @@ class HighwayEnv(ParallelEnv):
         self._live = np.zeros(0, dtype=np.int64)
         self._viewer = None
 
-    @staticmethod
-    def agent_names(scenario: Scenario) -> list[str]:
-        """``ego_0`` .. ``ego_{k-1}``, then ``veh_0`` .. ``veh_{nL-1}``."""
-        n_traffic = scenario.traffic.n_per_lane * scenario.road.lanes
-        return [f"ego_{k}" for k in range(scenario.ego.count)] + [f"veh_{k}" for k in range(n_traffic)]
+    agent_names = staticmethod(cards.agent_names)
 
     @property
     def config(self) -> MappingProxyType:
@@ -519,3 +495,5 @@ def _stream(seq: np.random.SeedSequence, k: int, *branch: int) -> np.random.Gene
     key = seq.spawn_key + (STREAMS, k, *branch)
     return np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=key, pool_size=seq.pool_size))
 
+
+__doc__ = cards.module_doc()  # the env card of the default scenario, from its scenario file

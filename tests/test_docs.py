@@ -64,3 +64,20 @@ def test_the_readme_gif_is_a_small_replay_the_example_makes():
     steps = run_episode(env, {"ego_0": lambda obs: 3}, seed=0).steps  # examples/replay_episode.py's episode
     with Image.open(gif) as im:
         assert im.n_frames == steps + 1 and im.size == (960, 144)
+
+
+def test_the_env_modules_docstring_is_the_default_scenarios_card():
+    import importlib
+
+    from marl_highway import cards, highway_v0
+
+    env_module = importlib.import_module("marl_highway.env")
+    assert env_module.__doc__ == cards.module_doc() and cards.module_doc() in highway_v0.__doc__
+    env = marl_highway.parallel_env("paper-n5")
+    rows = dict(line.strip("| ").split(" | ", 1) for line in env_module.__doc__.splitlines()
+                if line.startswith("| ") and " | " in line.strip("| "))
+    assert rows["Agents"].startswith(f"{len(env.possible_agents)}: ")
+    assert rows["Observations"] == f"`paper`: `{env.observation_space('ego_0')}`"
+    assert rows["Actions"].startswith(f"`{env.action_space('ego_0')}`: 0 {env.action_meanings[0]}")
+    # A scenario's card follows its file: another scenario, other values.
+    assert "veh_19" in cards.module_doc("paper-n10") and "veh_19" not in env_module.__doc__
