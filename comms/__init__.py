@@ -11,7 +11,7 @@ from ._cache import drop_stale
 drop_stale(Path(__file__).parent, [Path(__file__).parent])  # before any module compiles or loads
 
 # ruff: noqa: E402 (the imports below come after the cache check)
-from .channel import MODELS, Bernoulli, Channel, GilbertElliott, LogDistance, Nakagami, WinnerB1, make_channel
+from .channels import MODELS, Bernoulli, Channel, GilbertElliott, LogDistance, Nakagami, WinnerB1, make_channel
 from .graph import components, delivered_graph, reachable
 from . import load
 from .links import links_in_range

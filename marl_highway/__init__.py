@@ -23,6 +23,7 @@ from comms._cache import drop_stale
 drop_stale(Path(__file__).parent, [Path(__file__).parent, Path(comms.__file__).parent])
 
 from .env import HighwayEnv  # noqa: E402  (after the caches are checked)
+from . import policies  # noqa: E402,F401  (the traffic policies register as scenario choices)
 
 try:
     __version__ = version("marl-highway")

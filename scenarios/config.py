@@ -66,8 +66,11 @@ class _Section:
                 lo, hi = f.metadata["range"]
                 if not (lo <= value <= hi):
                     raise ValueError(f"{where} = {value!r}: allowed range is [{lo}, {hi}]")
-            if "choices" in f.metadata and value not in f.metadata["choices"]:
-                allowed = ", ".join(f.metadata["choices"])
+            choices = f.metadata.get("choices")
+            if callable(choices):  # a registry's names, read when checked
+                choices = choices()
+            if choices is not None and value not in choices:
+                allowed = ", ".join(choices)
                 raise ValueError(f"{where} = {value!r}: allowed values are {allowed}")
         self._check()
 
@@ -76,6 +79,14 @@ class _Section:
 
     def _fail(self, name: str, value: Any, allowed: str) -> None:
         raise ValueError(f"{self.section}.{name} = {value!r}: {allowed}")
+
+
+# What a scenario may name that the env's layer defines (the config cannot import that
+# layer): the built-in observation kinds and traffic policies, so that scenarios load on
+# their own; a kind or policy added in marl_highway.observations or marl_highway.policies
+# registers its name here as its module is imported. A test holds these to the registries.
+OBSERVATION_KINDS: list[str] = ["paper", "kinematic"]
+TRAFFIC_POLICIES: list[str] = ["random_speed", "idm_mobil", "fcd"]
 
 
 @dataclass(frozen=True)
@@ -111,7 +122,7 @@ class Traffic(_Section):
     # Who drives the vehicles that do not learn: the paper's random predefined speeds in
     # their lane, IDM car-following with MOBIL lane changes ([idm], [mobil]), or traffic
     # that SUMO drove, replayed from a floating car data file ("fcd", fcd_file).
-    policy: str = one_of("random_speed", "idm_mobil", "fcd")
+    policy: str = field(default="random_speed", metadata={"choices": TRAFFIC_POLICIES})
     fcd_file: str = ""
 
     def _check(self) -> None:
@@ -166,9 +177,6 @@ class Ego(_Section):
                        f"ego.count = {self.count}: the egos would start inside one another")
 
 
-# The observation kinds a scenario may name: marl_highway.observations registers each kind
-# here when its module is imported (the config cannot import the env's layer).
-OBSERVATION_KINDS: list[str] = ["paper"]
 
 
 @dataclass(frozen=True)
@@ -225,7 +233,7 @@ class Comms(_Section):
     """
 
     section: ClassVar[str] = "comms"
-    model: str = one_of("ground_truth", *comms.MODELS)
+    model: str = field(default="ground_truth", metadata={"choices": lambda: ("ground_truth", *comms.MODELS)})
     channel: dict = field(default_factory=dict)
     range_m: float = between(INF, 0.0, INF)
     latency_s: float = between(0.0, 0.0, 60.0)

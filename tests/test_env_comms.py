@@ -232,9 +232,9 @@ def test_the_config_offers_every_channel_model_and_passes_each_parameter_through
     from scenarios import Comms
 
     model = next(f for f in dataclasses.fields(Comms) if f.name == "model")
-    assert model.metadata["choices"] == ("ground_truth", *comms.MODELS)
-    assert set(comms.MODELS) == set(comms.channel.CHANNELS)
-    for name, cls in comms.channel.CHANNELS.items():
+    assert model.metadata["choices"]() == ("ground_truth", *comms.MODELS)
+    assert set(comms.MODELS) == set(comms.channels.CHANNELS)
+    for name, cls in comms.channels.CHANNELS.items():
         for f in dataclasses.fields(cls):
             lo, hi = f.metadata["range"]
             if f.name == "range_m" or lo == hi:

@@ -36,8 +36,7 @@ class Gaps(ObservationKind):
 
 
 def test_the_config_offers_exactly_the_registered_kinds():
-    assert OBSERVATION_KINDS == list(dict.fromkeys(["paper", *KINDS]))
-    assert {"paper", "kinematic", "test_gaps"} <= set(KINDS)
+    assert set(OBSERVATION_KINDS) == set(KINDS) and {"paper", "kinematic", "test_gaps"} <= set(KINDS)
     with pytest.raises(ValueError, match=r"observation\.kind = 'nope': allowed values are paper, .*test_gaps"):
         scenarios.load("paper-n5", **{"observation.kind": "nope"})
 

@@ -27,7 +27,9 @@ def test_the_readme_lists_each_channel_model_with_the_parameters_its_class_decla
     import comms
 
     rows = dict(re.findall(r"^\| ((?:`[a-z_0-9]+`(?:, )?)+) \| (.*) \|$", README, re.M))
-    for name, cls in comms.channel.CHANNELS.items():
+    for name, cls in comms.channels.CHANNELS.items():
+        if not cls.__module__.startswith("comms.channels"):
+            continue  # (a model the tests register)
         row = next(v for k, v in rows.items() if f"`{name}`" in k)
         declared = [(f.name, f.default) for f in dataclasses.fields(cls) if f.name != "range_m"]
         assert re.findall(r"`([a-z_0-9]+)` (-?[0-9.]+)", row) == [(n, f"{d:g}") for n, d in declared], name

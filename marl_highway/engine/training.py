@@ -10,6 +10,8 @@ Generator, so the two paths draw the same numbers in the same order.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from gymnasium.utils import seeding
 from numba import njit
@@ -39,9 +41,10 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
     """Why ``spec`` needs the PettingZoo path, or None when the compiled run gives its bits."""
     if spec.algorithm not in ALGORITHMS:
         return f"algorithm {spec.algorithm}"
-    other = set(spec.options.values()) - COMPILED_OPTIONS
-    if other:  # an option added to a learner runs through the env until the compiled run learns it
-        return f"learner option {sorted(other)[0]}"
+    other = [f.name for f in dataclasses.fields(spec.options)
+             if f.name not in COMPILED_OPTIONS and getattr(spec.options, f.name) != f.default]
+    if other:  # an option added to a learner runs through the env at other values until the compiled run packs it
+        return f"learner option {other[0]}"
     env = env or HighwayEnv(spec.scenario, **spec.overrides)
     sc = env.scenario
     if sc.ego.count != 1:

@@ -4,7 +4,9 @@ A learner class names its ``Options``; a subclass's options extend its parent's 
 adds ``planning_steps``). Each field carries its help text and allowed range, and
 everything else is derived from the fields: validation, the CLI flags of ``marl-highway
 train`` (``--planning-steps``), the ``--variant`` keys of ``replicate``, what run records
-say. A new hyper-parameter is one field.
+say. A new hyper-parameter is one field, whose default keeps the learner as it was: the
+compiled training run, which packs only the options it knows, is used while the others
+are at their defaults (``engine.training.unsupported``).
 """
 
 from __future__ import annotations

@@ -18,10 +18,12 @@ from scenarios import Scenario
 from ..world import World
 from ..world.fcd import read_fcd
 from ..world.world import LANE, V
+from .base import register
 
 SPEED_TOLERANCE_MPS = 0.01  # FCD speeds carry two decimals
 
 
+@register("fcd")
 class FcdPolicy:
     def __init__(self, scenario: Scenario):
         self.fcd = read_fcd(str(Path(scenario.traffic.fcd_file)))

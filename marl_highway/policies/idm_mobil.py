@@ -19,6 +19,7 @@ from scenarios import Scenario
 from ..world import LANE_STRIDE_M, OFF_ROAD, World
 from ..world.world import ACCEL, LANE, LEADER, LENGTH, ORDER, S_LANE, S_U, V, X
 from .targets import RngSource, TargetSpeeds
+from .base import register
 
 ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
 
@@ -39,6 +40,7 @@ def idm_accel_mps2(v, v0, gap_m, dv, a_max, b, headway_s, s0, delta):
     return a_max * (free - (s_star / gap_m) ** 2)
 
 
+@register("idm_mobil")
 class IdmMobilPolicy:
     """IDM longitudinal control and MOBIL lane changes ([idm], [mobil] of the scenario).
 

@@ -11,11 +11,13 @@ from ..world import World
 from ..world.kinematics import displacement_m, speed_update, stopping_distance_m
 from ..world.world import ACCEL, LANE, LEADER, LENGTH, V_MAX, V, X
 from .targets import RngSource, TargetSpeeds
+from .base import register
 
 # Table I offsets within a lane's three actions.
 ACCELERATE, DECELERATE, MAINTAIN = 0, 1, 2
 
 
+@register("random_speed")
 class RandomSpeedPolicy:
     """Drives any set of vehicles at random target speeds (``TargetSpeeds``), all in one call.
 

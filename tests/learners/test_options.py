@@ -42,6 +42,7 @@ class WithTrace(Options):
 
 def test_a_new_option_is_one_field_and_runs_through_the_env_until_the_compiled_run_knows_it(monkeypatch):
     monkeypatch.setattr(Sarsa, "Options", WithTrace)
+    assert training.unsupported(RunSpec("x", "sarsa")) is None  # at its default the compiled run is the same
     spec = RunSpec("x", "sarsa", episodes=2, options={"trace_decay": 0.5})
     assert spec.options.trace_decay == 0.5
     assert training.unsupported(spec) == "learner option trace_decay"

@@ -1,0 +1,54 @@
+"""The traffic policies' protocol and registry (see the package's docstring)."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from scenarios import Scenario
+from scenarios.config import TRAFFIC_POLICIES
+
+
+class TrafficPolicy(Protocol):
+    """What a traffic policy may do, and when it is called.
+
+    - ``__init__(scenario)``: read what it needs from the scenario (and files it names).
+    - ``reset(world, vehicles, rng)``: called after ``HighwayEnv.reset`` (``ScriptedDriver.reset``
+      does), once the episode's world exists; ``vehicles`` are the world indices it drives, and
+      every random draw comes from ``rng`` (the env's ``traffic_stream``), so episodes repeat.
+    - ``act(world, vehicles)``: one Table I action per vehicle, in order, for the vehicles still
+      on the road, from the world as it stands before the step. It may write one thing into the
+      world: ``world.f[ACCEL]`` of its own vehicles, the magnitude the step applies to their
+      accelerate and decelerate actions (IDM does; the others leave the scenario's). It never
+      moves a vehicle: the env's step does, for everyone at once.
+    """
+
+    def __init__(self, scenario: Scenario) -> None: ...
+
+    def reset(self, world, vehicles: np.ndarray, rng) -> None: ...
+
+    def act(self, world, vehicles: np.ndarray) -> np.ndarray: ...
+
+
+POLICIES: dict[str, type[TrafficPolicy]] = {}
+
+
+def register(name: str):
+    """Class decorator: the policy ``traffic.policy = name`` builds."""
+    def add(cls: type) -> type:
+        if name in POLICIES and POLICIES[name] is not cls:
+            raise ValueError(f"traffic policy {name!r} is registered already (by {POLICIES[name].__module__})")
+        POLICIES[name] = cls
+        if name not in TRAFFIC_POLICIES:
+            TRAFFIC_POLICIES.append(name)
+        return cls
+    return add
+
+
+def traffic_policy(scenario: Scenario) -> TrafficPolicy:
+    """The scripted driver that ``traffic.policy`` names."""
+    name = scenario.traffic.policy
+    if name not in POLICIES:
+        raise ValueError(f"traffic.policy = {name!r}: allowed values are {', '.join(POLICIES)}")
+    return POLICIES[name](scenario)
