@@ -80,23 +80,23 @@ def run_episode(env: HighwayEnv, agents: Mapping[str, Any] | None = None, seed: 
     s.epsilon = {a: 0.0 if greedy else ln.epsilon for a, ln in learners.items()}
     # On-policy order (eq. (12)): a learner picks its first action before the first step,
     # and each next one from what it sees before it learns from the step.
+    ordered = [a for a in env.possible_agents if a in agents]  # ours, in the env's order (live agents keep it)
     state = {a: obs[a] for a in learners}
     action = {a: ln.act(obs[a], greedy) for a, ln in learners.items()}
     while env.agents:
-        live = env.agents
         actions = driver.actions()
-        for a in live:
+        for a in ordered:
             if a in action:
                 actions[a] = action[a]
-            elif a in policies:
+            elif a in policies and not (s.terminated.get(a) or s.truncated.get(a)):  # (still on the road)
                 actions[a] = policies[a](obs[a])
         obs, rew, term, trunc, info = env.step(actions)
         s.steps += 1
         for a, r in rew.items():
             s.returns[a] += r
             s.collisions[a] += info[a]["collision"]
-        for a in live:
-            if a not in agents:
+        for a in ordered:
+            if a not in info:  # (done before this step)
                 continue
             me = info[a]
             s.live_steps[a] += 1
