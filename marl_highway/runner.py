@@ -57,7 +57,7 @@ class EpisodeSummary:
 
 
 def run_episode(env: HighwayEnv, agents: Mapping[str, Any] | None = None, seed: int | None = None, *,
-                driver: ScriptedDriver | None = None, greedy: bool = False,
+                driver: ScriptedDriver | None = None, greedy: bool = False, everyone: bool = True,
                 on_step: Callable[[dict, dict, dict, dict, dict], None] | None = None) -> EpisodeSummary:
     """Run one episode to its end: the one loop of the replication, multi-learner training and
     the examples.
@@ -66,7 +66,9 @@ def run_episode(env: HighwayEnv, agents: Mapping[str, Any] | None = None, seed: 
     ``learners.TabularLearner``), which learns from each of its steps unless ``greedy``, or a
     callable ``obs -> action``; the scenario's traffic policy drives every other agent
     (``driver``: a ``ScriptedDriver`` of this env for them, kept across episodes).
-    ``on_step(obs, rewards, terminations, truncations, infos)`` sees every step.
+    ``on_step(obs, rewards, terminations, truncations, infos)`` sees every step. With
+    ``everyone`` the summary tallies the return and collisions of every agent, else of ours
+    alone (a training loop's choice: it spares a pass over the road each step).
     """
     agents = dict(agents or {})
     learners = {a: x for a, x in agents.items() if hasattr(x, "learn")}
@@ -74,35 +76,45 @@ def run_episode(env: HighwayEnv, agents: Mapping[str, Any] | None = None, seed: 
     driver = driver or ScriptedDriver(env, set(agents))
     obs, _ = env.reset(seed=seed)
     driver.reset()
-    s = EpisodeSummary(collisions=dict.fromkeys(env.possible_agents, 0),
-                       returns=dict.fromkeys(env.possible_agents, 0.0), live_steps=dict.fromkeys(agents, 0),
-                       speed_sum_mps=dict.fromkeys(agents, 0.0), partners={a: set() for a in agents})
+    tallied = env.possible_agents if everyone else list(agents)
+    s = EpisodeSummary(collisions=dict.fromkeys(tallied, 0), returns=dict.fromkeys(tallied, 0.0),
+                       live_steps=dict.fromkeys(agents, 0), speed_sum_mps=dict.fromkeys(agents, 0.0),
+                       partners={a: set() for a in agents})
     s.epsilon = {a: 0.0 if greedy else ln.epsilon for a, ln in learners.items()}
+    returns, collisions, live_steps, speed_sum, partners = s.returns, s.collisions, s.live_steps, s.speed_sum_mps, \
+        s.partners
+    last_info, terminated, truncated = s.last_info, s.terminated, s.truncated
+    ordered = [a for a in env.possible_agents if a in agents]  # ours, in the env's order (live agents keep it)
     # On-policy order (eq. (12)): a learner picks its first action before the first step,
     # and each next one from what it sees before it learns from the step.
-    ordered = [a for a in env.possible_agents if a in agents]  # ours, in the env's order (live agents keep it)
     state = {a: obs[a] for a in learners}
     action = {a: ln.act(obs[a], greedy) for a, ln in learners.items()}
+    steps = 0
     while env.agents:
         actions = driver.actions()
         for a in ordered:
             if a in action:
                 actions[a] = action[a]
-            elif a in policies and not (s.terminated.get(a) or s.truncated.get(a)):  # (still on the road)
+            elif a in policies and not (terminated.get(a) or truncated.get(a)):  # (still on the road)
                 actions[a] = policies[a](obs[a])
         obs, rew, term, trunc, info = env.step(actions)
-        s.steps += 1
-        for a, r in rew.items():
-            s.returns[a] += r
-            s.collisions[a] += info[a]["collision"]
+        steps += 1
+        if everyone:
+            for a, r in rew.items():
+                returns[a] += r
+                collisions[a] += info[a]["collision"]
         for a in ordered:
-            if a not in info:  # (done before this step)
+            me = info.get(a)
+            if me is None:  # (done before this step)
                 continue
-            me = info[a]
-            s.live_steps[a] += 1
-            s.speed_sum_mps[a] += me["v"]
-            s.partners[a].update(me.get("collided_with", ()))
-            s.last_info[a], s.terminated[a], s.truncated[a] = me, term[a], trunc[a]
+            if not everyone:
+                returns[a] += rew[a]
+                collisions[a] += me["collision"]
+            live_steps[a] += 1
+            speed_sum[a] += me["v"]
+            if me["collision"]:
+                partners[a].update(me["collided_with"])
+            last_info[a], terminated[a], truncated[a] = me, term[a], trunc[a]
             if a in action:
                 ln, done = learners[a], term[a]
                 next_action = None if done else ln.act(obs[a], greedy)
@@ -114,6 +126,7 @@ def run_episode(env: HighwayEnv, agents: Mapping[str, Any] | None = None, seed: 
                     state[a], action[a] = obs[a], next_action
         if on_step is not None:
             on_step(obs, rew, term, trunc, info)
+    s.steps = steps
     if not greedy:
         for ln in {id(ln): ln for ln in learners.values()}.values():  # a shared table ends its episode once
             ln.end_episode()

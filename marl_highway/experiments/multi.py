@@ -296,7 +296,7 @@ class Trainer:
         last = self.out is not None and k == self.run.episodes - 1
         env, roster = (recorded(self.env) if last else self.env), self.roster
         seed = self.traffic_seed if self.run.traffic == "fixed" else episode_seed(self.traffic_seed, k)
-        s = run_episode(env, {**roster.learners, **roster.policies}, seed, driver=self.driver)
+        s = run_episode(env, {**roster.learners, **roster.policies}, seed, driver=self.driver, everyone=False)
         finish, dt = env.scenario.road.finish_m, env.scenario.dt_s
         rows = []
         for a, learner in roster.learners.items():

@@ -174,7 +174,8 @@ def _episode(spec: RunSpec, env, driver: ScriptedDriver, learner, seed: int | No
             k = env.steps
             trace.append((number, k, k * sc.dt_s, me["x"], me["v"], float(world.a_mps2[ego]), me["lane"]))
 
-    s = run_episode(env, {EGO: learner}, seed, driver=driver, greedy=phase == "eval", on_step=watch)
+    s = run_episode(env, {EGO: learner}, seed, driver=driver, greedy=phase == "eval", everyone=False,
+                    on_step=watch)
     me, steps, collided = s.last_info[EGO], s.live_steps[EGO], s.collisions[EGO] > 0
     comm = env.comm_stats()
     return Episode(
