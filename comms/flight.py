@@ -222,6 +222,7 @@ def _deliver(flight, q, data, r, e):
         data[r, e, Record.LANE] = flight[q, LANE]
         data[r, e, Record.A] = flight[q, A]
         data[r, e, Record.T_SENT] = flight[q, T_SENT]
+        data[r, e, Record.SOURCE] = flight[q, SENDER]
 
 
 @njit(cache=True, inline="always")

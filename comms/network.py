@@ -36,7 +36,8 @@ class Network:
                  rng: np.random.Generator | Callable[[], np.random.Generator], *,
                  latency_s: float = 0.0, jitter_s: float = 0.0, beacon_hz: float = math.inf,
                  max_age_s: float = math.inf, track_metrics: bool = False, aoi_range_m: float = math.inf,
-                 equipped: np.ndarray | None = None, load: ChannelLoad | None = None, keep_attempts: bool = False):
+                 equipped: np.ndarray | None = None, load: ChannelLoad | None = None, keep_attempts: bool = False,
+                 cpm_range_m: float = 0.0):
         if latency_s < 0 or jitter_s < 0:
             raise ValueError(f"latency_s = {latency_s!r}, jitter_s = {jitter_s!r}: must be >= 0")
         if not beacon_hz > 0:
@@ -59,6 +60,15 @@ class Network:
         if self.equipped.shape != (n_vehicles,):
             raise ValueError(f"equipped: shape {self.equipped.shape}; expected ({n_vehicles},), one per vehicle")
         self._gone = ~self.equipped
+        # Collective perception (``cpm_range_m`` > 0): each beacon also carries the objects its
+        # sender's sensors see within that range, equipped or not (``_perceive``). Entries about
+        # vehicles without V2X then exist, so tables forget only vehicles that left the road.
+        if cpm_range_m < 0:
+            raise ValueError(f"cpm_range_m = {cpm_range_m!r}: must be >= 0 (0: no collective perception)")
+        self.cpm_range_m = cpm_range_m
+        self._left = np.zeros(n_vehicles, dtype=bool)
+        self._forgotten = self._left if cpm_range_m > 0 else self._gone
+        self.cpm_objects = 0  # object entries sent in collective perception messages
         # Channel load (comms.load): the CBR measured every step, hidden terminals, DCC. Its
         # beacon intervals vary per vehicle, so beacons go by each one's next send time.
         self.load = load
@@ -76,8 +86,8 @@ class Network:
         # (the general path, which draws as the compiled ones do: the same deliveries).
         self.keep_attempts = keep_attempts
         self.last_attempts: tuple[np.ndarray, ...] | None = None
-        plain = load is None and not track_metrics and not keep_attempts  # (the compiled paths neither
-        # measure, collide nor keep attempts)
+        plain = load is None and not track_metrics and not keep_attempts and not cpm_range_m > 0  # (the
+        # compiled paths neither measure, collide, keep attempts nor carry perceived objects)
         self._direct = p == 1.0 and latency_s == 0 and jitter_s == 0 and plain
         self._beacons = p is not None and jitter_s == 0 and plain and every_step and not self._direct
         self._p_receive = 1.0 if p is None else p
@@ -216,7 +226,7 @@ class Network:
                 if flight.land_in_order(self._flight, self._state, now_s, self.max_age_s, self._gone, t.data,
                                         t.count, t._cursor):
                     return
-            elif flight.land(self._flight, self._state, now_s, self.max_age_s, self._gone, t.data, t.count,
+            elif flight.land(self._flight, self._state, now_s, self.max_age_s, self._forgotten, t.data, t.count,
                              t._cursor, self._landed):
                 return
 
@@ -238,8 +248,8 @@ class Network:
         self._make_room(sender.size)
         t = self.table
         if not flight.fly(self._flight, self._state, sender, receiver, distance_m, ok, self.latency_s, jitter_s,
-                          x_m, v_mps, lane, a_mps2, now_s, self.max_age_s, self._gone, t.data, t.count, t._cursor,
-                          self._landed):
+                          x_m, v_mps, lane, a_mps2, now_s, self.max_age_s, self._forgotten, t.data, t.count,
+                          t._cursor, self._landed):
             self._land_after_growing(now_s)
         self._set_landed()
 
@@ -259,6 +269,31 @@ class Network:
     def forget(self, vehicles: np.ndarray) -> None:
         """Vehicles that left the road: they fall silent and others drop what they heard of them."""
         self._gone[vehicles] = True
+        self._left[vehicles] = True
+
+    def _perceive(self, x_m, v_mps, lane, a_mps2, on_road, now_s) -> None:
+        """Collective perception: every message that landed in this step (sent now: CPMs need
+        no latency) also brings its receiver the objects its sender senses, every vehicle on
+        the road within ``cpm_range_m`` (the receiver itself aside), as sensed now. A table
+        keeps the freshest state per object: a beacon of the object's own in the same step
+        stays (it came first), an older entry gives way, with the sender as its source."""
+        sender, receiver, _, _ = self.last_links
+        if sender.size == 0:
+            return
+        present = on_road & ~self._left
+        sensor, obj, _ = links_in_range(x_m, present & ~self._gone, present, self.cpm_range_m)  # (who sees what)
+        order = np.argsort(sensor, kind="stable")
+        obj, sensor = obj[order], sensor[order]
+        seen = np.bincount(sensor, minlength=self.n)  # objects each vehicle senses
+        first = np.concatenate([[0], np.cumsum(seen)[:-1]])  # where its objects start in ``obj``
+        per_link = seen[sender]
+        link = np.repeat(np.arange(sender.size), per_link)
+        nth = np.arange(link.size) - np.repeat(np.cumsum(per_link) - per_link, per_link)
+        about, to, via = obj[first[sender[link]] + nth], receiver[link], sender[link]
+        keep = about != to
+        about, to, via = about[keep], to[keep], via[keep]
+        self.cpm_objects += about.size
+        self.table.deliver(to, about, about, x_m, v_mps, lane, a_mps2, np.full(self.n, now_s), via)
 
     def step(self, now_s: float, x_m, v_mps, lane, a_mps2, on_road) -> None:
         """Send the beacons due at ``now_s``, deliver what has arrived, expire old entries."""
@@ -306,6 +341,8 @@ class Network:
         # One delay per message received: latency plus U(0, jitter), drawn in link order.
         jitter = self.rng.uniform(0.0, self.jitter_s, np.count_nonzero(ok)) if self.jitter_s else _NO_JITTER
         self._send(s, r, d, ok, jitter, x_m, v_mps, lane, a_mps2, now_s)
+        if self.cpm_range_m > 0:
+            self._perceive(x_m, v_mps, lane, a_mps2, on_road, now_s)
         heard = None
         if self._metrics.track:
             hs, hr, _, latency = self.last_links

@@ -1,7 +1,9 @@
 """Neighbour tables: per receiver, the newest state heard from each sender.
 
-Entry e of receiver r is the record ``data[r, e]`` = (sender, x, v, lane, a, t_sent), all
-float64 (ids and lanes are exact), so writing one message touches one cache line.
+Entry e of receiver r is the record ``data[r, e]`` = (sender, x, v, lane, a, t_sent, source),
+all float64 (ids and lanes are exact), so writing one message touches one cache line. The
+sender is the vehicle the entry is about; ``source`` the one it was heard from: the sender
+itself, or with collective perception another vehicle whose sensors saw it.
 ``count[r]`` entries of row r are in use. Rows grow (capacity doubles) when a receiver
 hears more senders than fit, so nothing is ever dropped for lack of room.
 """
@@ -27,10 +29,12 @@ class Record(IntEnum):
     V = 2
     LANE = 3
     A = 4
-    T_SENT = 5
+    T_SENT = 5  # when it was sent (or sensed, for an object of a collective perception message)
+    SOURCE = 6  # who it was heard from
 
 
-SENDER, X, V, LANE, A, T_SENT = Record
+SENDER, X, V, LANE, A, T_SENT, SOURCE = Record
+WIDTH = len(Record)
 SMALL_ROAD = 64  # vehicles
 
 
@@ -42,7 +46,7 @@ class NeighbourTable:
         self._all_read = np.ones(n_vehicles, dtype=bool)  # every row is kept up to date
         if capacity is None:  # a small road's rows have room for everyone at once; others grow as needed
             capacity = n_vehicles if n_vehicles <= SMALL_ROAD else 16
-        self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), 6))
+        self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), WIDTH))
         self.on_grow: Callable[[], None] | None = None  # told when ``grow`` replaced ``data``
 
     @property
@@ -54,14 +58,16 @@ class NeighbourTable:
     x_m = property(lambda self: self.data[:, :, X])
     t_sent_s = property(lambda self: self.data[:, :, T_SENT])
 
-    def deliver(self, receiver, sender, source, x_m, v_mps, lane, a_mps2, t_sent_s) -> None:
-        """Store messages: message m, from ``sender[m]`` to ``receiver[m]``, carries entry
+    def deliver(self, receiver, sender, source, x_m, v_mps, lane, a_mps2, t_sent_s, via=None) -> None:
+        """Store messages: message m, about ``sender[m]`` to ``receiver[m]``, carries entry
         ``source[m]`` of the state arrays (the sender's own index when it is read straight
-        from the vehicles' state). A message older than what the table holds is ignored."""
+        from the vehicles' state), heard from ``via[m]`` (default: the sender). A message
+        no newer than what the table holds is ignored."""
+        via = sender if via is None else via
         start = 0
         while True:
             start = _deliver(self.data, self.count, self._cursor, receiver, sender, source, x_m, v_mps, lane,
-                             a_mps2, t_sent_s, start)
+                             a_mps2, t_sent_s, via, start)
             if start == receiver.size:
                 return
             self.grow()
@@ -78,7 +84,7 @@ class NeighbourTable:
 
     def grow(self) -> None:
         """Double every row's capacity (a receiver heard more senders than fit)."""
-        grown = np.zeros((self.n, 2 * self.capacity, 6))
+        grown = np.zeros((self.n, 2 * self.capacity, WIDTH))
         grown[:, :self.capacity] = self.data
         self.data = grown
         if self.on_grow is not None:
@@ -91,7 +97,7 @@ class NeighbourTable:
     def entries(self, receiver: int) -> dict[int, dict[str, float]]:
         rows = self.data[receiver, :self.count[receiver]]
         return {int(e[SENDER]): {"x": float(e[X]), "v": float(e[V]), "lane": int(e[LANE]) + 1, "a": float(e[A]),
-                                 "t_sent": float(e[T_SENT])} for e in rows}
+                                 "t_sent": float(e[T_SENT]), "source": int(e[SOURCE])} for e in rows}
 
 
 @njit(cache=True, inline="always")  # a call would cost more than the lookup
@@ -129,7 +135,7 @@ def _append(data, count, cursor, r, s):
 
 
 @njit(cache=True)
-def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sent, start):
+def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sent, via, start):
     """Write messages from index ``start``; returns where it stopped (a row was full) or the end."""
     for m in range(start, receiver.size):
         r, i = receiver[m], source[m]
@@ -146,6 +152,7 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
         data[r, slot, LANE] = lane[i]
         data[r, slot, A] = a[i]
         data[r, slot, T_SENT] = t_sent[i]
+        data[r, slot, SOURCE] = via[m]
     return receiver.size
 
 
@@ -232,7 +239,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
                 continue  # overwritten below
             if now - data[r, e, T_SENT] <= max_age and not gone[sender]:
                 if n_kept != e:
-                    for c in range(6):
+                    for c in range(WIDTH):
                         data[r, n_kept, c] = data[r, e, c]
                 n_kept += 1
         if heard + n_kept > cap:
@@ -241,7 +248,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
             continue
         # ...then moved behind the window's entries (from the back: the ranges may overlap).
         for q in range(n_kept - 1, -1, -1):
-            for c in range(6):
+            for c in range(WIDTH):
                 data[r, heard + q, c] = data[r, q, c]
         e = 0
         for j in range(lo[k], hi[k] + 1):
@@ -253,6 +260,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
             data[r, e, LANE] = lanes[j]
             data[r, e, A] = accs[j]
             data[r, e, T_SENT] = now
+            data[r, e, SOURCE] = order[j]
             e += 1
         e += n_kept
         count[r] = e
@@ -307,7 +315,7 @@ def _expire_row(data, count, cursor, r, now, max_age, gone):
     for e in range(count[r]):
         if now - data[r, e, T_SENT] <= max_age and not gone[int(data[r, e, SENDER])]:
             if keep != e:
-                for c in range(6):
+                for c in range(WIDTH):
                     data[r, keep, c] = data[r, e, c]
             keep += 1
     count[r] = keep

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from comms.table import WIDTH
+
 from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, reset_batch, step_batch
 from .engine.highway import highway_params, uncovered
 from .env import HighwayEnv
@@ -99,7 +101,7 @@ class BatchedEnv:
         b, n, w = self.num_envs, len(self.agents), env.observation_kind.width
         one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *fixed_rows(self.scenario)[3:])
         return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
-                "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, 6)),
+                "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, WIDTH)),
                 "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),
                 "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64),
                 "ended": np.zeros(b, bool),

@@ -88,8 +88,9 @@ class HighwayEnv(ParallelEnv):
         self._obs_width = self.observation_kind.width
         self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
         self._no_obs = np.empty((0, 0), dtype=np.int64)
-        self._no_comms = (np.zeros((0, 0, 6)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool),
-                          np.zeros((0, comms.flight.N_FIELDS)), comms.flight.new_state(0), np.zeros(0))
+        self._no_comms = (np.zeros((0, 0, comms.table.WIDTH)), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                          np.zeros(0, bool), np.zeros((0, comms.flight.N_FIELDS)), comms.flight.new_state(0),
+                          np.zeros(0))
         self._scratch: tuple = (None,)
         self.world: World | None = None
         self.network: comms.Network | None = None
@@ -305,7 +306,8 @@ class HighwayEnv(ParallelEnv):
                              latency_s=c.latency_s, jitter_s=c.jitter_s, beacon_hz=c.beacon_hz,
                              max_age_s=c.max_age_s, track_metrics=c.metrics, equipped=self.equipped,
                              aoi_range_m=self.scenario.observation.x_max_m,  # AoI of whom observations may use
-                             load=load, keep_attempts=self.keep_attempts)
+                             load=load, keep_attempts=self.keep_attempts,
+                             cpm_range_m=c.sensor_range_m if c.cpm else 0.0)
 
     def _step_mode(self) -> int:
         """What the step's compiled call does besides scoring: paper observations of the
@@ -338,14 +340,17 @@ class HighwayEnv(ParallelEnv):
             w = self.world
             self.network.step(w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, w.lane != OFF_ROAD)
 
-    def neighbour_table(self, agent: str) -> dict[str, dict[str, float]]:
-        """What ``agent`` has heard: sender -> x [m], v [m/s], lane, a [m/s^2], t_sent [s], age [s]."""
+    def neighbour_table(self, agent: str) -> dict[str, dict[str, Any]]:
+        """What ``agent`` has heard: vehicle -> x [m], v [m/s], lane, a [m/s^2], t_sent [s] (when
+        sent, or sensed), age [s] and source (whom it was heard from: the vehicle itself, or
+        with ``comms.cpm`` one whose sensors saw it)."""
         if self.world is None:
             raise RuntimeError("neighbour_table() called before reset(): there are no tables yet")
         if self.network is None:
             raise RuntimeError("this scenario has comms.model = 'ground_truth': there are no neighbour tables")
         now = self.world.t_s
-        return {self.possible_agents[s]: {**e, "age": now - e["t_sent"]}
+        names = self.possible_agents
+        return {names[s]: {**e, "age": now - e["t_sent"], "source": names[e["source"]]}
                 for s, e in self.network.table.entries(self.agent_index[agent]).items()}
 
     def comm_graph(self):
@@ -360,9 +365,9 @@ class HighwayEnv(ParallelEnv):
         ratio and the DCC levels with ``comms.channel_load = true``)."""
         if self.network is None:
             return {}
-        on = self._on_road() & self.equipped
-        return {**self.network.metrics.summary(), "equipped_share": float(self.equipped.mean()),
-                **self.network.load_summary(on)}
+        on, net = self._on_road() & self.equipped, self.network
+        cpm = {"cpm_objects": net.cpm_objects} if net.cpm_range_m > 0 else {}
+        return {**net.metrics.summary(), "equipped_share": float(self.equipped.mean()), **net.load_summary(on), **cpm}
 
     def _name_partners(self, infos: dict[str, dict], hit: np.ndarray) -> None:
         """``infos[a]["collided_with"]``: the agents ``a`` collided with in this step."""

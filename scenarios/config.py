@@ -247,6 +247,10 @@ class Comms(_Section):
     # neither send nor receive (sensors still see them). Egos are equipped unless egos_equipped = false.
     penetration: float = between(1.0, 0.0, 1.0)
     egos_equipped: bool = True
+    # Collective perception (CPM-like): each equipped vehicle's beacon also carries what its
+    # sensors see (every vehicle within sensor_range_m, equipped or not, as sensed now), so
+    # vehicles without V2X become known through those with it.
+    cpm: bool = False
     # Channel load (comms.load): every vehicle's channel busy ratio from the transmitters
     # within sense_range_m; with interference, hidden terminals destroy packets; with
     # dcc = "reactive", ETSI's reactive congestion control sets each one's beacon interval.
@@ -273,6 +277,14 @@ class Comms(_Section):
             except ValueError as err:  # the model's own check, named as the scenario's field
                 where = "comms.range_m" if str(err).startswith("range_m") else "comms.channel."
                 raise ValueError(f"{where}{str(err).removeprefix('range_m')}") from None
+        if self.cpm and self.model == "ground_truth":
+            self._fail("cpm", self.cpm, "comms.model = 'ground_truth' sends nothing to carry perceived objects")
+        if self.cpm and self.sensor_range_m == 0:
+            self._fail("cpm", self.cpm, "collective perception shares what the sensors see: set comms.sensor_range_m "
+                       "> 0 too")
+        if self.cpm and (self.latency_s or self.jitter_s):
+            self._fail("cpm", self.cpm, f"perceived objects travel with beacons that land in the step they are sent: "
+                       f"comms.latency_s = {self.latency_s} and comms.jitter_s = {self.jitter_s} must be 0")
         if (self.interference or self.dcc != "off") and not self.channel_load:
             self._fail("channel_load", self.channel_load, "interference and dcc act on the channel's load: "
                        "set comms.channel_load = true too")

@@ -80,7 +80,7 @@ def test_out_of_order_arrivals_keep_the_newest():
     table.deliver(np.array([1]), ids, ids, **newer, t_sent_s=np.array([2.0]))
     older = dict(x_m=np.array([10.0]), v_mps=np.array([9.0]), lane=np.array([1]), a_mps2=np.zeros(1))
     table.deliver(np.array([1]), ids, ids, **older, t_sent_s=np.array([1.0]))
-    assert table.entries(1) == {0: {"x": 50.0, "v": 1.0, "lane": 1, "a": 0.0, "t_sent": 2.0}}
+    assert table.entries(1) == {0: {"x": 50.0, "v": 1.0, "lane": 1, "a": 0.0, "t_sent": 2.0, "source": 0}}
 
 
 def test_jitter_can_reorder_messages_and_the_table_keeps_the_newest():
