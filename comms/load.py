@@ -89,6 +89,15 @@ def survival(hidden: np.ndarray, airtime_s: float, dt_s: float) -> np.ndarray:
     return (1.0 - min(2.0 * airtime_s / dt_s, 1.0)) ** hidden
 
 
+def loaded_reception(channel, load: ChannelLoad, senders_per_m: float, dt_s: float, d_m) -> np.ndarray:
+    """The load-aware reception curve: the channel's P(d) times the hidden terminals'
+    survival, (1 - 2T/dt)^H, with H the expected senders within carrier-sense range of the
+    receiver and not of the sender, rho min(d, 2 R), on a road of rho senders per metre."""
+    d = np.asarray(d_m, dtype=float)
+    hidden = senders_per_m * np.minimum(d, 2.0 * load.sense_range_m)
+    return channel.reception_probability(d) * survival(hidden, load.airtime_s, dt_s)
+
+
 class ReactiveDcc:
     """Every vehicle's DCC level, from the CBR it measures each step."""
 

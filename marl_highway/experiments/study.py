@@ -78,15 +78,38 @@ def run(name: str, out: Path, quick: bool = False, workers: int | None = None, b
     wall = time.perf_counter() - t0
     summary = summarise(data, grids, study)
     from ..plots.comm import all_figures
-    from .channels import measure_aoi, measure_channels
+    from .channels import DENSITIES_VEH_PER_KM, measure_aoi, measure_channels, measure_density
 
-    all_figures(summary, data, grids, study, MEASURES, measure_channels(), measure_aoi(), out)
+    densities = measure_density(30, DENSITIES_VEH_PER_KM[::2]) if quick else measure_density()
+    per_km = {sc: _per_km(sc) for sc in study["scenarios"]}
+    all_figures(summary, data, grids, study, MEASURES, measure_channels(), measure_aoi(), densities, per_km, out)
     meta = {"study": name, "quick": quick, "command": command, "package_version": __version__, "wall_s": round(wall, 1),
             "scenarios": study["scenarios"], "algorithms": study["algorithms"], "seeds": study["seeds"],
-            "episodes": study["episodes"], "grids": grids}
+            "episodes": study["episodes"], "grids": grids,
+            "density_road": {"cbr": {d: r["cbr"] for d, r in densities.items()},
+                             "cbr_dcc": {d: r["cbr_dcc"] for d, r in densities.items()},
+                             "pdr_model_max_gap": {d: _model_gap(r) for d, r in densities.items()}}}
     write_json(out / "study.json", meta)
-    write_atomic(out / "report.md", report(summary, grids, study, meta))
+    write_atomic(out / "report.md", report(summary, grids, study, meta, per_km))
     return out / "report.md"
+
+
+def _per_km(scenario: str) -> float:
+    """Vehicles per km of a scenario's spread traffic for each vehicle per lane."""
+    import scenarios
+
+    sc = scenarios.load(scenario)
+    return sc.road.lanes / ((sc.road.finish_m - sc.traffic.spawn_start_m) / 1000.0)
+
+
+def _model_gap(row: dict) -> float:
+    """The largest gap between the simulated delivery ratio and the load-aware model's, over
+    the distance bins with at least 50 attempts."""
+    from comms.load import loaded_reception
+
+    ok = row["attempts"] >= 50
+    model = loaded_reception(row["channel"], row["load"], row["senders_per_m"], row["dt_s"], row["centres"][ok])
+    return float(np.max(np.abs(row["ratio"][ok] - model), initial=0.0))
 
 
 def _late(episodes: int) -> int:
@@ -153,7 +176,29 @@ def _diff(c) -> str:
             f"d_z = {c.effect:.2f}, p = {c.p:.3f}, {c.n} paired seeds")
 
 
-def report(summary, grids, study, meta) -> str:
+def _breakdown(levels, perfect, key: str, cpm: bool) -> str:
+    """The highest level of ``key`` whose late collision rate is above perfect communication
+    (paired, p < ALPHA), in words."""
+    mine = sorted(((p[key], m) for p, m in levels if p.get("comms.cpm") == cpm), key=lambda t: -t[0])
+    for value, m in mine:
+        c = compare_paired(m["collision"], perfect)
+        if c.difference > 0 and c.p < ALPHA:
+            return f"from {key} = {value:g} down ({_diff(c)})"
+    return "at no swept level"
+
+
+def _cpm_effects(levels, key: str, scale: float = 1.0, unit: str = "") -> str:
+    """CPM on against off at each level of ``key``: the paired difference of the late collision rate."""
+    off = {p[key]: m for p, m in levels if not p.get("comms.cpm")}
+    parts = []
+    for p, m in sorted(((p, m) for p, m in levels if p.get("comms.cpm")), key=lambda t: t[0][key]):
+        if p[key] in off:
+            c = compare_paired(m["collision"], off[p[key]]["collision"])
+            parts.append(f"{p[key] * scale:.3g}{unit}: {c.difference:+.2f} (p = {c.p:.3f})")
+    return "; ".join(parts)
+
+
+def report(summary, grids, study, meta, per_km: dict | None = None) -> str:
     lines = [f"# Study: {meta['study']}{' (quick)' if meta['quick'] else ''}", "",
              f"- command: `{meta['command']}`", f"- package version: {meta['package_version']}",
              f"- scenarios {meta['scenarios']}, algorithms {meta['algorithms']}, {meta['seeds']} seeds x "
@@ -187,6 +232,16 @@ def report(summary, grids, study, meta) -> str:
                 lines.append("  - decisions break down (late collision rate above perfect communication, "
                              f"p < {ALPHA}) " + (f"from {broken[0]} on ({_diff(broken[1])})" if broken else
                                                  "nowhere within the swept loss range"))
+            pen, dens = summary.get((sc, "penetration_cpm", algorithm)), summary.get((sc, "density_cpm", algorithm))
+            if perfect and pen:
+                for cpm in (False, True):
+                    lines.append(f"  - penetration (sensors 60 m), CPM {'on' if cpm else 'off'}: decisions break down "
+                                 f"{_breakdown(pen, perfect[0][1]['collision'], 'comms.penetration', cpm)}")
+                lines.append("  - CPM on against off, late collision rate by penetration: "
+                             + _cpm_effects(pen, "comms.penetration"))
+            if dens:
+                lines.append("  - CPM on against off, late collision rate by density (half equipped): "
+                             + _cpm_effects(dens, "traffic.n_per_lane", (per_km or {}).get(sc, 1.0), " veh/km"))
             spreads = []
             for g in grids:
                 if g.startswith("bracket_") or (sc, g, algorithm) not in summary:
@@ -209,7 +264,19 @@ def report(summary, grids, study, meta) -> str:
                 for params, seeds in summary.get((sc, g, algorithm), []):
                     cells = " | ".join(_fmt(*_ci(seeds[m])) for m, _, _ in MEASURES)
                     lines.append(f"| {sc} | {algorithm} | {params} | {cells} |")
+    road = meta.get("density_road")
+    if road:
+        lines += ["", "## Channel load by density", "",
+                  "A four-lane road, traffic spread over 2.96 km at 20 m/s, 10 Hz beacons of 300 bytes at 6 Mbit/s, "
+                  "WINNER+ B1 cut off at 500 m, carrier sense 300 m (`experiments/channels.py`).", "",
+                  "| vehicles / km | mean CBR, DCC off | mean CBR, reactive DCC | largest gap, simulated delivery "
+                  "ratio against the load-aware model |", "|---|---|---|---|"]
+        for d in road["cbr"]:
+            lines.append(f"| {d:g} | {road['cbr'][d]:.3f} | {road['cbr_dcc'][d]:.3f} | "
+                         f"{road['pdr_model_max_gap'][d]:.3f} |")
     lines += ["", "## Figures", "", "![metrics against loss](metrics_vs_loss.png)",
               "![loss x latency](heatmap_loss_latency.png)", "![delivery vs distance](pdr_vs_distance.png)",
-              "![age of information](aoi_cdf.png)", "![learning curves](learning_curves_loss.png)", ""]
+              "![age of information](aoi_cdf.png)", "![learning curves](learning_curves_loss.png)",
+              "![delivery by density](pdr_by_density.png)", "![channel load by density](cbr_vs_density.png)",
+              "![collisions against penetration and density](collisions_vs_penetration.png)", ""]
     return "\n".join(lines)

@@ -140,13 +140,91 @@ def learning_curves(data, study, grids):
     return fig
 
 
-def all_figures(summary, data, grids, study, measures, channels: dict, ages: dict, out: Path) -> None:
-    """The study's figures; ``channels`` and ``ages`` as ``experiments.channels`` measures them."""
+def pdr_by_density(measured: dict):
+    """Delivery ratio by distance with hidden terminals, per density (points), over the
+    load-aware model's curve (lines) and the radio's alone (dashed)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    d = np.linspace(1, 600, 600)
+    for k, (density, row) in enumerate(measured.items()):
+        ok = row["attempts"] >= 50
+        model = comms.load.loaded_reception(row["channel"], row["load"], row["senders_per_m"], row["dt_s"], d)
+        ax.plot(d, model, color=f"C{k}", lw=1.2, label=f"{density:g} veh/km: model")
+        ax.plot(row["centres"][ok], row["ratio"][ok], "o", ms=2.5, color=f"C{k}",
+                label=f"{density:g} veh/km: simulated")
+    if measured:
+        ax.plot(d, next(iter(measured.values()))["channel"].reception_probability(d), "k--", lw=0.8,
+                label="radio alone (no load)")
+    ax.set_xlabel("sender-receiver distance [m]")
+    ax.set_ylabel("packet delivery ratio")
+    ax.set_title("WINNER+ B1 with hidden terminals, 10 Hz beacons")
+    ax.legend(fontsize=7, frameon=False, ncol=2)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def cbr_vs_density(measured: dict):
+    """Mean channel busy ratio against density, without and with reactive DCC, over DCC's thresholds."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    dens = np.array(list(measured), dtype=float)
+    for key, label, style in (("cbr", "DCC off", "o-"), ("cbr_dcc", "reactive DCC", "s-")):
+        ax.plot(dens, [row[key] for row in measured.values()], style, label=label)
+    for threshold in comms.load.DCC_THRESHOLDS:
+        ax.axhline(threshold, color="0.8", lw=0.6, zorder=0)
+    ax.set_xlabel("density [vehicles / km]")
+    ax.set_ylabel("mean channel busy ratio")
+    ax.set_title("Channel load, 10 Hz beacons (grey: DCC thresholds)")
+    ax.legend(frameon=False)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def collisions_vs_penetration(summary, study, per_km: dict):
+    """Late collision rate against penetration and against density, without and with CPM;
+    ``per_km[scenario]``: vehicles per km for each vehicle per lane."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    for ax, grid, key, xlabel in ((axes[0], "penetration_cpm", "comms.penetration", "market penetration"),
+                                  (axes[1], "density_cpm", "traffic.n_per_lane", "density [vehicles / km]")):
+        k = 0
+        for sc in study["scenarios"]:
+            for algorithm in study["algorithms"]:
+                levels = summary.get((sc, grid, algorithm))
+                if not levels:
+                    continue
+                for cpm, style in ((False, "o-"), (True, "s--")):
+                    mine = sorted((p[key], _mean_ci(m["collision"])) for p, m in levels if p.get("comms.cpm") == cpm)
+                    if not mine:
+                        continue
+                    x = np.array([v for v, _ in mine], dtype=float)
+                    if key == "traffic.n_per_lane":
+                        x = x * per_km[sc]
+                    mean = np.array([c[0] for _, c in mine])
+                    half = np.array([c[1] for _, c in mine])
+                    ax.errorbar(x, mean, yerr=half, fmt=style, color=f"C{k}", capsize=2, ms=4,
+                                label=f"{sc}, {algorithm}, CPM {'on' if cpm else 'off'}")
+                k += 1
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("late collision rate (95 % t interval)")
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, frameon=False)
+    axes[0].set_title("Against penetration (sensors 60 m)")
+    axes[1].set_title("Against density (half equipped, sensors 60 m)")
+    fig.tight_layout()
+    return fig
+
+
+def all_figures(summary, data, grids, study, measures, channels: dict, ages: dict, densities: dict,
+                per_km: dict, out: Path) -> None:
+    """The study's figures; ``channels``, ``ages`` and ``densities`` as ``experiments.channels``
+    measures them."""
     figures = {"metrics_vs_loss.png": lambda: metrics_vs_loss(summary, study, measures),
                "heatmap_loss_latency.png": lambda: heatmap_loss_latency(summary, study),
                "pdr_vs_distance.png": lambda: pdr_vs_distance(channels),
                "aoi_cdf.png": lambda: aoi_cdf(ages),
-               "learning_curves_loss.png": lambda: learning_curves(data, study, grids)}
+               "learning_curves_loss.png": lambda: learning_curves(data, study, grids),
+               "pdr_by_density.png": lambda: pdr_by_density(densities),
+               "cbr_vs_density.png": lambda: cbr_vs_density(densities),
+               "collisions_vs_penetration.png": lambda: collisions_vs_penetration(summary, study, per_km)}
     for name, make in figures.items():
         fig = make()
         save_figure(fig, out / name)

@@ -111,3 +111,14 @@ def test_training_rows_carry_the_channel_busy_ratio():
     assert all(0 < r[at] <= 10 * airtime_s(300, 6.0, 40.0) for r in rows)
     plain = run(RunSpec("x", "sarsa", "paper-n5", episodes=2))["episodes"]
     assert all(r[at] is None for r in plain)
+
+
+def test_the_load_aware_curve_is_the_radio_times_the_hidden_terminals_survival():
+    from comms import Bernoulli, ChannelLoad
+    from comms.load import loaded_reception
+
+    load = ChannelLoad(airtime_s=0.001, sense_range_m=100.0, interference=True)
+    d = np.array([0.0, 50.0, 200.0, 400.0])
+    # rho = 0.1 senders/m: H = 0.1 min(d, 200) = 0, 5, 20, 20; each overlaps with 2T/dt = 0.02
+    want = 0.7 * 0.98 ** np.array([0.0, 5.0, 20.0, 20.0])
+    np.testing.assert_allclose(loaded_reception(Bernoulli(loss=0.3), load, 0.1, 0.1, d), want)
