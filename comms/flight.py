@@ -222,7 +222,8 @@ def _deliver(flight, q, data, r, e):
         data[r, e, Record.LANE] = flight[q, LANE]
         data[r, e, Record.A] = flight[q, A]
         data[r, e, Record.T_SENT] = flight[q, T_SENT]
-        data[r, e, Record.SOURCE] = flight[q, SENDER]
+        if data.shape[2] > Record.SOURCE:  # (a table that keeps sources)
+            data[r, e, Record.SOURCE] = flight[q, SENDER]
 
 
 @njit(cache=True, inline="always")

@@ -48,7 +48,7 @@ class Network:
         self.period_s = max(1.0 / beacon_hz, dt_s)
         self.next_send_s = self.rng.uniform(0.0, self.period_s, n_vehicles) if self.period_s > dt_s \
             else np.zeros(n_vehicles)
-        self.table = NeighbourTable(n_vehicles)
+        self.table = NeighbourTable(n_vehicles, with_sources=cpm_range_m > 0)
         self._metrics = Metrics(track=track_metrics, aoi_range_m=aoi_range_m)
         self._flight = np.zeros((64, N_FIELDS))  # messages in the air, in the order sent
         self._landed = np.zeros((64, N_FIELDS))  # what arrived in the last step

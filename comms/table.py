@@ -3,7 +3,9 @@
 Entry e of receiver r is the record ``data[r, e]`` = (sender, x, v, lane, a, t_sent, source),
 all float64 (ids and lanes are exact), so writing one message touches one cache line. The
 sender is the vehicle the entry is about; ``source`` the one it was heard from: the sender
-itself, or with collective perception another vehicle whose sensors saw it.
+itself, or with collective perception another vehicle whose sensors saw it. Only a table
+made ``with_sources`` keeps that field (it costs every write 8 more bytes); without it, the
+source of every entry is its sender.
 ``count[r]`` entries of row r are in use. Rows grow (capacity doubles) when a receiver
 hears more senders than fit, so nothing is ever dropped for lack of room.
 """
@@ -34,19 +36,19 @@ class Record(IntEnum):
 
 
 SENDER, X, V, LANE, A, T_SENT, SOURCE = Record
-WIDTH = len(Record)
+WIDTH = SOURCE  # a record without its source; ``len(Record)`` with it
 SMALL_ROAD = 64  # vehicles
 
 
 class NeighbourTable:
-    def __init__(self, n_vehicles: int, capacity: int | None = None):
+    def __init__(self, n_vehicles: int, capacity: int | None = None, with_sources: bool = False):
         self.n = n_vehicles
         self.count = np.zeros(n_vehicles, dtype=np.int64)
         self._cursor = np.zeros(n_vehicles, dtype=np.int64)  # where each row's last lookup matched
         self._all_read = np.ones(n_vehicles, dtype=bool)  # every row is kept up to date
         if capacity is None:  # a small road's rows have room for everyone at once; others grow as needed
             capacity = n_vehicles if n_vehicles <= SMALL_ROAD else 16
-        self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), WIDTH))
+        self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), len(Record) if with_sources else WIDTH))
         self.on_grow: Callable[[], None] | None = None  # told when ``grow`` replaced ``data``
 
     @property
@@ -84,7 +86,7 @@ class NeighbourTable:
 
     def grow(self) -> None:
         """Double every row's capacity (a receiver heard more senders than fit)."""
-        grown = np.zeros((self.n, 2 * self.capacity, WIDTH))
+        grown = np.zeros((self.n, 2 * self.capacity, self.data.shape[2]))
         grown[:, :self.capacity] = self.data
         self.data = grown
         if self.on_grow is not None:
@@ -97,7 +99,8 @@ class NeighbourTable:
     def entries(self, receiver: int) -> dict[int, dict[str, float]]:
         rows = self.data[receiver, :self.count[receiver]]
         return {int(e[SENDER]): {"x": float(e[X]), "v": float(e[V]), "lane": int(e[LANE]) + 1, "a": float(e[A]),
-                                 "t_sent": float(e[T_SENT]), "source": int(e[SOURCE])} for e in rows}
+                                 "t_sent": float(e[T_SENT]), "source": int(e[SOURCE] if e.size > SOURCE else e[SENDER])}
+                for e in rows}
 
 
 @njit(cache=True, inline="always")  # a call would cost more than the lookup
@@ -152,7 +155,8 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
         data[r, slot, LANE] = lane[i]
         data[r, slot, A] = a[i]
         data[r, slot, T_SENT] = t_sent[i]
-        data[r, slot, SOURCE] = via[m]
+        if data.shape[2] > SOURCE:
+            data[r, slot, SOURCE] = via[m]
     return receiver.size
 
 
@@ -221,7 +225,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
         xs[k], vs[k], lanes[k], accs[k], on_air[k] = x[j], v[j], lane[j], a[j], senders[j]
         on_air_before[k + 1] = on_air_before[k] + on_air[k]
     windows_into(xs, n, range_m, lo, hi)
-    cap = data.shape[1]
+    cap, with_sources = data.shape[1], data.shape[2] > SOURCE
     overflow[:n] = False
     links = 0
     for k in numba.prange(n):
@@ -239,7 +243,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
                 continue  # overwritten below
             if now - data[r, e, T_SENT] <= max_age and not gone[sender]:
                 if n_kept != e:
-                    for c in range(WIDTH):
+                    for c in range(data.shape[2]):
                         data[r, n_kept, c] = data[r, e, c]
                 n_kept += 1
         if heard + n_kept > cap:
@@ -248,7 +252,7 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
             continue
         # ...then moved behind the window's entries (from the back: the ranges may overlap).
         for q in range(n_kept - 1, -1, -1):
-            for c in range(WIDTH):
+            for c in range(data.shape[2]):
                 data[r, heard + q, c] = data[r, q, c]
         e = 0
         for j in range(lo[k], hi[k] + 1):
@@ -260,7 +264,8 @@ def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, no
             data[r, e, LANE] = lanes[j]
             data[r, e, A] = accs[j]
             data[r, e, T_SENT] = now
-            data[r, e, SOURCE] = order[j]
+            if with_sources:
+                data[r, e, SOURCE] = order[j]
             e += 1
         e += n_kept
         count[r] = e
@@ -315,7 +320,7 @@ def _expire_row(data, count, cursor, r, now, max_age, gone):
     for e in range(count[r]):
         if now - data[r, e, T_SENT] <= max_age and not gone[int(data[r, e, SENDER])]:
             if keep != e:
-                for c in range(WIDTH):
+                for c in range(data.shape[2]):
                     data[r, keep, c] = data[r, e, c]
             keep += 1
     count[r] = keep

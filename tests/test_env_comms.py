@@ -7,7 +7,6 @@ from pettingzoo.test import parallel_api_test
 
 import marl_highway
 import scenarios
-from comms.table import WIDTH as RECORD_WIDTH
 
 # A road without an end: traffic in a platoon (spread traffic would spread over the whole 1000 km).
 ENDLESS = {"road": {"finish_m": 1e6, "length_m": 1e6}, "traffic.placement": "platoon",
@@ -166,7 +165,7 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
         env.reset(seed=2)
         if env.network is not None:  # a table with room for one sender: rows fill and grow while driving
             t = env.network.table
-            t.data, t.count[:] = np.zeros((env.world.n, 1, RECORD_WIDTH)), 0
+            t.data, t.count[:] = np.zeros((env.world.n, 1, t.data.shape[2])), 0
             env.network._arrays_moved()  # as growing the table does
         if not fused:
             env._params[P_MODE] = env._mode = MODE_SCORE
