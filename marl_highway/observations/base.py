@@ -10,23 +10,12 @@ from gymnasium import spaces
 from scenarios import Scenario
 from scenarios.config import OBSERVATION_KINDS
 
+from ..registry import Registry
 from ..world import World
 from .slots import Slots, table_slots, truth_slots
 
-KINDS: dict[str, type[ObservationKind]] = {}
-
-
-def register(name: str):
-    """Class decorator: the kind ``observation.kind = name`` builds."""
-    def add(cls: type[ObservationKind]) -> type[ObservationKind]:
-        if name in KINDS and KINDS[name] is not cls:
-            raise ValueError(f"observation kind {name!r} is registered already (by {KINDS[name].__module__})")
-        cls.name = name
-        KINDS[name] = cls
-        if name not in OBSERVATION_KINDS:
-            OBSERVATION_KINDS.append(name)
-        return cls
-    return add
+KINDS = Registry("observation.kind", OBSERVATION_KINDS)
+register = KINDS.register  # @register("name") on an ObservationKind subclass
 
 
 class ObservationKind:
@@ -77,8 +66,4 @@ class ObservationKind:
 
 def observation_factory(scenario: Scenario) -> ObservationKind:
     """The kind ``scenario.observation.kind`` names, built for the scenario."""
-    kind = scenario.observation.kind
-    if kind not in KINDS:
-        raise ValueError(f"observation.kind = {kind!r}: allowed values are {', '.join(KINDS)} (a kind of your "
-                         "own registers with marl_highway.observations.register when its module is imported)")
-    return KINDS[kind](scenario)
+    return KINDS.build(scenario.observation.kind, scenario)

@@ -9,6 +9,8 @@ import numpy as np
 from scenarios import Scenario
 from scenarios.config import TRAFFIC_POLICIES
 
+from ..registry import Registry
+
 
 class TrafficPolicy(Protocol):
     """What a traffic policy may do, and when it is called.
@@ -31,24 +33,10 @@ class TrafficPolicy(Protocol):
     def act(self, world, vehicles: np.ndarray) -> np.ndarray: ...
 
 
-POLICIES: dict[str, type[TrafficPolicy]] = {}
-
-
-def register(name: str):
-    """Class decorator: the policy ``traffic.policy = name`` builds."""
-    def add(cls: type) -> type:
-        if name in POLICIES and POLICIES[name] is not cls:
-            raise ValueError(f"traffic policy {name!r} is registered already (by {POLICIES[name].__module__})")
-        POLICIES[name] = cls
-        if name not in TRAFFIC_POLICIES:
-            TRAFFIC_POLICIES.append(name)
-        return cls
-    return add
+POLICIES = Registry("traffic.policy", TRAFFIC_POLICIES)
+register = POLICIES.register  # @register("name") on a class that keeps the protocol
 
 
 def traffic_policy(scenario: Scenario) -> TrafficPolicy:
     """The scripted driver that ``traffic.policy`` names."""
-    name = scenario.traffic.policy
-    if name not in POLICIES:
-        raise ValueError(f"traffic.policy = {name!r}: allowed values are {', '.join(POLICIES)}")
-    return POLICIES[name](scenario)
+    return POLICIES.build(scenario.traffic.policy, scenario)
