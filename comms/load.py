@@ -22,8 +22,8 @@ Vanetza implements): seven levels, Relaxed, Active 1-5 and Restrictive, entered 
 at or above that level's threshold for 1 s (the minimum of the last 1 s), and down once
 it has stayed below for 5 s (the maximum of the last 5 s).
 
-Distances are along the road, as the links'. Everything is one sort and a binary search
-per vehicle or link: O(N log N + links log N).
+Distances are along the road, as the links'. Everything is one sort, a binary search per
+vehicle and a walk per link from the last link's place: O(N log N + links).
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 DCC_THRESHOLDS = np.array([0.19, 0.27, 0.35, 0.43, 0.51, 0.59])  # CBR that enters levels 1 .. 6
 DCC_INTERVALS_S = np.array([0.06, 0.10, 0.18, 0.26, 0.34, 0.42, 0.46])  # shortest beacon interval per level
@@ -78,10 +79,47 @@ def busy_ratio(x_m: np.ndarray, sending: np.ndarray, sense_range_m: float, airti
 def hidden_terminals(x_m: np.ndarray, sending: np.ndarray, sender: np.ndarray, receiver: np.ndarray,
                      sense_range_m: float) -> np.ndarray:
     """Per link: the transmitters within ``sense_range_m`` of the receiver but not of the sender."""
-    xs, xr, r = np.sort(x_m[sending]), x_m[receiver], sense_range_m
-    near_receiver = _within(xs, xr - r, xr + r)
-    near_both = _within(xs, np.maximum(xr, x_m[sender]) - r, np.minimum(xr, x_m[sender]) + r)
-    return near_receiver - np.maximum(near_both, 0)  # (no overlap when the two are > 2 R_cs apart)
+    out = np.empty(sender.size, dtype=np.int64)
+    _hidden(np.sort(x_m[sending]), x_m[receiver], x_m[sender], sense_range_m, out)
+    return out
+
+
+@njit(cache=True)
+def _hidden(xs, xr, xs_link, r, out):
+    """Senders in [x_r - R, x_r + R] less those also in [max(x_r, x_s) - R, min(x_r, x_s) + R]
+    (none when the two are more than 2 R apart). Each bound's index in ``xs`` is walked from
+    the previous link's: links come grouped by receiver and in road order, so the walks add
+    up to O(links) (any order gives the same counts, only slower)."""
+    i_lo = i_hi = j_lo = j_hi = 0
+    for m in range(out.size):
+        a, b = xr[m], xs_link[m]
+        i_lo, i_hi = _first_at_least(xs, a - r, i_lo), _first_above(xs, a + r, i_hi)
+        lo, hi = max(a, b) - r, min(a, b) + r
+        both = 0
+        if lo <= hi:
+            j_lo, j_hi = _first_at_least(xs, lo, j_lo), _first_above(xs, hi, j_hi)
+            both = max(j_hi - j_lo, 0)
+        out[m] = i_hi - i_lo - both
+
+
+@njit(cache=True, inline="always")
+def _first_at_least(xs, v, i):
+    """The first index with xs >= v (``searchsorted`` left), walked from ``i``."""
+    while i > 0 and xs[i - 1] >= v:
+        i -= 1
+    while i < xs.size and xs[i] < v:
+        i += 1
+    return i
+
+
+@njit(cache=True, inline="always")
+def _first_above(xs, v, i):
+    """The first index with xs > v (``searchsorted`` right), walked from ``i``."""
+    while i > 0 and xs[i - 1] > v:
+        i -= 1
+    while i < xs.size and xs[i] <= v:
+        i += 1
+    return i
 
 
 def survival(hidden: np.ndarray, airtime_s: float, dt_s: float) -> np.ndarray:
