@@ -75,7 +75,7 @@ class Network:
         if load is not None and load.dcc:  # random phases over the longest interval: not in lockstep
             self.next_send_s = self.rng.uniform(0.0, max(self.period_s, DCC_INTERVALS_S[-1]), n_vehicles)
         self.cbr = np.zeros(n_vehicles)
-        self._cbr_sum, self._cbr_steps, self._beacons_sent = 0.0, 0, 0
+        self._cbr_sum, self._cbr_steps, self._beacons_sent, self._dcc_level_sum = 0.0, 0, 0, 0.0
         self.dcc = ReactiveDcc(n_vehicles, dt_s) if load is not None and load.dcc else None
         every_step = self.period_s <= dt_s and self.dcc is None
         # What the channel declares picks the compiled path. Receiving all in range with no
@@ -256,7 +256,7 @@ class Network:
     def load_summary(self, vehicles: np.ndarray) -> dict[str, float]:
         """The channel load: the beacons sent since the start, the mean CBR over those steps,
         the mean and highest CBR of ``vehicles`` (a mask) in the last step, and with DCC the
-        share of them in each level."""
+        share of them in each level and the mean level over the steps (0 relaxed .. 6 restrictive)."""
         if self.load is None:
             return {}
         out = {"beacons": self._beacons_sent, "cbr_mean": self._cbr_sum / max(self._cbr_steps, 1),
@@ -264,6 +264,7 @@ class Network:
                "cbr_last_max": float(self.cbr[vehicles].max()) if vehicles.any() else 0.0}
         if self.dcc is not None:
             out.update(self.dcc.shares(vehicles))
+            out["dcc_level_mean"] = self._dcc_level_sum / max(self._cbr_steps, 1)
         return out
 
     def forget(self, vehicles: np.ndarray) -> None:
@@ -309,6 +310,8 @@ class Network:
             self._beacons_sent += int(np.count_nonzero(senders))
         if self.period_s > self.dt_s or self.dcc is not None:
             period = self.period_s if self.dcc is None else np.maximum(self.period_s, self.dcc.update(self.cbr))
+            if self.dcc is not None:
+                self._dcc_level_sum += float(self.dcc.level[on].mean()) if on.any() else 0.0
             self.next_send_s[senders] += period if self.dcc is None else period[senders]
         if self._direct:
             links = self.table.deliver_in_range(x_m, v_mps, lane, a_mps2, senders, on, self.channel.range_m, now_s,

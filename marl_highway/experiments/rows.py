@@ -37,6 +37,7 @@ class Episode(NamedTuple):
     aoi_mean_s: float | None
     position_error_m: float | None
     cbr_mean: float | None
+    dcc_level_mean: float | None  # reactive DCC's level, 0 (relaxed) .. 6 (restrictive), over the steps
     phase: str
 
 

@@ -31,6 +31,7 @@ MEASURES = [
     ("aoi_mean_s", "mean", "age of information [s]"),
     ("position_error_m", "mean", "table position error [m]"),
     ("cbr_mean", "mean", "channel busy ratio"),
+    ("dcc_level_mean", "mean", "DCC level (0 relaxed .. 6 restrictive)"),
 ]
 
 

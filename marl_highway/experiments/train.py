@@ -144,7 +144,7 @@ def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[s
             stalled=int(o[O.STALLED]), distance_m=o[O.DISTANCE_M], travel_time_s=steps * dt, steps=steps,
             return_=o[O.RETURN], epsilon=o[O.EPSILON], mean_speed_mps=o[O.MEAN_SPEED_MPS], min_ttc_s=o[O.MIN_TTC_S],
             share_ttc_below_3s=o[O.SHARE_TTC_BELOW], delivery_ratio=ratio, aoi_mean_s=None, position_error_m=None,
-            cbr_mean=None, phase=phase))
+            cbr_mean=None, dcc_level_mean=None, phase=phase))
     rows = []
     train_steps = {number: int(o[O.STEPS]) for (phase, number), o in zip(labels, outcomes) if phase == "train"}
     for slot, episode in enumerate(sorted(set(spec.trace_episodes))):
@@ -186,7 +186,8 @@ def _episode(spec: RunSpec, env, driver: ScriptedDriver, learner, seed: int | No
         travel_time_s=steps * sc.dt_s, steps=steps, return_=s.returns[EGO], epsilon=s.epsilon[EGO],
         mean_speed_mps=s.speed_sum_mps[EGO] / steps, min_ttc_s=ttc[0], share_ttc_below_3s=ttc[1] / steps,
         delivery_ratio=comm.get("delivery_ratio"), aoi_mean_s=comm.get("aoi_mean_s"),
-        position_error_m=comm.get("position_error_mean_m"), cbr_mean=comm.get("cbr_mean"), phase=phase)
+        position_error_m=comm.get("position_error_mean_m"), cbr_mean=comm.get("cbr_mean"),
+        dcc_level_mean=comm.get("dcc_level_mean"), phase=phase)
 
 
 def kinematic_minimum_s(scenario) -> float:

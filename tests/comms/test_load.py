@@ -89,6 +89,8 @@ def test_dcc_sets_the_beacon_rate_and_comm_stats_report_the_load():
     # (Everyone senses everyone, so all switch together and then beacon in the same steps:
     # a step's CBR is 0 or full, and the 5 s maximum holds them restrictive.)
     assert stats["dcc_restrictive_share"] == 1.0 and 0 < stats["cbr_mean"] < 1
+    # The mean level over the steps: restrictive (6) for all but the first seconds' climb.
+    assert 4.0 < stats["dcc_level_mean"] < 6.0
     assert (stats["beacons"] - before) / len(env.possible_agents) == pytest.approx(9.2 / 0.46, rel=0.06)
 
 
@@ -122,3 +124,12 @@ def test_the_load_aware_curve_is_the_radio_times_the_hidden_terminals_survival()
     # rho = 0.1 senders/m: H = 0.1 min(d, 200) = 0, 5, 20, 20; each overlaps with 2T/dt = 0.02
     want = 0.7 * 0.98 ** np.array([0.0, 5.0, 20.0, 20.0])
     np.testing.assert_allclose(loaded_reception(Bernoulli(loss=0.3), load, 0.1, 0.1, d), want)
+
+
+def test_training_rows_carry_the_dcc_level():
+    from marl_highway.experiments.train import RunSpec, run
+
+    dcc = {"comms.channel_load": True, "comms.dcc": "reactive"}
+    rows = run(RunSpec("x", "sarsa", "paper-n5", overrides=dcc, episodes=2))["episodes"]
+    assert all(r.dcc_level_mean == 0.0 for r in rows)  # paper-n5's load (0.4 % at most) stays relaxed
+    assert all(r.dcc_level_mean is None for r in run(RunSpec("x", "sarsa", "paper-n5", episodes=2))["episodes"])

@@ -30,13 +30,14 @@ def test_quick_comm_degradation_study_end_to_end(tmp_path, capsys):
 
 def test_study_measures_follow_the_channel():
     columns = ["algorithm", "seed", "episode", "collision", "reached", "min_ttc_s", "share_ttc_below_3s",
-               "travel_time_s", "delivery_ratio", "aoi_mean_s", "position_error_m", "cbr_mean", "comms_channel_loss"]
-    rows = [("sarsa", s, e, int(e < 3), 1, 2.0, 0.1, 40.0, 0.7, 0.5, 3.0, None, 0.3)
+               "travel_time_s", "delivery_ratio", "aoi_mean_s", "position_error_m", "cbr_mean", "dcc_level_mean",
+               "comms_channel_loss"]
+    rows = [("sarsa", s, e, int(e < 3), 1, 2.0, 0.1, 40.0, 0.7, 0.5, 3.0, None, None, 0.3)
             for s in range(2) for e in range(8)]
     m = study.per_seed(columns, rows, {"comms.channel.loss": 0.3}, "sarsa", episodes=8)
     assert m["collision"].tolist() == [0.0, 0.0] and m["delivery_ratio"].tolist() == [0.7, 0.7]
     assert m["convergence"].tolist() == [9.0, 9.0]  # 10 collision-free in a row never happen in 8 episodes
-    assert np.isnan(m["cbr_mean"]).all()  # no channel load measured: no figure, not a zero
+    assert np.isnan(m["cbr_mean"]).all() and np.isnan(m["dcc_level_mean"]).all()  # not measured: not a zero
 
 
 def test_unknown_study_and_keys():
