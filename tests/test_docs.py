@@ -39,6 +39,7 @@ def test_the_docs_build_with_warnings_as_errors(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     for name in scenarios.names():
         assert f"marl_highway/{name}-v0" in (site / "envs" / name / "index.html").read_text()
+    assert "marl_highway_v0" in (site / "envs" / "index.html").read_text()  # the env module's card
     api = (site / "api" / "envs" / "index.html").read_text()
     assert "HighwayEnv" in api and "action_mask" in api  # the API pages come from the docstrings
 
