@@ -177,8 +177,6 @@ class Ego(_Section):
                        f"ego.count = {self.count}: the egos would start inside one another")
 
 
-
-
 @dataclass(frozen=True)
 class Observation(_Section):
     """Eq. (1), (4), (5): D_i = round(dx N_D / x_max), V_i = round(dv N_V / v_i,max).
@@ -273,7 +271,7 @@ class Comms(_Section):
                 self._fail("channel.range_m", self.channel["range_m"], "the range cuts off every model: set "
                            "comms.range_m")
             try:
-                comms.make_channel(self.model, range_m=self.range_m, **self.channel)
+                self.make_channel()
             except ValueError as err:  # the model's own check, named as the scenario's field
                 where = "comms.range_m" if str(err).startswith("range_m") else "comms.channel."
                 raise ValueError(f"{where}{str(err).removeprefix('range_m')}") from None

@@ -31,41 +31,47 @@ def _sensed(margin_db: np.ndarray, shadowing_db: float) -> np.ndarray:
     return 0.5 * (1.0 + _erf(margin_db / (shadowing_db * math.sqrt(2.0))))
 
 
-@model("log_distance")
 @dataclass(frozen=True)
-class LogDistance(Channel):
-    """Log-distance path loss PL(d) = PL0 + 10 n log10(d / 1 m) with log-normal shadowing
-    (ns-3 defaults: n = 3, PL0 = 46.68 dB at 1 m)."""
+class _Radio(Channel):
+    """What every radio model has (not a model itself): a transmit power, a sensitivity and
+    a path loss ``path_loss_db(d)``, so a margin P_t - PL(d) - P_sens at each distance."""
 
     tx_power_dbm: float = param(23.0, -50.0, 60.0)
     sensitivity_dbm: float = param(-85.0, -150.0, 0.0)
+
+    constant_reception = None  # it falls with distance
+
+    def margin_db(self, d_m):
+        return self.tx_power_dbm - self.path_loss_db(d_m) - self.sensitivity_dbm
+
+
+@model("log_distance")
+@dataclass(frozen=True)
+class LogDistance(_Radio):
+    """Log-distance path loss PL(d) = PL0 + 10 n log10(d / 1 m) with log-normal shadowing
+    (ns-3 defaults: n = 3, PL0 = 46.68 dB at 1 m)."""
+
     shadowing_db: float = param(3.0, 0.0, 30.0)
     exponent: float = param(3.0, 1.0, 8.0)
     reference_loss_db: float = param(46.68, 0.0, 200.0)
-
-    constant_reception = None  # it falls with distance
 
     def path_loss_db(self, d_m):
         return self.reference_loss_db + 10.0 * self.exponent * np.log10(np.maximum(d_m, 1.0))
 
     def success(self, d_m):
-        return _sensed(self.tx_power_dbm - self.path_loss_db(d_m) - self.sensitivity_dbm, self.shadowing_db)
+        return _sensed(self.margin_db(d_m), self.shadowing_db)
 
 
 @model("winner_b1")
 @dataclass(frozen=True)
-class WinnerB1(Channel):
+class WinnerB1(_Radio):
     """WINNER+ B1 line-of-sight path loss (Sepulcre et al., IEEE TVT 2021), with the
     breakpoint d_bp = 4 (h - h_e)^2 f_c / c; P(d) = 1/2 [1 + erf((P_t - PL(d) - P_sens) / (sigma sqrt 2))]."""
 
-    tx_power_dbm: float = param(23.0, -50.0, 60.0)
-    sensitivity_dbm: float = param(-85.0, -150.0, 0.0)
     shadowing_db: float = param(3.0, 0.0, 30.0)
     frequency_ghz: float = param(5.9, 0.1, 100.0)
     antenna_height_m: float = param(1.5, 0.0, 100.0)
     effective_height_m: float = param(0.5, 0.0, 100.0)
-
-    constant_reception = None  # it falls with distance
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -90,24 +96,21 @@ class WinnerB1(Channel):
 
 @model("nakagami")
 @dataclass(frozen=True)
-class Nakagami(Channel):
+class Nakagami(_Radio):
     """Nakagami-m fading on top of log-distance mean power, no shadowing (ns-3/Veins:
     m = 1.5 below 80 m, 0.75 beyond). Received power ~ Gamma(m, mean / m); a message
     arrives when it reaches the sensitivity: P = Q(m, m * P_sens / mean)."""
 
-    tx_power_dbm: float = param(23.0, -50.0, 60.0)
-    sensitivity_dbm: float = param(-85.0, -150.0, 0.0)
     exponent: float = param(3.0, 1.0, 8.0)
     reference_loss_db: float = param(46.68, 0.0, 200.0)
     m_near: float = param(1.5, 0.5, 20.0)
     m_far: float = param(0.75, 0.5, 20.0)
     breakpoint_m: float = param(80.0, 0.0, 1e5)
 
-    constant_reception = None  # it falls with distance
     path_loss_db = LogDistance.path_loss_db
 
     def _mean_over_threshold(self, d_m):
-        return 10.0 ** ((self.tx_power_dbm - self.path_loss_db(d_m) - self.sensitivity_dbm) / 10.0)
+        return 10.0 ** (self.margin_db(d_m) / 10.0)
 
     def success(self, d_m):
         d = np.asarray(d_m, dtype=float)

@@ -157,13 +157,11 @@ class MultiRun:
                 raise ValueError(f"option {name!r}: no learner has it; the options are {', '.join(known)}")
         resolved: dict[str, Any] = {}
         for cls in OPTION_CLASSES:  # each value checked by the options of a learner that has it
-            resolved.update(build(cls, dict(self.options), strict=False).values())
-        object.__setattr__(self, "options", resolved)
+            resolved.update(build(cls, dict(self.options), strict=False).to_json())
+        object.__setattr__(self, "options", resolved)  # (plain data: what run.json records)
 
     def to_json(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["options"] = {k: asdict(v) if hasattr(v, "__dataclass_fields__") else v for k, v in self.options.items()}
-        return d
+        return asdict(self)
 
 
 class Trainer:

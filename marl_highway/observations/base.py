@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import ClassVar
 
 import numpy as np
@@ -18,7 +19,7 @@ KINDS = Registry("observation.kind", OBSERVATION_KINDS)
 register = KINDS.register  # @register("name") on an ObservationKind subclass
 
 
-class ObservationKind:
+class ObservationKind(ABC):
     """Turns an observer's slots into its observation; owns the observation space.
 
     Subclasses set ``space`` in ``__init__`` and implement ``encode``. The defaults of
@@ -48,10 +49,10 @@ class ObservationKind:
         """One short label per entry of an observation (replay pages show them)."""
         return [f"f{i + 1}" for i in range(self.width)]
 
+    @abstractmethod
     def encode(self, own_v_mps: np.ndarray, own_lane: np.ndarray, s: Slots) -> np.ndarray:
         """Observations (observers, width) of observers with speed ``own_v_mps``, 0-based
         lane ``own_lane`` and view ``s``."""
-        raise NotImplementedError
 
     def observe_truth(self, world: World, observers: np.ndarray) -> np.ndarray:
         """Observations from the ground-truth view."""
