@@ -137,10 +137,13 @@ def scale_vehicle_steps_per_s(scenario: str, seconds: float) -> tuple[float, flo
 
 
 LOSSY = {"model": "bernoulli", "channel": {"loss": 0.1}}
+LOAD = {"channel_load": True, "interference": True, "sense_range_m": 500.0}  # on the scenario's 300 m unit disk
 
 
-def world_comms_stepper(scenario: str, comms: dict):
-    """One step of the world, its scripted traffic and the network (with ``comms`` on top of the scenario's)."""
+def world_comms_stepper(scenario: str, comms: dict, warm_up_steps: int = 10):
+    """One step of the world, its scripted traffic and the network (with ``comms`` on top
+    of the scenario's), after ``warm_up_steps``: by then the tables have grown to hold
+    what a lossy channel leaves in them (a one-off cost, not a step's)."""
     env = marl_highway.parallel_env(scenario, episode={"on_collision": "continue"}, comms=comms)
     env.reset(seed=0)
     w = env.world
@@ -150,6 +153,8 @@ def world_comms_stepper(scenario: str, comms: dict):
     def step():
         w.step(policy.act(w, everyone))
         env._communicate()
+    for _ in range(warm_up_steps):
+        step()
     return step
 
 
@@ -181,13 +186,15 @@ def measure(seconds: float) -> list[tuple[str, float, str]]:
                  (f"{name}: world + comms", comms, "vehicle-steps/s"),
                  (f"{name}: through ParallelEnv.step", env_rate, "vehicle-steps/s"),
                  (f"{name}: links per step", links, "links")]
-    load = interleaved({"bernoulli": world_comms_stepper("scale-10k", LOSSY), "load": world_comms_stepper(
-        "scale-10k", {**LOSSY, "channel_load": True, "interference": True, "sense_range_m": 500.0})}, s)
+    load = interleaved({"bernoulli": world_comms_stepper("scale-10k", LOSSY),
+                        "load": world_comms_stepper("scale-10k", LOAD),
+                        "both": world_comms_stepper("scale-10k", {**LOSSY, **LOAD})}, s)
     rows += [("scale-10k: world + comms, Bernoulli 10 % loss", load["bernoulli"] * 10_001, "vehicle-steps/s"),
              ("scale-10k: world + comms, with channel load and hidden terminals", load["load"] * 10_001,
               "vehicle-steps/s"),
-             ("channel load and hidden terminals against Bernoulli alone, scale-10k", load["load"] / load["bernoulli"],
-              "x")]
+             ("channel load and hidden terminals against Bernoulli, scale-10k", load["load"] / load["bernoulli"], "x"),
+             ("scale-10k: world + comms, Bernoulli 10 % loss with channel load and hidden terminals",
+              load["both"] * 10_001, "vehicle-steps/s")]
     for i, what in ((0, "world"), (1, "world + comms")):
         rows.append((f"per-vehicle cost at 10k against at 100, {what}", scale["scale-100"][i] / scale["scale-10k"][i],
                      "x"))

@@ -13,7 +13,7 @@ drop_stale(Path(__file__).parent, [Path(__file__).parent])  # before any module 
 # ruff: noqa: E402 (the imports below come after the cache check)
 from .channels import MODELS, Bernoulli, Channel, GilbertElliott, LogDistance, Nakagami, WinnerB1, make_channel
 from .graph import components, delivered_graph, reachable
-from . import load
+from . import load, window
 from .links import links_in_range
 from .load import ChannelLoad, ReactiveDcc
 from .metrics import Metrics
@@ -22,4 +22,4 @@ from .table import NeighbourTable
 
 __all__ = ["MODELS", "Bernoulli", "Channel", "ChannelLoad", "GilbertElliott", "LogDistance", "Metrics", "Nakagami",
            "NeighbourTable", "Network", "ReactiveDcc", "WinnerB1", "components", "delivered_graph", "links_in_range",
-           "load", "make_channel", "reachable"]
+           "load", "make_channel", "reachable", "window"]

@@ -15,13 +15,16 @@ import numpy as np
 from . import flight
 from .flight import (ARRIVED, DELIVERED, DISTANCE, EPS_S, HEAD, IN_FLIGHT, LANDED_FROM, LINKS, N_FIELDS, NEED_ROOM,
                      NEXT_UNIFORM, ROOM_LOW, SENT)
-from .flight import RECEIVER, SENDER, T_ARRIVE, T_SENT
+from .flight import A, LANE, RECEIVER, SENDER, T_ARRIVE, T_SENT, V, X
+from . import window
 from .links import links_in_range
 from .load import DCC_INTERVALS_S, ChannelLoad, ReactiveDcc, busy_ratio, hidden_terminals, survival
 from .metrics import Metrics
+from .streams import stream_key, uniforms_of
 from .table import NeighbourTable
 
 UNIFORM_BLOCK = 4096  # uniforms drawn at a time for the channel's loss draws
+HIDDEN_TERMINALS = 1  # the stream of their draws, after the network's seed
 
 
 class Network:
@@ -89,7 +92,23 @@ class Network:
         plain = load is None and not track_metrics and not keep_attempts and not cpm_range_m > 0  # (the
         # compiled paths neither measure, collide, keep attempts nor carry perceived objects)
         self._direct = p == 1.0 and latency_s == 0 and jitter_s == 0 and plain
-        self._beacons = p is not None and jitter_s == 0 and plain and every_step and not self._direct
+        # Without latency, a constant reception probability needs no queue either: the
+        # window path (``comms.window``) decides each link and writes the rows, for what
+        # the in-step beacon call does not take (channel load, beacon periods, large roads).
+        self._window = (p is not None and latency_s == 0 and jitter_s == 0 and not self._direct
+                        and not (track_metrics or keep_attempts or cpm_range_m > 0)
+                        and (load is not None or not every_step or n_vehicles >= window.PARALLEL_MIN_VEHICLES))
+        self._beacons = p is not None and jitter_s == 0 and plain and every_step and not (self._direct or self._window)
+        self._scratch = window.delivery_scratch(n_vehicles) if self._direct or self._window else None
+        self._decided = np.zeros(0, dtype=bool)  # the window path's decisions, one per link
+        self._window_uniforms = np.zeros(0)
+        # (1 - 2T/dt)^H for every H there can be: both paths read it, so they agree to the bit.
+        self._survival = survival(np.arange(n_vehicles + 1), load.airtime_s, dt_s) if load is not None \
+            and load.interference else None
+        # Whether hidden terminals destroy a packet is drawn from a counter-based stream keyed by
+        # the step and the link (``comms.streams``): the same however the links are walked.
+        self._hidden_seed = int(self.rng.integers(0, 2**63)) if self._survival is not None else 0
+        self._steps = 0
         self._p_receive = 1.0 if p is None else p
         # The last step's links, or a function that works them out (a beacon step's are read
         # from the queue whenever asked).
@@ -135,7 +154,7 @@ class Network:
     @property
     def every_step_direct(self) -> bool:
         """Deterministic channel, no latency, every vehicle beaconing every step, no metrics:
-        then a step is one call of ``comms.table.deliver_in_range`` (senders = on the road,
+        then a step is one call of ``comms.window.deliver_in_range`` (senders = on the road,
         not forgotten), which a caller's compiled code may make itself, then ``record_direct``."""
         return self._direct and self.period_s <= self.dt_s
 
@@ -164,7 +183,7 @@ class Network:
 
     def _arrays_moved(self) -> None:
         """Set ``step_arrays``: the table's (data, count, cursor), the forgotten vehicles,
-        then ``beacon_arrays``: what a fused step takes (``comms.table.deliver_in_range``,
+        then ``beacon_arrays``: what a fused step takes (``comms.window.deliver_in_range``,
         ``flight.beacon_step``). Read every step, so it is kept, and set again whenever one
         of them is replaced (the queue or the uniforms grown here, the table by ``grow``)."""
         t = self.table
@@ -207,6 +226,14 @@ class Network:
             return self._flight[start:start + rows].copy()
         if self._direct:
             return None
+        if self._window:  # no messages kept: the links heard, as the queue would hold them
+            now_s, x_m, v_mps, lane, a_mps2 = self._landed_state
+            s, r, d, _ = self.last_links
+            rows = np.empty((s.size, N_FIELDS))
+            rows[:, SENDER], rows[:, RECEIVER], rows[:, DISTANCE] = s, r, d
+            rows[:, X], rows[:, V], rows[:, LANE], rows[:, A] = x_m[s], v_mps[s], lane[s], a_mps2[s]
+            rows[:, T_SENT] = rows[:, T_ARRIVE] = now_s
+            return rows
         return self._landed[:self._state[ARRIVED]].copy()
 
     def _links_landed_in_order(self) -> tuple[np.ndarray, ...]:
@@ -253,6 +280,40 @@ class Network:
             self._land_after_growing(now_s)
         self._set_landed()
 
+    def _window_step(self, now_s, x_m, v_mps, lane, a_mps2, senders, on, n_on, links) -> None:
+        """A planned step of the window path: draw as the general path does (a uniform per
+        link for the channel, then one per link against hidden terminals), write."""
+        t, scratch = self.table, self._scratch
+        channel = links if self._draws else 0
+        if self._window_uniforms.size < channel:
+            self._window_uniforms = np.empty(2 * channel)
+        if self._decided.size < links:
+            self._decided = np.empty(2 * links, dtype=bool)
+        u, ok = self._window_uniforms[:channel], self._decided[:links]
+        decisions = scratch[-1]  # (none: every link in range is received)
+        if channel or self._survival is not None:
+            self.rng.random(out=u)
+            hidden = self._survival if self._survival is not None else u[:0]
+            decisions = (u, self._p_receive, self._hidden_key(), hidden, ok)
+        write = window.write_parallel if self.n >= window.PARALLEL_MIN_VEHICLES else window.write
+        while (received := write(t.data, t.count, t._cursor, senders, n_on, now_s, self.max_age_s, self._gone,
+                                 t._all_read, scratch, decisions)) < 0:
+            t.grow()
+        self._metrics.sent += links
+        self._metrics.delivered += received
+        # References, not copies: the state changes only in the caller's next step, which
+        # calls this again first.
+        self._last = partial(self._links_decided, x_m, senders, on, ok if decisions[-1].size else None)
+        self._landed_state = (now_s, x_m, v_mps, lane, a_mps2)
+
+    def _hidden_key(self) -> np.uint64:
+        """This step's stream of the hidden terminals' draws (a link's counter: sender * n + receiver)."""
+        return np.uint64(stream_key(self._hidden_seed, HIDDEN_TERMINALS, self._steps))
+
+    def _links_decided(self, x_m, senders, on, ok) -> tuple[np.ndarray, ...]:
+        s, r, d, latency = self.links_heard(x_m, senders, on)
+        return (s, r, d, latency) if ok is None else (s[ok], r[ok], d[ok], latency[ok])
+
     def load_summary(self, vehicles: np.ndarray) -> dict[str, float]:
         """The channel load: the beacons sent since the start, the mean CBR over those steps,
         the mean and highest CBR of ``vehicles`` (a mask) in the last step, and with DCC the
@@ -298,13 +359,23 @@ class Network:
 
     def step(self, now_s: float, x_m, v_mps, lane, a_mps2, on_road) -> None:
         """Send the beacons due at ``now_s``, deliver what has arrived, expire old entries."""
+        self._steps += 1
         on = on_road & ~self._gone
         if self.period_s > self.dt_s or self.dcc is not None:
             senders = on & (self.next_send_s <= now_s + EPS_S)
         else:
             senders = on  # a beacon every step
+        window_path = self._direct or self._window
+        if window_path:
+            planned = window.plan(x_m, v_mps, lane, a_mps2, senders, on, self.channel.range_m, self._scratch)
         if self.load is not None:
-            self.cbr = busy_ratio(x_m, senders, self.load.sense_range_m, self.load.airtime_s, self.dt_s)
+            if window_path:  # (the CBR of vehicles off the air is 0, as the general path's)
+                self.cbr[:] = 0.0
+                window.sense(self._scratch, planned[0], self.load.sense_range_m, self.load.airtime_s / self.dt_s,
+                             self.cbr)
+            else:
+                self.cbr = np.where(on, busy_ratio(x_m, senders, self.load.sense_range_m, self.load.airtime_s,
+                                                   self.dt_s), 0.0)
             self._cbr_sum += float(self.cbr[on].mean()) if on.any() else 0.0
             self._cbr_steps += 1
             self._beacons_sent += int(np.count_nonzero(senders))
@@ -313,14 +384,8 @@ class Network:
             if self.dcc is not None:
                 self._dcc_level_sum += float(self.dcc.level[on].mean()) if on.any() else 0.0
             self.next_send_s[senders] += period if self.dcc is None else period[senders]
-        if self._direct:
-            links = self.table.deliver_in_range(x_m, v_mps, lane, a_mps2, senders, on, self.channel.range_m, now_s,
-                                                self.max_age_s, self._gone)
-            # References, not copies: the state changes only in the caller's next step,
-            # which calls this again first.
-            self._last = partial(self.links_heard, x_m, senders, on)
-            self._metrics.sent += links
-            self._metrics.delivered += links
+        if window_path:
+            self._window_step(now_s, x_m, v_mps, lane, a_mps2, senders, on, *planned)
             return
         if self._beacons:
             t = self.table
@@ -338,7 +403,7 @@ class Network:
         ok = self.channel.receive(d, s * self.n + r, self.rng)
         if self.load is not None and self.load.interference:  # one more draw per link: hidden terminals
             hidden = hidden_terminals(x_m, senders, s, r, self.load.sense_range_m)
-            ok &= self.rng.random(s.size) < survival(hidden, self.load.airtime_s, self.dt_s)
+            ok &= uniforms_of(self._hidden_key(), s * self.n + r, np.empty(s.size)) < self._survival[hidden]
         if self.keep_attempts:
             self.last_attempts = (s, r, d, ok.copy())
         # One delay per message received: latency plus U(0, jitter), drawn in link order.

@@ -12,15 +12,11 @@ hears more senders than fit, so nothing is ever dropped for lack of room.
 
 from __future__ import annotations
 
-import types
 from collections.abc import Callable
 from enum import IntEnum
 
-import numba
 import numpy as np
 from numba import njit
-
-from .links import windows_into
 
 
 class Record(IntEnum):
@@ -72,16 +68,6 @@ class NeighbourTable:
                              a_mps2, t_sent_s, via, start)
             if start == receiver.size:
                 return
-            self.grow()
-
-    def deliver_in_range(self, x_m, v_mps, lane, a_mps2, senders, on, range_m, now_s, max_age_s, gone) -> int:
-        """The deterministic channel without latency, fused: see ``deliver_in_range`` below."""
-        deliver = deliver_in_range_parallel if x_m.size >= PARALLEL_MIN_VEHICLES else deliver_in_range
-        while True:
-            links = deliver(self.data, self.count, self._cursor, x_m, v_mps, lane, a_mps2, senders, on, range_m,
-                            now_s, max_age_s, gone, self._all_read)
-            if links >= 0:
-                return links
             self.grow()
 
     def grow(self) -> None:
@@ -158,154 +144,6 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
         if data.shape[2] > SOURCE:
             data[r, slot, SOURCE] = via[m]
     return receiver.size
-
-
-@njit(cache=True)
-def delivery_scratch(n_vehicles: int):
-    """Buffers for ``deliver_in_range_into`` on a road of ``n_vehicles``: make them once,
-    pass them to every call (their contents do not carry over)."""
-    n = n_vehicles
-    return (np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64),
-            np.empty(n), np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
-            np.empty(n + 1, np.int64), np.empty(n, np.bool_))
-
-
-SMALL_SORT = 64  # vehicles on the road up to which an insertion sort beats numpy's
-
-
-@njit(cache=True)
-def _road_order(x, on, order):
-    """The vehicles ``on`` in ascending x, ties by index (a stable argsort), into the
-    front of ``order``; their number."""
-    n = 0
-    for i in range(x.size):
-        if on[i]:
-            order[n] = i
-            n += 1
-    if n > SMALL_SORT:
-        idx = order[:n].copy()
-        order[:n] = idx[np.argsort(x[idx], kind="mergesort")]
-        return n
-    for k in range(1, n):
-        j = order[k]
-        m = k - 1
-        while m >= 0 and x[order[m]] > x[j]:
-            order[m + 1] = order[m]
-            m -= 1
-        order[m + 1] = j
-    return n
-
-
-def _deliver_window(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers,
-                    scratch):
-    """The deterministic channel without latency, in one compiled pass: every sender's
-    current state into the table of every receiver on the road within ``range_m``, and
-    each receiver's older entries expired. Returns the number of links, or -1 if some row
-    would not fit (that row then holds only its unexpired entries of senders not heard
-    now, which the next call delivers): grow the table and call again.
-
-    Only the rows of ``readers`` (a mask) are written: a caller that reads some tables
-    (a learner's, say) spares the writes nobody reads; links count every receiver.
-
-    Positions are sorted once; a receiver's senders are the window [x - range, x + range],
-    so the work is O(N log N + links) and no list of links is ever built. Every sender in
-    the window is heard now, so a row is rewritten as the window in road order followed
-    by the entries of senders out of range that have not expired yet: no lookups. Rows
-    are independent, so the loop over receivers runs in parallel where compiled so.
-    ``scratch``: ``delivery_scratch(x.size)``.
-    """
-    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow = scratch
-    n = _road_order(x, on, order)  # (the buffers are used up to n, not sliced: slices compile slower)
-    rank[:] = -1  # each vehicle's place in the road order
-    on_air_before[0] = 0  # senders among the first k in road order
-    for k in range(n):
-        # What the senders send, in road order: the window loop then reads memory in sequence.
-        j = order[k]
-        rank[j] = k
-        xs[k], vs[k], lanes[k], accs[k], on_air[k] = x[j], v[j], lane[j], a[j], senders[j]
-        on_air_before[k + 1] = on_air_before[k] + on_air[k]
-    windows_into(xs, n, range_m, lo, hi)
-    cap, with_sources = data.shape[1], data.shape[2] > SOURCE
-    overflow[:n] = False
-    links = 0
-    for k in numba.prange(n):
-        r = order[k]
-        heard = on_air_before[hi[k] + 1] - on_air_before[lo[k]] - on_air[k]
-        if not readers[r]:
-            links += heard
-            continue
-        # Entries of senders not heard now that are still fresh enough, compacted to the front...
-        n_kept = 0
-        for e in range(count[r]):
-            sender = int(data[r, e, SENDER])
-            p = rank[sender]
-            if lo[k] <= p <= hi[k] and senders[sender] and p != k:
-                continue  # overwritten below
-            if now - data[r, e, T_SENT] <= max_age and not gone[sender]:
-                if n_kept != e:
-                    for c in range(data.shape[2]):
-                        data[r, n_kept, c] = data[r, e, c]
-                n_kept += 1
-        if heard + n_kept > cap:
-            count[r] = n_kept  # what is left is a valid row; the caller grows the table and calls again
-            overflow[k] = True
-            continue
-        # ...then moved behind the window's entries (from the back: the ranges may overlap).
-        for q in range(n_kept - 1, -1, -1):
-            for c in range(data.shape[2]):
-                data[r, heard + q, c] = data[r, q, c]
-        e = 0
-        for j in range(lo[k], hi[k] + 1):
-            if j == k or not on_air[j]:
-                continue
-            data[r, e, SENDER] = order[j]
-            data[r, e, X] = xs[j]
-            data[r, e, V] = vs[j]
-            data[r, e, LANE] = lanes[j]
-            data[r, e, A] = accs[j]
-            data[r, e, T_SENT] = now
-            if with_sources:
-                data[r, e, SOURCE] = order[j]
-            e += 1
-        e += n_kept
-        count[r] = e
-        cursor[r] = 0
-        links += heard
-    for r in range(count.size):  # receivers off the road: their rows age too
-        if not on[r] and readers[r]:
-            _expire_row(data, count, cursor, r, now, max_age, gone)
-    return -1 if overflow[:n].any() else links
-
-
-def _renamed(fn, name: str):
-    """The same code as another function object: numba names its on-disk cache after the
-    function, and two compilations of one function would overwrite each other's."""
-    twin = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
-    twin.__qualname__ = name
-    return twin
-
-
-# One body, compiled twice: threads pay off only for many receivers (starting them costs
-# microseconds, more than a whole small road takes). ``deliver_in_range_into`` takes its
-# buffers (``delivery_scratch``) from a caller that delivers again and again.
-deliver_in_range_into = njit(cache=True)(_deliver_window)
-_deliver_parallel_into = njit(cache=True, parallel=True)(_renamed(_deliver_window, "_deliver_window_parallel"))
-
-
-@njit(cache=True)
-def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers):
-    """``_deliver_window`` with buffers of its own."""
-    return deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
-                                 readers, delivery_scratch(x.size))
-
-
-@njit(cache=True)
-def deliver_in_range_parallel(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
-                              readers):
-    """``deliver_in_range``, its receivers shared out over threads."""
-    return _deliver_parallel_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
-                                  readers, delivery_scratch(x.size))
-PARALLEL_MIN_VEHICLES = 2000
 
 
 @njit(cache=True)

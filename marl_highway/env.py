@@ -317,7 +317,7 @@ class HighwayEnv(ParallelEnv):
             return MODE_SCORE
         if self.network is None:
             return MODE_TRUTH
-        net, small = self.network, self.world.n < comms.table.PARALLEL_MIN_VEHICLES
+        net, small = self.network, self.world.n < comms.window.PARALLEL_MIN_VEHICLES
         if net.every_step_beacons and small:
             _, self._params[P_RECEIVE], self._params[P_DRAWS], self._params[P_LATENCY] = net.beacon_constants
             return MODE_BEACONS

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from comms.flight import ROOM_LOW, beacon_step, room_low
-from comms.table import deliver_in_range
+from comms.window import deliver_in_range
 
 from .observations.paper import _observe_table_paper, observe_truth_paper
 from .rewards import reward
@@ -69,7 +69,7 @@ TERMINATED, COLLIDED, OUT_LANE = IntOut
  P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_MODE, P_NOW, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING,
  P_RECEIVE, P_DRAWS, P_LATENCY) = StepParam
 # What the call does after scoring, when no agent is done (else the env takes over):
-# nothing more; observe the truth; deliver beacons directly (``comms.table.deliver_in_range``)
+# nothing more; observe the truth; deliver beacons directly (``comms.window.deliver_in_range``)
 # or through the air (``comms.flight.beacon_step``), then observe the tables.
 MODE_SCORE, MODE_TRUTH, MODE_DIRECT, MODE_BEACONS = 0, 1, 2, 3
 

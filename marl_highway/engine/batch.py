@@ -13,14 +13,14 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from comms.table import delivery_scratch
+from comms.streams import stream_key, uniform
+from comms.window import delivery_scratch
 
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
 from ..world.world import COLLISION, X
 from .fields import HighwayParam as P
 from .highway import communicate, leave, move_and_score, observe, observe_scratch, reset_highway
-from .streams import episode_key, uniform
 
 
 class Flag(IntEnum):
@@ -75,7 +75,7 @@ def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, rol
                   env0, buffers, obs):
     """Place highway ``b``'s vehicles from its episode's stream, deliver, observe."""
     u, x0, v0, lane0, traffic_x, traffic_v, slots, scratch = buffers
-    key = episode_key(seed, env0 + b, clock[b, Clock.EPISODE])
+    key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
     lanes, n_per_lane = traffic_x.shape
     for c in range(u.size):
         u.flat[c] = uniform(key, c)
@@ -156,7 +156,7 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
         fb, ib, sb, alive = f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE]
         was_alive[:] = alive
         if p_change > 0:  # the scripted drivers' new wanted speeds (TargetSpeeds), from this step's draws
-            key = episode_key(seed, env0 + b, clock[b, Clock.EPISODE])
+            key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
             base = u.size + 2 * n * clock[b, Clock.STEPS]
             for i in scripted:
                 if uniform(key, base + 2 * i) < p_change:

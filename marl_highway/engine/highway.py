@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from comms.table import deliver_in_range_into
+from comms.window import deliver_in_range_into
 
 from ..observations.paper import _encode_paper
 from ..observations.slots import _table_slots, _truth_slots
@@ -58,7 +58,7 @@ def highway_params(env) -> np.ndarray:
 def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, scratch):
     """Every vehicle on the road (and not forgotten) beacons to all in range; the links
     made. Only the tables of ``readers`` (a mask) are written. ``scratch``:
-    ``comms.table.delivery_scratch`` of the road's vehicles."""
+    ``comms.window.delivery_scratch`` of the road's vehicles."""
     if int(p[P.COMMS]) != Comms.DIRECT:
         return 0
     on = np.empty(gone.size, np.bool_)

@@ -16,7 +16,8 @@ import numpy as np
 from gymnasium.utils import seeding
 from numba import njit
 
-from comms.table import NeighbourTable, delivery_scratch
+from comms.table import NeighbourTable
+from comms.window import delivery_scratch
 
 from ..env import HighwayEnv
 from ..learners import Epsilon

@@ -1,11 +1,13 @@
 """Delivery semantics of beacons, latency and tables, on arrays alone (no env)."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from comms import Bernoulli, Channel, Network, flight, links_in_range, make_channel
+from comms import Bernoulli, Channel, ChannelLoad, Network, flight, links_in_range, make_channel
 from comms.table import NeighbourTable
 
 
@@ -142,7 +144,7 @@ def test_bad_network_parameters():
 
 
 def test_parallel_and_serial_direct_delivery_write_the_same_tables():
-    from comms.table import deliver_in_range, deliver_in_range_parallel
+    from comms.window import deliver_in_range, deliver_in_range_parallel
 
     rng = np.random.default_rng(5)
     n = 3000
@@ -225,6 +227,62 @@ def test_the_beacon_step_is_the_general_path_step_for_step(latency_s, loss):
         assert (net._state[flight.N_STATE + 60:] == -1).all()  # landing leaves its entry scratch as it found it
     fast, general = runs
     assert fast == general and sum(step[-1] for step in fast) > 1000
+
+
+class _UndeclaredIdeal(Channel):
+    """The ideal channel, declaring no constant reception probability (and drawing nothing)."""
+
+    constant_reception = None
+
+    def receive(self, d_m, link_keys, rng):
+        return d_m <= self.range_m
+
+
+def _rows_as_sets(table):
+    """Every row's entries in use, ordered by (receiver, sender): rows compared as sets."""
+    t = table
+    used = np.arange(t.capacity) < t.count[:, None]
+    receiver, entries = np.repeat(np.arange(t.n), t.count), t.data[used]
+    return entries[np.lexsort((entries[:, 0], receiver))]
+
+
+@pytest.mark.parametrize("n, loss, beacon_hz, load", [
+    (60, 0.3, 4.0, None),  # (a small road with i.i.d. loss every step takes the in-step beacon call)
+    (60, 0.0, math.inf, ChannelLoad(airtime_s=2e-3, sense_range_m=400.0, interference=True)),
+    (60, 0.3, math.inf, ChannelLoad(airtime_s=2e-3, sense_range_m=400.0, interference=True, dcc=True)),
+    (2100, 0.3, math.inf, ChannelLoad(airtime_s=4e-4, sense_range_m=500.0, interference=True)),  # (threads)
+    (2100, 0.2, math.inf, None),
+])
+def test_the_window_path_is_the_general_path_step_for_step(n, loss, beacon_hz, load):
+    """Without latency, a constant reception probability goes the window path (plan,
+    decide, write: no queue). It draws as the general path does (the channel's uniform per
+    link, then one against hidden terminals) and delivers the same links in the same
+    order, the same tables (as sets), counts, CBR and DCC levels, vehicles leaving included."""
+    steps = 25 if n < 1000 else 3
+    t, x, v = moving(n, 0.1, steps, seed=3)
+    x = x * (n / 60 if n > 60 else 1.0)  # the same density on a longer road
+    lane = np.random.default_rng(1).integers(0, 3, n)
+    runs = []
+    for declared in (True, False):
+        if loss == 0:
+            channel = Channel(250.0) if declared else _UndeclaredIdeal(250.0)
+        else:
+            channel = Bernoulli(250.0, loss) if declared else _Undeclared(250.0, loss)
+        net = Network(n, channel, 0.1, np.random.default_rng(4), beacon_hz=beacon_hz, max_age_s=0.5, load=load)
+        assert net._window == declared and not net._beacons
+        on, out = np.ones(n, bool), []
+        for k in range(t.size):
+            if k == steps // 2:
+                on[:10] = False
+                net.forget(np.arange(10))
+            net.step(t[k], x[k], v, lane, np.zeros(n), on)
+            s, r, d, lat = net.last_links
+            out.append(((s, r, d, lat), _rows_as_sets(net.table), net.metrics.summary(), net.cbr.copy(),
+                        None if net.dcc is None else net.dcc.level.copy(), net.landed_records()))
+        runs.append(out)
+    window, general = runs
+    np.testing.assert_equal(window, general)  # (nan delivery ratios of steps without links equal too)
+    assert 0 < sum(len(step[0][0]) for step in window) < sum(step[2]["sent"] for step in window[-1:])
 
 
 @given(seed=st.integers(0, 2**31), n=st.integers(0, 30), ties=st.booleans())

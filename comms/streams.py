@@ -1,5 +1,6 @@
-"""Counter-based random streams: the k-th uniform of (seed, env, episode) is a hash of the
-four, so a batch draws the same numbers however its envs are split over threads.
+"""Counter-based random streams: the k-th uniform of a stream keyed by three integers (a
+seed, an env and an episode, say) is a hash of the four, so draws come out the same in
+any order, on any number of threads.
 
 The hash is SplitMix64's finaliser (Steele, Lea & Flood 2014), chained over the key
 parts; uniforms take its top 53 bits, as numpy's ``random()`` does with its generator's.
@@ -24,11 +25,20 @@ def _mix(z):
 
 
 @njit(cache=True)
-def episode_key(seed, env, episode):
-    """The stream of one episode of one env of a batch seeded with ``seed``."""
+def stream_key(seed, a, b):
+    """The stream (``seed``, ``a``, ``b``): of one episode ``b`` of env ``a`` of a batch
+    seeded with ``seed``, or of one step ``b`` of a network's draws ``a``."""
     z = _mix(np.uint64(seed) + _GOLDEN)
-    z = _mix(z ^ (np.uint64(env) + _GOLDEN))
-    return _mix(z ^ (np.uint64(episode) + _GOLDEN))
+    z = _mix(z ^ (np.uint64(a) + _GOLDEN))
+    return _mix(z ^ (np.uint64(b) + _GOLDEN))
+
+
+@njit(cache=True)
+def uniforms_of(key, counters, out):
+    """``uniform(key, c)`` of every counter, into ``out``; returns it."""
+    for m in range(counters.size):
+        out[m] = uniform(key, counters[m])
+    return out
 
 
 @njit(cache=True, inline="always")

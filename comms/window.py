@@ -1,0 +1,237 @@
+"""Delivery without latency, straight into the tables: a window per receiver, no messages.
+
+When what is sent now is what lands now, a receiver's senders are the window
+[x - range, x + range] of the road order, and its row is rewritten as the entries it
+keeps (of senders not heard now that have not expired) followed by the senders it hears,
+in road order: no queue, no lookups, no list of links. The work is O(N log N + links).
+
+A step is ``plan`` (the road order, the windows, where each receiver's links start), with
+channel load ``sense`` (each vehicle's busy ratio and the counts behind hidden
+terminals), then ``write`` (the rows), which decides each link as it goes: one uniform per
+link for a constant reception probability below 1 (links numbered as ``links_in_range``
+lists them, grouped by receiver in road order: the uniforms of the general path's
+``rng.random(links)``), and one more against the hidden terminals' survival
+(``comms.load``), the link's own in a counter-based stream; none for a channel that
+receives all. The general path draws the same: the same receptions, bit for bit.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numba
+import numpy as np
+from numba import njit
+
+from .links import windows_into
+from .streams import uniform
+from .table import SENDER, SOURCE, T_SENT, A, LANE, V, X, _expire_row
+
+PARALLEL_MIN_VEHICLES = 2000  # starting threads costs microseconds, more than a whole small road takes
+SMALL_SORT = 64  # vehicles on the road up to which an insertion sort beats numpy's
+
+
+@njit(cache=True)
+def delivery_scratch(n_vehicles: int):
+    """Buffers for a road of ``n_vehicles``: make them once, pass them to every call (their
+    contents carry over only from ``plan`` to the calls of the same step).
+    (order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link,
+    upto, before, hear_all): ``hear_all`` is the decisions of a channel that receives all."""
+    n = n_vehicles
+    hear_all = (np.empty(0), 1.0, np.uint64(0), np.empty(0), np.empty(0, np.bool_))
+    return (np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64),
+            np.empty(n), np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
+            np.empty(n + 1, np.int64), np.empty(n, np.bool_), np.empty(n + 1, np.int64), np.empty(n, np.int64),
+            np.empty(n, np.int64), hear_all)
+
+
+@njit(cache=True)
+def _road_order(x, on, order):
+    """The vehicles ``on`` in ascending x, ties by index (a stable argsort), into the
+    front of ``order``; their number."""
+    n = 0
+    for i in range(x.size):
+        if on[i]:
+            order[n] = i
+            n += 1
+    if n > SMALL_SORT:
+        idx = order[:n].copy()
+        order[:n] = idx[np.argsort(x[idx], kind="mergesort")]
+        return n
+    for k in range(1, n):
+        j = order[k]
+        m = k - 1
+        while m >= 0 and x[order[m]] > x[j]:
+            order[m + 1] = order[m]
+            m -= 1
+        order[m + 1] = j
+    return n
+
+
+@njit(cache=True)
+def plan(x, v, lane, a, senders, on, range_m, scratch):
+    """The vehicles ``on`` in road order with what ``senders`` among them send, each one's
+    window and where its links start. Returns (vehicles on, links)."""
+    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, _, _, _ = scratch
+    n = _road_order(x, on, order)  # (the buffers are used up to n, not sliced: slices compile slower)
+    rank[:] = -1  # each vehicle's place in the road order
+    on_air_before[0] = 0  # senders among the first k in road order
+    for k in range(n):
+        # What the senders send, in road order: the window loops then read memory in sequence.
+        j = order[k]
+        rank[j] = k
+        xs[k], vs[k], lanes[k], accs[k], on_air[k] = x[j], v[j], lane[j], a[j], senders[j]
+        on_air_before[k + 1] = on_air_before[k] + on_air[k]
+    windows_into(xs, n, range_m, lo, hi)
+    first_link[0] = 0
+    for k in range(n):
+        first_link[k + 1] = first_link[k] + on_air_before[hi[k] + 1] - on_air_before[lo[k]] - on_air[k]
+    return n, first_link[n]
+
+
+@njit(cache=True)
+def sense(scratch, n, sense_range_m, airtime_per_step, cbr):
+    """Each planned vehicle's senders within ``sense_range_m`` R: C(<= x + R) and C(< x - R),
+    C(<= y) the senders at or before y (two pointers walked once along the road), kept for
+    the hidden terminals; and its channel busy ratio into ``cbr`` (``comms.load.busy_ratio``:
+    the senders it senses but itself, times a packet's airtime over the step, at most 1)."""
+    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, upto, before, _ = scratch
+    a = b = 0
+    for k in range(n):
+        while a < n and xs[a] <= xs[k] + sense_range_m:
+            a += 1
+        while b < n and xs[b] < xs[k] - sense_range_m:
+            b += 1
+        upto[k], before[k] = on_air_before[a], on_air_before[b]
+        cbr[order[k]] = min((upto[k] - before[k] - on_air[k]) * airtime_per_step, 1.0)
+
+
+@njit(cache=True)
+def _decide_row(k, order, lo, hi, on_air, first_link, upto, before, u_channel, p_receive, hidden_key, survival, ok,
+                n_vehicles):
+    """Which of receiver k's links are received, into ``ok``; returns how many. With
+    ``u_channel`` (one per link) a link needs u < ``p_receive``; with ``survival`` also
+    u < ``survival[H]``, u the link's uniform of stream ``hidden_key`` (its counter:
+    sender * ``n_vehicles`` + receiver; ``comms.streams``), H the hidden terminals: the senders within R of the
+    receiver but not of the sender (``comms.load.hidden_terminals``, the same counts). The
+    senders within R of both are those of [max(x_r, x_s) - R, min(x_r, x_s) + R], so from
+    ``sense``'s counts H = C(<= x_r + R) - max(C(< x_r - R), C(<= x_s + R)) for a sender
+    behind, and min(C(<= x_r + R), C(< x_s - R)) - C(< x_r - R) for one ahead."""
+    channel, hidden = u_channel.size > 0, survival.size > 0
+    r = order[k]
+    c, received = first_link[k], 0
+    for j in range(lo[k], hi[k] + 1):
+        if j == k or not on_air[j]:
+            continue
+        got = not channel or u_channel[c] < p_receive
+        if hidden:
+            h = upto[k] - max(before[k], upto[j]) if j < k else min(upto[k], before[j]) - before[k]
+            got &= uniform(hidden_key, order[j] * n_vehicles + r) < survival[h]
+        ok[c] = got
+        received += got
+        c += 1
+    return received
+
+
+def _write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, decisions):
+    """Every planned receiver's row (only those of ``readers``, a mask): its entries of
+    senders not heard now that are still fresh, then the senders it hears with their
+    state as sent now: all in its window, or those ``decisions`` (see ``_decide_row``;
+    ``ok`` filled for every link) let through. Rows of receivers off the road age too.
+    Returns the links received, or -1 if some row would not fit (that row then holds only
+    the entries it keeps, which the next call keeps again): grow the table and call
+    again. Rows are independent: the loop over receivers runs in parallel where compiled so."""
+    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link, upto, before, _ = scratch
+    u_channel, p_receive, hidden_key, survival, ok = decisions  # (unpacked: a parallel loop takes no tuples)
+    cap, with_sources, decided = data.shape[1], data.shape[2] > SOURCE, ok.size > 0
+    overflow[:n] = False
+    links = 0
+    for k in numba.prange(n):
+        r = order[k]
+        first = first_link[k]
+        heard = _decide_row(k, order, lo, hi, on_air, first_link, upto, before, u_channel, p_receive, hidden_key,
+                            survival, ok, count.size) if decided else first_link[k + 1] - first
+        if not readers[r]:
+            links += heard
+            continue
+        # Entries of senders not heard now that are still fresh enough, compacted to the front...
+        n_kept = 0
+        for e in range(count[r]):
+            sender = int(data[r, e, SENDER])
+            p = rank[sender]
+            if lo[k] <= p <= hi[k] and senders[sender] and p != k and (not decided or ok[
+                    first + on_air_before[p] - on_air_before[lo[k]] - int(on_air[k] and k < p)]):
+                continue  # overwritten below
+            if now - data[r, e, T_SENT] <= max_age and not gone[sender]:
+                if n_kept != e:
+                    for f in range(data.shape[2]):
+                        data[r, n_kept, f] = data[r, e, f]
+                n_kept += 1
+        if heard + n_kept > cap:
+            count[r] = n_kept  # what is left is a valid row; the caller grows the table and calls again
+            overflow[k] = True
+            continue
+        # ...then the heard entries behind them.
+        e, c = n_kept, first
+        for j in range(lo[k], hi[k] + 1):
+            if j == k or not on_air[j]:
+                continue
+            if e < cap:  # (written either way, kept if received: no branch to mispredict on a coin flip)
+                data[r, e, SENDER] = order[j]
+                data[r, e, X] = xs[j]
+                data[r, e, V] = vs[j]
+                data[r, e, LANE] = lanes[j]
+                data[r, e, A] = accs[j]
+                data[r, e, T_SENT] = now
+                if with_sources:
+                    data[r, e, SOURCE] = order[j]
+            e += not decided or ok[c]
+            c += 1
+        count[r] = e
+        cursor[r] = 0
+        links += heard
+    for r in range(count.size):  # receivers off the road (not in ``rank``): their rows age too
+        if rank[r] < 0 and readers[r]:
+            _expire_row(data, count, cursor, r, now, max_age, gone)
+    return -1 if overflow[:n].any() else links
+
+
+def _renamed(fn, name: str):
+    """The same code as another function object: numba names its on-disk cache after the
+    function, and two compilations of one function would overwrite each other's."""
+    twin = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = name
+    return twin
+
+
+# One body, compiled twice: threads pay off only for many receivers.
+write = njit(cache=True)(_write)
+write_parallel = njit(cache=True, parallel=True)(_renamed(_write, "_write_parallel"))
+
+
+@njit(cache=True)
+def deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers,
+                          scratch):
+    """The deterministic channel without latency in one call: every sender's current state
+    into the table of every receiver ``on`` the road within ``range_m`` (rows of
+    ``readers`` only; links count every receiver), older entries expired. Returns the
+    links, or -1 (see ``write``). ``scratch``: ``delivery_scratch(x.size)``, from a caller
+    that delivers again and again."""
+    n, _ = plan(x, v, lane, a, senders, on, range_m, scratch)
+    return write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, scratch[-1])
+
+
+@njit(cache=True)
+def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers):
+    """``deliver_in_range_into`` with buffers of its own."""
+    return deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
+                                 readers, delivery_scratch(x.size))
+
+
+@njit(cache=True)
+def deliver_in_range_parallel(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
+                              readers):
+    """``deliver_in_range``, its receivers shared out over threads."""
+    scratch = delivery_scratch(x.size)
+    n, _ = plan(x, v, lane, a, senders, on, range_m, scratch)
+    return write_parallel(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, scratch[-1])
