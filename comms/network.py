@@ -99,7 +99,10 @@ class Network:
                         and not (track_metrics or keep_attempts or cpm_range_m > 0)
                         and (load is not None or not every_step or n_vehicles >= window.PARALLEL_MIN_VEHICLES))
         self._beacons = p is not None and jitter_s == 0 and plain and every_step and not (self._direct or self._window)
-        self._scratch = window.delivery_scratch(n_vehicles) if self._direct or self._window else None
+        self._scratch = window.delivery_scratch(n_vehicles) if self._window else None
+        # Threads pay off only for many receivers. The direct call makes its own buffers: from
+        # Python, handing it a tuple of them costs more than making them.
+        self._threaded = n_vehicles >= window.PARALLEL_MIN_VEHICLES
         self._decided = np.zeros(0, dtype=bool)  # the window path's decisions, one per link
         self._window_uniforms = np.zeros(0)
         # (1 - 2T/dt)^H for every H there can be: both paths read it, so they agree to the bit.
@@ -295,7 +298,7 @@ class Network:
             self.rng.random(out=u)
             hidden = self._survival if self._survival is not None else u[:0]
             decisions = (u, self._p_receive, self._hidden_key(), hidden, ok)
-        write = window.write_parallel if self.n >= window.PARALLEL_MIN_VEHICLES else window.write
+        write = window.write_parallel if self._threaded else window.write
         while (received := write(t.data, t.count, t._cursor, senders, n_on, now_s, self.max_age_s, self._gone,
                                  t._all_read, scratch, decisions)) < 0:
             t.grow()
@@ -365,11 +368,10 @@ class Network:
             senders = on & (self.next_send_s <= now_s + EPS_S)
         else:
             senders = on  # a beacon every step
-        window_path = self._direct or self._window
-        if window_path:
+        if self._window:
             planned = window.plan(x_m, v_mps, lane, a_mps2, senders, on, self.channel.range_m, self._scratch)
         if self.load is not None:
-            if window_path:  # (the CBR of vehicles off the air is 0, as the general path's)
+            if self._window:  # (the CBR of vehicles off the air is 0, as the general path's)
                 self.cbr[:] = 0.0
                 window.sense(self._scratch, planned[0], self.load.sense_range_m, self.load.airtime_s / self.dt_s,
                              self.cbr)
@@ -384,7 +386,19 @@ class Network:
             if self.dcc is not None:
                 self._dcc_level_sum += float(self.dcc.level[on].mean()) if on.any() else 0.0
             self.next_send_s[senders] += period if self.dcc is None else period[senders]
-        if window_path:
+        if self._direct:  # everyone in range hears every sender: one compiled call
+            t = self.table
+            deliver = window.deliver_in_range_parallel if self._threaded else window.deliver_in_range
+            while (links := deliver(t.data, t.count, t._cursor, x_m, v_mps, lane, a_mps2, senders, on,
+                                    self.channel.range_m, now_s, self.max_age_s, self._gone, t._all_read)) < 0:
+                t.grow()
+            # References, not copies: the state changes only in the caller's next step,
+            # which calls this again first.
+            self._last = partial(self.links_heard, x_m, senders, on)
+            self._metrics.sent += links
+            self._metrics.delivered += links
+            return
+        if self._window:
             self._window_step(now_s, x_m, v_mps, lane, a_mps2, senders, on, *planned)
             return
         if self._beacons:

@@ -176,17 +176,18 @@ def _write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch
         for j in range(lo[k], hi[k] + 1):
             if j == k or not on_air[j]:
                 continue
-            if e < cap:  # (written either way, kept if received: no branch to mispredict on a coin flip)
-                data[r, e, SENDER] = order[j]
-                data[r, e, X] = xs[j]
-                data[r, e, V] = vs[j]
-                data[r, e, LANE] = lanes[j]
-                data[r, e, A] = accs[j]
-                data[r, e, T_SENT] = now
-                if with_sources:
-                    data[r, e, SOURCE] = order[j]
-            e += not decided or ok[c]
             c += 1
+            if decided and not ok[c - 1]:
+                continue
+            data[r, e, SENDER] = order[j]
+            data[r, e, X] = xs[j]
+            data[r, e, V] = vs[j]
+            data[r, e, LANE] = lanes[j]
+            data[r, e, A] = accs[j]
+            data[r, e, T_SENT] = now
+            if with_sources:
+                data[r, e, SOURCE] = order[j]
+            e += 1
         count[r] = e
         cursor[r] = 0
         links += heard
