@@ -32,17 +32,20 @@ SMALL_SORT = 64  # vehicles on the road up to which an insertion sort beats nump
 
 
 @njit(cache=True)
-def delivery_scratch(n_vehicles: int):
+def delivery_scratch(n_vehicles: int, channel_load: bool = False):
     """Buffers for a road of ``n_vehicles``: make them once, pass them to every call (their
     contents carry over only from ``plan`` to the calls of the same step).
     (order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link,
-    upto, before, hear_all): ``hear_all`` is the decisions of a channel that receives all."""
+    upto, before, hear_all): ``upto`` and ``before`` are ``sense``'s (with ``channel_load``;
+    else stand-ins, never written), ``hear_all`` the decisions of a channel that receives all.
+    (A small road's delivery makes these for every step: as few allocations as can be.)"""
     n = n_vehicles
-    hear_all = (np.empty(0), 1.0, np.uint64(0), np.empty(0), np.empty(0, np.bool_))
-    return (np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64),
-            np.empty(n), np.empty(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
-            np.empty(n + 1, np.int64), np.empty(n, np.bool_), np.empty(n + 1, np.int64), np.empty(n, np.int64),
-            np.empty(n, np.int64), hear_all)
+    xs, lo, hi = np.empty(n), np.empty(n, np.int64), np.empty(n, np.int64)
+    upto, before = (np.empty(n, np.int64), np.empty(n, np.int64)) if channel_load else (lo, hi)
+    hear_all = (xs[:0], 1.0, np.uint64(0), xs[:0], np.empty(0, np.bool_))
+    return (np.empty(n, np.int64), np.empty(n, np.int64), xs, np.empty(n), np.empty(n, np.int64), np.empty(n),
+            np.empty(n, np.bool_), lo, hi, np.empty(n + 1, np.int64), np.empty(n, np.bool_),
+            np.empty(n + 1, np.int64), upto, before, hear_all)
 
 
 @njit(cache=True)
@@ -68,10 +71,11 @@ def _road_order(x, on, order):
     return n
 
 
-@njit(cache=True)
-def plan(x, v, lane, a, senders, on, range_m, scratch):
+@njit(cache=True, inline="always")
+def plan(x, v, lane, a, senders, on, range_m, scratch, numbered=True):
     """The vehicles ``on`` in road order with what ``senders`` among them send, each one's
-    window and where its links start. Returns (vehicles on, links)."""
+    window and, if ``numbered``, where its links start (which decisions need). Returns
+    (vehicles on, links; -1 unless numbered)."""
     order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, _, _, _ = scratch
     n = _road_order(x, on, order)  # (the buffers are used up to n, not sliced: slices compile slower)
     rank[:] = -1  # each vehicle's place in the road order
@@ -83,6 +87,8 @@ def plan(x, v, lane, a, senders, on, range_m, scratch):
         xs[k], vs[k], lanes[k], accs[k], on_air[k] = x[j], v[j], lane[j], a[j], senders[j]
         on_air_before[k + 1] = on_air_before[k] + on_air[k]
     windows_into(xs, n, range_m, lo, hi)
+    if not numbered:
+        return n, -1
     first_link[0] = 0
     for k in range(n):
         first_link[k + 1] = first_link[k] + on_air_before[hi[k] + 1] - on_air_before[lo[k]] - on_air[k]
@@ -148,9 +154,10 @@ def _write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch
     links = 0
     for k in numba.prange(n):
         r = order[k]
-        first = first_link[k]
+        first = first_link[k] if decided else 0
         heard = _decide_row(k, order, lo, hi, on_air, first_link, upto, before, u_channel, p_receive, hidden_key,
-                            survival, ok, count.size) if decided else first_link[k + 1] - first
+                            survival, ok, count.size) if decided else \
+            on_air_before[hi[k] + 1] - on_air_before[lo[k]] - on_air[k]
         if not readers[r]:
             links += heard
             continue
@@ -205,8 +212,9 @@ def _renamed(fn, name: str):
     return twin
 
 
-# One body, compiled twice: threads pay off only for many receivers.
-write = njit(cache=True)(_write)
+# One body, compiled twice: threads pay off only for many receivers. Inlined into the
+# direct delivery, as ``plan`` is: a road of a few vehicles takes less time than the calls.
+write = njit(cache=True, inline="always")(_write)
 write_parallel = njit(cache=True, parallel=True)(_renamed(_write, "_write_parallel"))
 
 
@@ -218,7 +226,7 @@ def deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range
     ``readers`` only; links count every receiver), older entries expired. Returns the
     links, or -1 (see ``write``). ``scratch``: ``delivery_scratch(x.size)``, from a caller
     that delivers again and again."""
-    n, _ = plan(x, v, lane, a, senders, on, range_m, scratch)
+    n, _ = plan(x, v, lane, a, senders, on, range_m, scratch, False)
     return write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, scratch[-1])
 
 
@@ -234,5 +242,5 @@ def deliver_in_range_parallel(data, count, cursor, x, v, lane, a, senders, on, r
                               readers):
     """``deliver_in_range``, its receivers shared out over threads."""
     scratch = delivery_scratch(x.size)
-    n, _ = plan(x, v, lane, a, senders, on, range_m, scratch)
+    n, _ = plan(x, v, lane, a, senders, on, range_m, scratch, False)
     return write_parallel(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, scratch[-1])
