@@ -91,13 +91,14 @@ def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, rol
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
     observe_slots(f[b], ints[b], sorted_[b], _observers(roles, flags[b, Flag.ALIVE], slots), data[b], counts[b, 0], p,
-                  0.0, scratch, obs[b])
+                  0.0, scratch[0], scratch[1], obs[b])
 
 
 @njit(cache=True)
-def observe_slots(f, ints, sorted_, who, data, count, p, now_s, scratch, obs):
-    """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L)."""
-    rows, buffers, _ = scratch
+def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, obs):
+    """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L) (``rows``,
+    ``buffers``: its scratch; handed on alone, not in the tuple with the delivery's, whose
+    every array a call would pass along)."""
     if who.size == obs.shape[0]:  # everyone observes, in slot order: straight into place
         observe(f, ints, sorted_, who, data, count, p, now_s, obs, buffers)
         return
@@ -146,6 +147,7 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
                 return b * n + k
     buffers = call_scratch(p, n, obs)
     u, slots, scratch = buffers[0], buffers[6], buffers[7]
+    rows, observers, deliveries = scratch
     act, scripted_act, done = np.empty(n, np.int64), np.empty(n, np.int64), np.zeros(n, np.bool_)
     v_out, lane_out, was_alive = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_)
     leaving = np.empty(n, np.int64)
@@ -183,11 +185,12 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
                 if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
                     leaving[m] = k
                     m += 1
-            observe_slots(fb, ib, sb, leaving[:m], data[b], counts[b, 0], p, t_s[b], scratch, obs[b])
+            observe_slots(fb, ib, sb, leaving[:m], data[b], counts[b, 0], p, t_s[b], rows, observers, obs[b])
             leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
         communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p,
-                    t_s[b], scratch[2])
-        observe_slots(fb, ib, sb, _observers(roles, alive, slots), data[b], counts[b, 0], p, t_s[b], scratch, obs[b])
+                    t_s[b], deliveries)
+        observe_slots(fb, ib, sb, _observers(roles, alive, slots), data[b], counts[b, 0], p, t_s[b], rows, observers,
+                      obs[b])
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
         ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
         over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)

@@ -54,7 +54,7 @@ def highway_params(env) -> np.ndarray:
                 n_per_lane=sc.traffic.n_per_lane)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
 def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, scratch):
     """Every vehicle on the road (and not forgotten) beacons to all in range; the links
     made. Only the tables of ``readers`` (a mask) are written. ``scratch``:
@@ -130,7 +130,7 @@ def observe_scratch(n, slots):
         np.empty(n, np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
 def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch):
     """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``: the slots of the
     truth, or of each observer's table (and sensors), then the encoding, as
