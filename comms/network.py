@@ -284,8 +284,9 @@ class Network:
         self._set_landed()
 
     def _window_step(self, now_s, x_m, v_mps, lane, a_mps2, senders, on, n_on, links) -> None:
-        """A planned step of the window path: draw as the general path does (a uniform per
-        link for the channel, then one per link against hidden terminals), write."""
+        """A planned step of the window path: the channel's uniforms drawn as the general path
+        draws them (one per link, in link order), then the rows written, each link decided
+        as it goes (against hidden terminals by this step's counter-based stream)."""
         t, scratch = self.table, self._scratch
         channel = links if self._draws else 0
         if self._window_uniforms.size < channel:

@@ -147,7 +147,7 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
                 return b * n + k
     buffers = call_scratch(p, n, obs)
     u, slots, scratch = buffers[0], buffers[6], buffers[7]
-    rows, observers, deliveries = scratch
+    rows, observing, deliveries = scratch  # (the observation's buffers, the delivery's)
     act, scripted_act, done = np.empty(n, np.int64), np.empty(n, np.int64), np.zeros(n, np.bool_)
     v_out, lane_out, was_alive = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_)
     leaving = np.empty(n, np.int64)
@@ -185,11 +185,11 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
                 if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
                     leaving[m] = k
                     m += 1
-            observe_slots(fb, ib, sb, leaving[:m], data[b], counts[b, 0], p, t_s[b], rows, observers, obs[b])
+            observe_slots(fb, ib, sb, leaving[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
             leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
         communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p,
                     t_s[b], deliveries)
-        observe_slots(fb, ib, sb, _observers(roles, alive, slots), data[b], counts[b, 0], p, t_s[b], rows, observers,
+        observe_slots(fb, ib, sb, _observers(roles, alive, slots), data[b], counts[b, 0], p, t_s[b], rows, observing,
                       obs[b])
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
         ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
