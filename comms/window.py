@@ -23,6 +23,7 @@ import numba
 import numpy as np
 from numba import njit
 
+from .flight import TABLE_FULL
 from .links import windows_into
 from .streams import uniform
 from .table import SENDER, SOURCE, T_SENT, A, LANE, V, X, _expire_row
@@ -144,9 +145,10 @@ def _write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch
     senders not heard now that are still fresh, then the senders it hears with their
     state as sent now: all in its window, or those ``decisions`` (see ``_decide_row``;
     ``ok`` filled for every link) let through. Rows of receivers off the road age too.
-    Returns the links received, or -1 if some row would not fit (that row then holds only
-    the entries it keeps, which the next call keeps again): grow the table and call
-    again. Rows are independent: the loop over receivers runs in parallel where compiled so."""
+    Returns the links received, or TABLE_FULL if some row would not fit (that row then
+    holds only the entries it keeps, which the next call keeps again): grow the table and
+    call again. Rows are independent: the loop over receivers runs in parallel where
+    compiled so."""
     order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link, upto, before, _ = scratch
     u_channel, p_receive, hidden_key, survival, ok = decisions  # (unpacked: a parallel loop takes no tuples)
     cap, with_sources, decided = data.shape[1], data.shape[2] > SOURCE, ok.size > 0
@@ -201,7 +203,7 @@ def _write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch
     for r in range(count.size):  # receivers off the road (not in ``rank``): their rows age too
         if rank[r] < 0 and readers[r]:
             _expire_row(data, count, cursor, r, now, max_age, gone)
-    return -1 if overflow[:n].any() else links
+    return TABLE_FULL if overflow[:n].any() else links
 
 
 def _renamed(fn, name: str):
@@ -224,7 +226,7 @@ def deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range
     """The deterministic channel without latency in one call: every sender's current state
     into the table of every receiver ``on`` the road within ``range_m`` (rows of
     ``readers`` only; links count every receiver), older entries expired. Returns the
-    links, or -1 (see ``write``). ``scratch``: ``delivery_scratch(x.size)``, from a caller
+    links, or TABLE_FULL (see ``write``). ``scratch``: ``delivery_scratch(x.size)``, from a caller
     that delivers again and again."""
     n, _ = plan(x, v, lane, a, senders, on, range_m, scratch, False)
     return write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, scratch[-1])
