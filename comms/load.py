@@ -23,7 +23,7 @@ at or above that level's threshold for 1 s (the minimum of the last 1 s), and do
 it has stayed below for 5 s (the maximum of the last 5 s).
 
 Distances are along the road, as the links'. Everything is one sort, a binary search per
-vehicle and a walk per link from the last link's place: O(N log N + links).
+vehicle and arithmetic per link: O(N log N + links).
 """
 
 from __future__ import annotations
@@ -32,7 +32,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 DCC_THRESHOLDS = np.array([0.19, 0.27, 0.35, 0.43, 0.51, 0.59])  # CBR that enters levels 1 .. 6
 DCC_INTERVALS_S = np.array([0.06, 0.10, 0.18, 0.26, 0.34, 0.42, 0.46])  # shortest beacon interval per level
@@ -78,48 +77,18 @@ def busy_ratio(x_m: np.ndarray, sending: np.ndarray, sense_range_m: float, airti
 
 def hidden_terminals(x_m: np.ndarray, sending: np.ndarray, sender: np.ndarray, receiver: np.ndarray,
                      sense_range_m: float) -> np.ndarray:
-    """Per link: the transmitters within ``sense_range_m`` of the receiver but not of the sender."""
-    out = np.empty(sender.size, dtype=np.int64)
-    _hidden(np.sort(x_m[sending]), x_m[receiver], x_m[sender], sense_range_m, out)
-    return out
-
-
-@njit(cache=True)
-def _hidden(xs, xr, xs_link, r, out):
-    """Senders in [x_r - R, x_r + R] less those also in [max(x_r, x_s) - R, min(x_r, x_s) + R]
-    (none when the two are more than 2 R apart). Each bound's index in ``xs`` is walked from
-    the previous link's: links come grouped by receiver and in road order, so the walks add
-    up to O(links) (any order gives the same counts, only slower)."""
-    i_lo = i_hi = j_lo = j_hi = 0
-    for m in range(out.size):
-        a, b = xr[m], xs_link[m]
-        i_lo, i_hi = _first_at_least(xs, a - r, i_lo), _first_above(xs, a + r, i_hi)
-        lo, hi = max(a, b) - r, min(a, b) + r
-        both = 0
-        if lo <= hi:
-            j_lo, j_hi = _first_at_least(xs, lo, j_lo), _first_above(xs, hi, j_hi)
-            both = max(j_hi - j_lo, 0)
-        out[m] = i_hi - i_lo - both
-
-
-@njit(cache=True, inline="always")
-def _first_at_least(xs, v, i):
-    """The first index with xs >= v (``searchsorted`` left), walked from ``i``."""
-    while i > 0 and xs[i - 1] >= v:
-        i -= 1
-    while i < xs.size and xs[i] < v:
-        i += 1
-    return i
-
-
-@njit(cache=True, inline="always")
-def _first_above(xs, v, i):
-    """The first index with xs > v (``searchsorted`` right), walked from ``i``."""
-    while i > 0 and xs[i - 1] > v:
-        i -= 1
-    while i < xs.size and xs[i] <= v:
-        i += 1
-    return i
+    """Per link: the transmitters within ``sense_range_m`` R of the receiver but not of the
+    sender. Those within R of both lie in [max(x_r, x_s) - R, min(x_r, x_s) + R], so with
+    C(<= y) the transmitters at or before y,
+    H = C(<= x_r + R) - max(C(< x_r - R), C(<= x_s + R)) for a sender behind (x_s <= x_r) and
+    min(C(<= x_r + R), C(< x_s - R)) - C(< x_r - R) for one ahead: two counts per vehicle,
+    then array arithmetic per link (``comms.window`` counts the same way as it writes)."""
+    xs = np.sort(x_m[sending])
+    upto = np.searchsorted(xs, x_m + sense_range_m, side="right")  # C(<= x + R) of every vehicle
+    before = np.searchsorted(xs, x_m - sense_range_m, side="left")  # C(< x - R)
+    up_r, bef_r, up_s, bef_s = upto[receiver], before[receiver], upto[sender], before[sender]
+    behind = x_m[sender] <= x_m[receiver]
+    return np.where(behind, up_r - np.maximum(bef_r, up_s), np.minimum(up_r, bef_s) - bef_r).astype(np.int64)
 
 
 def survival(hidden: np.ndarray, airtime_s: float, dt_s: float) -> np.ndarray:

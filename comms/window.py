@@ -119,11 +119,9 @@ def _decide_row(k, order, lo, hi, on_air, first_link, upto, before, u_channel, p
     """Which of receiver k's links are received, into ``ok``; returns how many. With
     ``u_channel`` (one per link) a link needs u < ``p_receive``; with ``survival`` also
     u < ``survival[H]``, u the link's uniform of stream ``hidden_key`` (its counter:
-    sender * ``n_vehicles`` + receiver; ``comms.streams``), H the hidden terminals: the senders within R of the
-    receiver but not of the sender (``comms.load.hidden_terminals``, the same counts). The
-    senders within R of both are those of [max(x_r, x_s) - R, min(x_r, x_s) + R], so from
-    ``sense``'s counts H = C(<= x_r + R) - max(C(< x_r - R), C(<= x_s + R)) for a sender
-    behind, and min(C(<= x_r + R), C(< x_s - R)) - C(< x_r - R) for one ahead."""
+    sender * ``n_vehicles`` + receiver; ``comms.streams``), H the hidden terminals from
+    ``sense``'s counts by ``comms.load.hidden_terminals``'s formula (senders behind come
+    first in the window: j < k)."""
     channel, hidden = u_channel.size > 0, survival.size > 0
     r = order[k]
     c, received = first_link[k], 0
