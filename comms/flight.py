@@ -17,6 +17,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from .order import insertion_sort
 from .table import Record, _append, _expire, _find
 
 
@@ -100,23 +101,6 @@ def fly(flight, state, sender, receiver, distance, ok, latency, jitter, x, v, la
 
 
 @njit(cache=True, inline="always")
-def _sort_in_place(order, m, x, max_moves):
-    """Insertion sort of ``order[:m]`` by (x, index); False, unfinished, past ``max_moves``."""
-    moves = 0
-    for k in range(1, m):
-        i = order[k]
-        xi, j = x[i], k - 1
-        while j >= 0 and (x[order[j]] > xi or (x[order[j]] == xi and order[j] > i)):
-            order[j + 1] = order[j]
-            j -= 1
-        order[j + 1] = i
-        moves += k - 1 - j
-        if moves > max_moves:
-            return False
-    return True
-
-
-@njit(cache=True, inline="always")
 def _road_order(state, x, on):
     """The vehicles ``on`` by position, ties by index (what a stable sort of them by ``x``
     gives), sorted in place from the last step's order: vehicles move little in a step,
@@ -128,7 +112,7 @@ def _road_order(state, x, on):
         if on[order[k]]:
             order[m] = order[k]
             m += 1
-    if m != np.count_nonzero(on) or not _sort_in_place(order, m, x, 4 * m + 64):
+    if m != np.count_nonzero(on) or not insertion_sort(order, m, x, 4 * m + 64):
         idx = np.flatnonzero(on)
         m = idx.size
         order[:m] = idx[np.argsort(x[idx], kind="mergesort")]

@@ -99,7 +99,7 @@ class Network:
                         and not (track_metrics or keep_attempts or cpm_range_m > 0)
                         and (load is not None or not every_step or n_vehicles >= window.PARALLEL_MIN_VEHICLES))
         self._beacons = p is not None and jitter_s == 0 and plain and every_step and not (self._direct or self._window)
-        self._scratch = window.delivery_scratch(n_vehicles, load is not None) if self._window else None
+        self._scratch = window.delivery_scratch(n_vehicles) if self._window else None
         # Threads pay off only for many receivers. The direct call makes its own buffers: from
         # Python, handing it a tuple of them costs more than making them.
         self._threaded = n_vehicles >= window.PARALLEL_MIN_VEHICLES

@@ -25,50 +25,65 @@ from numba import njit
 
 from .flight import TABLE_FULL
 from .links import windows_into
+from .order import sort_order
 from .streams import uniform
 from .table import SENDER, SOURCE, T_SENT, A, LANE, V, X, _expire_row
 
 PARALLEL_MIN_VEHICLES = 2000  # starting threads costs microseconds, more than a whole small road takes
-SMALL_SORT = 64  # vehicles on the road up to which an insertion sort beats numpy's
+
+
+FLOAT_ROWS, INT_ROWS, BOOL_ROWS = 3, 9, 2  # the rows of ``delivery_views``' buffers
 
 
 @njit(cache=True)
-def delivery_scratch(n_vehicles: int, channel_load: bool = False):
-    """Buffers for a road of ``n_vehicles``: make them once, pass them to every call (their
-    contents carry over only from ``plan`` to the calls of the same step).
-    (order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link,
-    upto, before, hear_all): ``upto`` and ``before`` are ``sense``'s (with ``channel_load``;
-    else stand-ins, never written), ``hear_all`` the decisions of a channel that receives all.
-    (A small road's delivery makes these for every step: as few allocations as can be.)"""
+def delivery_scratch(n_vehicles: int):
+    """Buffers for a road of ``n_vehicles`` (``delivery_views`` of buffers of their own):
+    make them once, pass them to every call."""
     n = n_vehicles
-    xs, lo, hi = np.empty(n), np.empty(n, np.int64), np.empty(n, np.int64)
-    upto, before = (np.empty(n, np.int64), np.empty(n, np.int64)) if channel_load else (lo, hi)
-    hear_all = (xs[:0], 1.0, np.uint64(0), xs[:0], np.empty(0, np.bool_))
-    return (np.empty(n, np.int64), np.empty(n, np.int64), xs, np.empty(n), np.empty(n, np.int64), np.empty(n),
-            np.empty(n, np.bool_), lo, hi, np.empty(n + 1, np.int64), np.empty(n, np.bool_),
-            np.empty(n + 1, np.int64), upto, before, hear_all)
+    ints = np.empty((INT_ROWS, n + 1), np.int64)
+    ints[0, n] = 0  # no road order kept yet
+    return delivery_views(np.empty((FLOAT_ROWS, n + 1)), ints, np.empty((BOOL_ROWS, n + 1), np.bool_), n)
+
+
+@njit(cache=True, inline="always")
+def delivery_views(floats, ints, bools, n):
+    """The delivery's buffers for a road of ``n`` vehicles as views of ``floats``, ``ints``
+    and ``bools`` (``FLOAT_ROWS``, ``INT_ROWS``, ``BOOL_ROWS`` rows of n + 1), so that a
+    caller that owns its memory (a batch of roads) allocates nothing:
+    (order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link,
+    upto, before, hear_all). ``order`` keeps the last road order from call to call (its
+    length in ``order[n]``: set it to 0 for a new buffer); the rest carry over only from
+    ``plan`` to the calls of the same step. ``upto`` and ``before`` are ``sense``'s,
+    ``hear_all`` the decisions of a channel that receives all."""
+    xs = floats[0, :n]
+    hear_all = (xs[:0], 1.0, np.uint64(0), xs[:0], bools[1, :0])
+    return (ints[0], ints[1, :n], xs, floats[1, :n], ints[2, :n], floats[2, :n], bools[0, :n], ints[3, :n],
+            ints[4, :n], ints[5], bools[1, :n], ints[6], ints[7, :n], ints[8, :n], hear_all)
 
 
 @njit(cache=True)
-def _road_order(x, on, order):
-    """The vehicles ``on`` in ascending x, ties by index (a stable argsort), into the
-    front of ``order``; their number."""
+def _road_order(x, on, order, buffer):
+    """The vehicles ``on`` in ascending x, ties by index (a stable argsort), into the front
+    of ``order``; their number. Sorted from the last call's order (``order[x.size]`` of
+    them), which a step changes little; afresh when a vehicle came on. ``buffer``: at least
+    as long as ``x``, overwritten."""
+    n_all = x.size
+    kept = 0
+    for k in range(order[n_all]):  # those still on, in the order they were
+        if on[order[k]]:
+            order[kept] = order[k]
+            kept += 1
     n = 0
-    for i in range(x.size):
-        if on[i]:
-            order[n] = i
-            n += 1
-    if n > SMALL_SORT:
-        idx = order[:n].copy()
-        order[:n] = idx[np.argsort(x[idx], kind="mergesort")]
-        return n
-    for k in range(1, n):
-        j = order[k]
-        m = k - 1
-        while m >= 0 and x[order[m]] > x[j]:
-            order[m + 1] = order[m]
-            m -= 1
-        order[m + 1] = j
+    for i in range(n_all):
+        n += on[i]
+    if kept != n:
+        n = 0
+        for i in range(n_all):
+            if on[i]:
+                order[n] = i
+                n += 1
+    sort_order(order, n, x, buffer, 4 * n + 64)
+    order[n_all] = n
     return n
 
 
@@ -78,7 +93,7 @@ def plan(x, v, lane, a, senders, on, range_m, scratch, numbered=True):
     window and, if ``numbered``, where its links start (which decisions need). Returns
     (vehicles on, links; -1 unless numbered)."""
     order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, _, _, _ = scratch
-    n = _road_order(x, on, order)  # (the buffers are used up to n, not sliced: slices compile slower)
+    n = _road_order(x, on, order, rank)  # (the buffers are used up to n, not sliced: slices compile slower)
     rank[:] = -1  # each vehicle's place in the road order
     on_air_before[0] = 0  # senders among the first k in road order
     for k in range(n):

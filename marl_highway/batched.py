@@ -29,7 +29,7 @@ import numpy as np
 
 from comms.table import WIDTH
 
-from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, reset_batch, step_batch
+from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, reset_batch, step_batch, workspace
 from .engine.highway import highway_params, uncovered
 from .env import HighwayEnv
 from .world.placement import place_egos, placement_params
@@ -127,8 +127,8 @@ class BatchedEnv:
             raise ValueError(f"seed = {seed!r}: must be an integer in 0 .. 2^64 - 1, or None")
         self.seed = int(seed)
         self._calls = [self._bind(lo, hi) for lo, hi in self._chunks]
-        self._whole = self._bind(0, self.num_envs)
-        self._run(reset_batch, [c[:16] + (c[18],) for c in self._calls])
+        self._whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)
+        self._run(reset_batch, [c[:16] + (c[18],) + c[20:] for c in self._calls])
         return self._obs, self._info
 
     def step(self, actions):
@@ -151,11 +151,14 @@ class BatchedEnv:
         return arr
 
     def _bind(self, lo: int, hi: int) -> tuple:
-        """The compiled step's arguments for highways lo .. hi - 1 (views: bound once)."""
+        """The compiled step's arguments for highways lo .. hi - 1 (views, and a workspace of
+        their own: bound once)."""
         s = {k: a[lo:hi] for k, a in self._state.items()}
+        sc, n = self.scenario, len(self.agents)
         return (s["f"], s["ints"], s["sorted"], s["data"], s["counts"], s["flags"], s["out"], s["clock"], s["ended"],
                 s["t_s"], self.roles, self._p, self._placement, self._egos, np.uint64(self.seed), lo, self._act[lo:hi],
-                self.focus, s["obs"], s["final_obs"])
+                self.focus, s["obs"], s["final_obs"],
+                *workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2]))
 
     def _step(self) -> int:
         """One step of the batch, on the threads or on this one, whichever has been faster.

@@ -14,13 +14,13 @@ import numpy as np
 from numba import njit
 
 from comms.streams import stream_key, uniform
-from comms.window import delivery_scratch
+from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
 from ..world.world import COLLISION, X
 from .fields import HighwayParam as P
-from .highway import communicate, leave, move_and_score, observe, observe_scratch, reset_highway
+from .highway import communicate, leave, move_and_score, observe, reset_highway
 
 
 class Flag(IntEnum):
@@ -57,41 +57,101 @@ class Clock(IntEnum):
     STEPS = 1
 
 
+class FloatWork(IntEnum):
+    """Rows of the call's float workspace (len(FloatWork) + FLOAT_ROWS, N + 1)."""
+
+    X0 = 0  # an episode's start
+    V0 = 1
+    V_OUT = 2
+    OWN_X = 3  # the observers' own state, for the observation
+    OWN_V = 4
+    EXTRA = 5  # the placement's
+    GAPS = 6
+
+
+class IntWork(IntEnum):
+    """Rows of the call's int workspace (len(IntWork) + INT_ROWS, N + 1)."""
+
+    LANE0 = 0
+    WHO = 1  # the slots that observe
+    ACT = 2
+    SCRIPTED_ACT = 3
+    LANE_OUT = 4
+    SCRIPTED = 5  # the scripted slots (a prefix)
+    OWN_LANE = 6
+    PLACE_ORDER = 7
+    PLACE_BUFFER = 8
+
+
+class BoolWork(IntEnum):
+    """Rows of the call's bool workspace (len(BoolWork) + BOOL_ROWS, N + 1)."""
+
+    DONE = 0
+    WAS_ALIVE = 1
+    ON = 2
+
+
+# Where the delivery's rows start in each workspace (numba takes no len() of an IntEnum).
+FLOAT_DELIVERY, INT_DELIVERY, BOOL_DELIVERY = len(FloatWork), len(IntWork), len(BoolWork)
 BAD_NONE = -1
+# The kernels run without numba's reference counting (``_nrt=False``): atomic counts on
+# every array view took half their time. So they, and all they call, allocate nothing:
+# the workspace is made once, with the batch (``workspace``).
+KERNEL = {"cache": True, "nogil": True, "_nrt": False}
 
 
-@njit(cache=True)
-def call_scratch(p, n, obs):
-    """The buffers one call of ``reset_batch`` or ``step_batch`` reuses for every highway:
-    (uniforms, x0, v0, lane0, traffic x, traffic v, slots, (rows, observe's, delivery's))."""
-    lanes, n_per_lane = int(p[P.LANES]), int(p[P.N_PER_LANE])
-    return (np.empty((2, lanes, n_per_lane)), np.empty(n), np.empty(n), np.empty(n, np.int64),
-            np.empty((lanes, n_per_lane)), np.empty((lanes, n_per_lane)), np.empty(n, np.int64),
-            (np.empty(obs.shape[1:], np.int64), observe_scratch(n, obs.shape[2] // 2), delivery_scratch(n)))
+def workspace(lanes: int, n_per_lane: int, n: int, width: int) -> tuple[np.ndarray, ...]:
+    """The buffers ``reset_batch`` and ``step_batch`` reuse for every highway: float, int and
+    bool rows of N + 1 (``FloatWork``, ``IntWork``, ``BoolWork``, then the delivery's,
+    ``comms.window.delivery_views``), the uniforms, traffic x and v of a placement (4, lanes,
+    n_per_lane), the observation's slots (3, N, 2L) and rows (N, width)."""
+    return (np.zeros((FLOAT_DELIVERY + FLOAT_ROWS, n + 1)), np.zeros((INT_DELIVERY + INT_ROWS, n + 1), np.int64),
+            np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_), np.zeros((4, lanes, n_per_lane)),
+            np.zeros((3, n, width // 2)), np.zeros((n, width), np.int64))
+
+
+@njit(cache=True, inline="always")
+def _views(wf, wi, wb, slots, n):
+    """The observation's buffers (``highway.observe_scratch``) and the delivery's, as views."""
+    observing = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :n], wf[FloatWork.OWN_V, :n],
+                 wi[IntWork.OWN_LANE, :n])
+    deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
+    return observing, deliveries
 
 
 @njit(cache=True)
 def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed,
-                  env0, buffers, obs):
+                  env0, obs, wf, wi, wb, lanes_f, slots, rows):
     """Place highway ``b``'s vehicles from its episode's stream, deliver, observe."""
-    u, x0, v0, lane0, traffic_x, traffic_v, slots, scratch = buffers
+    n = f.shape[2]
+    observing, deliveries = _views(wf, wi, wb, slots, n)
+    u, x0, v0, lane0 = lanes_f[:2], wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
+    traffic_x, traffic_v = lanes_f[2], lanes_f[3]
     key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
     lanes, n_per_lane = traffic_x.shape
-    for c in range(u.size):
-        u.flat[c] = uniform(key, c)
-    place_lanes(u, placement, traffic_x, traffic_v)
+    c = 0
+    for r in range(2):
+        for lane in range(lanes):
+            for j in range(n_per_lane):
+                u[r, lane, j] = uniform(key, c)
+                c += 1
+    place_lanes(u, placement, traffic_x, traffic_v, wf[FloatWork.EXTRA:FloatWork.GAPS + 1],
+                wi[IntWork.PLACE_ORDER:IntWork.PLACE_BUFFER + 1])
     k = egos.shape[1]
-    x0[:k], v0[:k], lane0[:k] = egos[0], egos[1], egos[2].astype(np.int64)
+    for m in range(k):
+        x0[m], v0[m], lane0[m] = egos[0, m], egos[1, m], int(egos[2, m])
     for lane in range(lanes):
         for j in range(n_per_lane):
             m = k + lane * n_per_lane + j
             x0[m], v0[m], lane0[m] = traffic_x[lane, j], traffic_v[lane, j], lane
     reset_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], data[b], counts[b, 0],
-                  counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p, x0, v0, lane0, scratch[2])
+                  counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p, x0[:n], v0[:n], lane0[:n],
+                  wb[BoolWork.ON, :n], deliveries)
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
-    observe_slots(f[b], ints[b], sorted_[b], _observers(roles, flags[b, Flag.ALIVE], slots), data[b], counts[b, 0], p,
-                  0.0, scratch[0], scratch[1], obs[b])
+    who = wi[IntWork.WHO]
+    m = _observers(roles, flags[b, Flag.ALIVE], who)
+    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], counts[b, 0], p, 0.0, rows, observing, obs[b])
 
 
 @njit(cache=True)
@@ -104,38 +164,39 @@ def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, o
         return
     observe(f, ints, sorted_, who, data, count, p, now_s, rows[:who.size], buffers)
     for r in range(who.size):
-        obs[who[r]] = rows[r]
+        for c in range(obs.shape[1]):
+            obs[who[r], c] = rows[r, c]
 
 
 @njit(cache=True)
 def _observers(roles, alive, out):
-    """The slots of the alive observers: a prefix of ``out``."""
+    """The slots of the alive observers into the front of ``out``; their number."""
     k = 0
     for i in range(alive.size):
         if alive[i] and roles[Role.OBSERVER, i]:
             out[k] = i
             k += 1
-    return out[:k]
+    return k
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def reset_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, roles, p, placement, egos, seed, env0,
-                obs):
-    buffers = call_scratch(p, f.shape[2], obs)
-    x0, v0, lane0 = buffers[1], buffers[2], buffers[3]
+                obs, wf, wi, wb, lanes_f, slots, rows):
+    x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
     for b in range(f.shape[0]):
         clock[b, Clock.EPISODE] = 0
         ended[b] = False
         flags[b, Flag.TERMINATED:] = False
         start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed,
-                      env0, buffers, obs)
-        out[b, Out.X_M], out[b, Out.V_MPS], out[b, Out.LANE] = x0, v0, lane0 + 1
-        out[b, Out.REWARD] = 0.0
+                      env0, obs, wf, wi, wb, lanes_f, slots, rows)
+        for k in range(f.shape[2]):
+            out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = x0[k], v0[k], lane0[k] + 1
+            out[b, Out.REWARD, k] = 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, roles, p, placement, egos, seed, env0,
-               actions, focus, obs, final_obs):
+               actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
     """One step of every highway. Returns -1, or b * N + k of the first action of an alive
     agent outside 0 .. 3L - 1 (then nothing was stepped). ``focus`` >= 0: that agent's
     end ends the episode (a single-agent view)."""
@@ -145,21 +206,27 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
         for k in range(n):
             if flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k] and not 0 <= actions[b, k] < n_actions:
                 return b * n + k
-    buffers = call_scratch(p, n, obs)
-    u, slots, scratch = buffers[0], buffers[6], buffers[7]
-    rows, observing, deliveries = scratch  # (the observation's buffers, the delivery's)
-    act, scripted_act, done = np.empty(n, np.int64), np.empty(n, np.int64), np.zeros(n, np.bool_)
-    v_out, lane_out, was_alive = np.empty(n), np.empty(n, np.int64), np.empty(n, np.bool_)
-    leaving = np.empty(n, np.int64)
-    scripted = np.flatnonzero(roles[Role.SCRIPTED])
+    observing, deliveries = _views(wf, wi, wb, slots, n)
+    act, scripted_act, lane_out = wi[IntWork.ACT, :n], wi[IntWork.SCRIPTED_ACT], wi[IntWork.LANE_OUT, :n]
+    done, was_alive, on = wb[BoolWork.DONE, :n], wb[BoolWork.WAS_ALIVE], wb[BoolWork.ON, :n]
+    v_out, who = wf[FloatWork.V_OUT, :n], wi[IntWork.WHO]
+    n_scripted = 0
+    for k in range(n):
+        if roles[Role.SCRIPTED, k]:
+            wi[IntWork.SCRIPTED, n_scripted] = k
+            n_scripted += 1
+    scripted = wi[IntWork.SCRIPTED, :n_scripted]
+    n_uniforms = lanes_f[:2].size  # an episode's first draws place it; the steps' come after
     dt, max_steps, min_gap = p[P.DT_S], p[P.MAX_STEPS], p[P.MIN_GAP_M]
     p_change = p[P.P_SPEED_CHANGE]
     for b in range(n_b):
         fb, ib, sb, alive = f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE]
-        was_alive[:] = alive
+        for k in range(n):
+            was_alive[k] = alive[k]
+            done[k] = False
         if p_change > 0:  # the scripted drivers' new wanted speeds (TargetSpeeds), from this step's draws
             key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
-            base = u.size + 2 * n * clock[b, Clock.STEPS]
+            base = n_uniforms + 2 * n * clock[b, Clock.STEPS]
             for i in scripted:
                 if uniform(key, base + 2 * i) < p_change:
                     out[b, Out.TARGET_MPS, i] = p[P.SPEED_MIN_MPS] + (p[P.SPEED_MAX_MPS] - p[P.SPEED_MIN_MPS]) * \
@@ -167,7 +234,7 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
         _choose(scripted, out[b, Out.TARGET_MPS], fb, ib, dt, min_gap, scripted_act)
         for k in range(n):
             act[k] = actions[b, k]
-        for r in range(scripted.size):
+        for r in range(n_scripted):
             act[scripted[r]] = scripted_act[r]
         t_s[b] += dt
         clock[b, Clock.STEPS] += 1
@@ -183,14 +250,14 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
             m = 0
             for k in range(n):
                 if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
-                    leaving[m] = k
+                    who[m] = k
                     m += 1
-            observe_slots(fb, ib, sb, leaving[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
+            observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
             leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
         communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p,
-                    t_s[b], deliveries)
-        observe_slots(fb, ib, sb, _observers(roles, alive, slots), data[b], counts[b, 0], p, t_s[b], rows, observing,
-                      obs[b])
+                    t_s[b], on, deliveries)
+        m = _observers(roles, alive, who)
+        observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
         ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
         over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
@@ -199,8 +266,10 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
             flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
         ended[b] = over
         if over:
-            final_obs[b] = obs[b]
+            for k in range(n):
+                for c in range(obs.shape[2]):
+                    final_obs[b, k, c] = obs[b, k, c]
             clock[b, Clock.EPISODE] += 1
             start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos,
-                          seed, env0, buffers, obs)
+                          seed, env0, obs, wf, wi, wb, lanes_f, slots, rows)
     return BAD_NONE

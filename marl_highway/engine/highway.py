@@ -55,13 +55,12 @@ def highway_params(env) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
-def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, scratch):
+def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scratch):
     """Every vehicle on the road (and not forgotten) beacons to all in range; the links
-    made. Only the tables of ``readers`` (a mask) are written. ``scratch``:
-    ``comms.window.delivery_scratch`` of the road's vehicles."""
+    made. Only the tables of ``readers`` (a mask) are written. ``on`` (a mask, overwritten)
+    and ``scratch`` (``comms.window.delivery_scratch``): buffers for the road's vehicles."""
     if int(p[P.COMMS]) != Comms.DIRECT:
         return 0
-    on = np.empty(gone.size, np.bool_)
     for k in range(on.size):
         on[k] = ints[LANE, k] != OFF_ROAD and not gone[k]
     return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
@@ -70,7 +69,7 @@ def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, scratch):
 
 @njit(cache=True)
 def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone, readers, p, x0_m, v0_mps,
-                  lane0, scratch):
+                  lane0, on, scratch):
     """Start an episode from the given vehicles (``World.__init__`` then the env's first
     delivery); the scripted targets are the initial speeds. Returns the links made."""
     for k in range(x0_m.size):
@@ -79,9 +78,9 @@ def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone
         target_mps[k] = v0_mps[k]
         alive[k], gone[k] = True, False
         count[k] = cursor[k] = 0
-    f[X_PREV] = f[X]
+        f[X_PREV, k] = x0_m[k]
     _sort(f, ints, sorted_)
-    return communicate(f, ints, data, count, cursor, gone, readers, p, 0.0, scratch)
+    return communicate(f, ints, data, count, cursor, gone, readers, p, 0.0, on, scratch)
 
 
 @njit(cache=True)
@@ -119,7 +118,7 @@ def leave(f, ints, sorted_, alive, gone, done_out):
         if alive[k] and done_out[k]:
             ints[LANE, k], f[V, k] = OFF_ROAD, 0.0
             alive[k], gone[k] = False, True
-    f[X_PREV] = f[X]
+        f[X_PREV, k] = f[X, k]
     _sort(f, ints, sorted_)
 
 

@@ -148,7 +148,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
     actions, scripted_act, scripted = np.empty(n, np.int64), np.empty(n - 1, np.int64), np.arange(1, n)
     reward_out, done_out, v_out, lane_out = np.zeros(n), np.zeros(n, np.bool_), np.zeros(n), np.zeros(n, np.int64)
     ego = np.zeros(1, np.int64)
-    scratch, deliveries = observe_scratch(1, obs.shape[1] // 2), delivery_scratch(n)
+    scratch, deliveries, on = observe_scratch(1, obs.shape[1] // 2), delivery_scratch(n), np.empty(n, np.bool_)
     readers = np.zeros(n, np.bool_)  # only the ego reads its table: the others' are not written
     readers[EGO] = True
     dt, min_gap = p[HighwayParam.DT_S], p[HighwayParam.MIN_GAP_M]
@@ -157,7 +157,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         greedy, trace = plan_rows[row, PLAN_PHASE] == EVAL, plan_rows[row, PLAN_TRACE]
         s = plan_rows[row, PLAN_START]
         links = reset_highway(f, ints, sorted_, alive, target, data, count, cursor, gone, readers, p, starts[s, 0],
-                              starts[s, 1], starts[s, 2].astype(np.int64), deliveries)
+                              starts[s, 1], starts[s, 2].astype(np.int64), on, deliveries)
         t_s = 0.0
         observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
         key = pack_key(obs[0], bits)
@@ -184,7 +184,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                                                lane_out)
             if n_done:
                 leave(f, ints, sorted_, alive, gone, done_out)
-            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s, deliveries)
+            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s, on, deliveries)
             n_steps += 1
             ttc = time_to_collision_s(f, ints, EGO)
             min_ttc = min(min_ttc, ttc)

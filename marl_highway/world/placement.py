@@ -7,6 +7,8 @@ from numba import njit
 
 from scenarios import Scenario
 
+from comms.order import merge_sort
+
 from .fcd import fcd_start
 from .kinematics import stopping_distance_m
 
@@ -45,7 +47,7 @@ def place_traffic(scenario: Scenario, rng: np.random.Generator) -> tuple[np.ndar
         return fcd_start(scenario)
     u = rng.random((2, lanes, t.n_per_lane))
     x, v = np.empty((lanes, t.n_per_lane)), np.empty((lanes, t.n_per_lane))
-    place_lanes(u, placement_params(scenario), x, v)
+    place_lanes(u, placement_params(scenario), x, v, *place_scratch(t.n_per_lane))
     return x.ravel(), v.ravel(), np.repeat(np.arange(lanes), t.n_per_lane)
 
 
@@ -57,12 +59,19 @@ def placement_params(scenario: Scenario) -> np.ndarray:
                      scenario.dt_s, t.length_m, t.min_gap_m, t.spawn_start_m, scenario.road.finish_m])
 
 
+def place_scratch(n_per_lane: int) -> tuple[np.ndarray, np.ndarray]:
+    """``place_lanes``' buffers (floats, ints) for lanes of ``n_per_lane`` vehicles."""
+    return np.empty((2, n_per_lane)), np.empty((2, n_per_lane), np.int64)
+
+
 @njit(cache=True)
-def place_lanes(u, params, x, v):
-    """``place_traffic`` from its uniforms ``u`` (2, lanes, n) into ``x``, ``v`` (lanes, n)."""
+def place_lanes(u, params, x, v, floats, ints):
+    """``place_traffic`` from its uniforms ``u`` (2, lanes, n) into ``x``, ``v`` (lanes, n);
+    ``floats``, ``ints``: ``place_scratch(n)``, overwritten (so that a compiled caller
+    allocates nothing)."""
     v_min, v_max, spread, extra_max, brake, dt, length, min_gap, start, finish = params
     lanes, n = v.shape
-    extra, gaps = np.empty(n), np.empty(max(n - 1, 0))
+    extra, gaps, order, buffer = floats[0], floats[1], ints[0], ints[1]
     for lane in range(lanes):
         for j in range(n):
             v[lane, j] = v_min + (v_max - v_min) * u[0, lane, j]  # U[speed_min, speed_max]
@@ -71,10 +80,13 @@ def place_lanes(u, params, x, v):
                 gaps[j] = length + min_gap + max(0.0, stopping_distance_m(v[lane, j], brake, dt)
                                                  - stopping_distance_m(v[lane, j + 1], brake, dt))
             free = finish - start - pairwise_sum(gaps[:n - 1])
-            at = np.sort(u[1, lane]) * free  # validated: free >= 0
+            for j in range(n):
+                order[j] = j
+            merge_sort(order, n, u[1, lane], buffer)  # the draws in ascending order (np.sort)
             prev = 0.0
             for j in range(n):
-                extra[j], prev = at[j] - prev, at[j]
+                at = u[1, lane, order[j]] * free  # validated: free >= 0
+                extra[j], prev = at - prev, at
         else:
             for j in range(n):
                 extra[j] = extra_max * u[1, lane, j]  # U(0, gap_extra_max)
@@ -92,13 +104,13 @@ def pairwise_sum(a):
             res += a[i]
         return res
     if n <= 128:
-        r = a[:8].copy()
+        r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
         i = 8
         while i < n - n % 8:
-            for k in range(8):
-                r[k] += a[i + k]
+            r0, r1, r2, r3 = r0 + a[i], r1 + a[i + 1], r2 + a[i + 2], r3 + a[i + 3]
+            r4, r5, r6, r7 = r4 + a[i + 4], r5 + a[i + 5], r6 + a[i + 6], r7 + a[i + 7]
             i += 8
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
         while i < n:
             res += a[i]
             i += 1

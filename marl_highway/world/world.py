@@ -7,6 +7,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from comms.order import sort_order
 from scenarios import Scenario
 
 from .collisions import collided
@@ -178,7 +179,6 @@ def fixed_rows(scenario: Scenario) -> tuple[np.ndarray, ...]:
 @njit(cache=True)
 def step_world(f, i, sorted_, action, dt):
     """The whole physical step in one compiled call: move, sort, detect collisions."""
-    f[X_PREV] = f[X]
     _advance(f, i, action, dt)
     _sort(f, i, sorted_)
     collided(i[ORDER], f[U_PREV], f[U], f[LENGTH], i[COLLISION])
@@ -186,9 +186,11 @@ def step_world(f, i, sorted_, action, dt):
 
 @njit(cache=True)
 def _advance(f, i, action, dt):
-    """One step of every vehicle on the road under its Table I action."""
+    """One step of every vehicle on the road under its Table I action (x before it kept
+    in X_PREV)."""
     x, v, a_out, lane = f[X], f[V], f[A], i[LANE]
     for k in range(x.size):
+        f[X_PREV, k] = x[k]  # (element by element: numba copies a row onto its own array via a temporary)
         if lane[k] == OFF_ROAD:
             a_out[k] = 0.0
             continue
@@ -204,26 +206,6 @@ def _advance(f, i, action, dt):
 
 
 @njit(cache=True)
-def _sort_order(u, order):
-    """Make ``order`` sort ``u``, ties by index: the permutation a stable argsort of ``u``
-    gives. From last step's order this is an insertion sort of a few moves (vehicles
-    rarely pass one another in a step); an order far from sorted is sorted afresh."""
-    n = u.size
-    moves = 0
-    for k in range(1, n):
-        j = order[k]
-        m = k - 1
-        while m >= 0 and (u[order[m]] > u[j] or (u[order[m]] == u[j] and order[m] > j)):
-            order[m + 1] = order[m]
-            m -= 1
-            moves += 1
-        order[m + 1] = j
-        if moves > 8 * n:  # far from sorted: O(n log n) instead of O(n^2)
-            order[:] = np.argsort(u, kind="mergesort")
-            return
-
-
-@njit(cache=True)
 def _sort(f, i, sorted_):
     """Road coordinates (with the lane after the step and the previous x), the sort of
     u, the sorted copies, and each vehicle's leader."""
@@ -235,7 +217,9 @@ def _sort(f, i, sorted_):
         else:
             f[U, k] = lane[k] * LANE_STRIDE_M + f[X, k]
             f[U_PREV, k] = lane[k] * LANE_STRIDE_M + f[X_PREV, k]
-    _sort_order(f[U], order)
+    # From last step's order: a few moves, as vehicles rarely pass one another in a step
+    # (the leaders' row, rewritten below, lends its memory to a fresh sort).
+    sort_order(order, n, f[U], leader, 8 * n)
     for k in range(n):
         j = order[k]
         sorted_[S_U, k], sorted_[S_X, k], sorted_[S_LANE, k] = f[U, j], f[X, j], lane[j]

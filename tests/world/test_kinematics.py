@@ -43,3 +43,4 @@ def test_stopping_distance_equals_stepping_the_kinematics(v, b, dt):
     assert stopping_distance_m(v, b, dt) == pytest.approx(travelled, abs=1e-9)
     # continuous braking v^2 / 2b is a lower bound of the stepped distance
     assert stopping_distance_m(v, b, dt) >= v * v / (2 * b) - 1e-9
+

@@ -1,0 +1,83 @@
+"""Vehicles in road order: index arrays sorted in place by (key, index), with no buffer of
+their own, so that a compiled step can run without allocating (and without numba's
+reference counting). Ties by index: what a stable argsort of the keys gives.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def _before(key, i, j):
+    """Vehicle i goes before j: a smaller key, or the same key and a smaller index."""
+    return key[i] < key[j] or (key[i] == key[j] and i < j)
+
+
+@njit(cache=True)
+def insertion_sort(order, m, key, max_moves):
+    """``order[:m]`` by (key, index), by insertion: O(m + moves), for an order that is
+    nearly sorted already (vehicles rarely pass one another in a step). Returns False,
+    leaving a permutation unfinished, once more than ``max_moves`` were needed."""
+    moves = 0
+    for k in range(1, m):
+        i = order[k]
+        j = k - 1
+        while j >= 0 and _before(key, i, order[j]):
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = i
+        moves += k - 1 - j
+        if moves > max_moves:
+            return False
+    return True
+
+
+RUN = 32  # merge_sort insertion-sorts runs of this many first: fewer passes over the array
+
+
+@njit(cache=True)
+def merge_sort(order, m, key, buffer):
+    """``order[:m]`` by (key, index) in O(m log m): runs of ``RUN`` by insertion, then
+    bottom-up merges through ``buffer`` (at least m long, overwritten), whatever order it
+    starts from. Two runs already in order are copied, not merged."""
+    for lo in range(0, m, RUN):
+        hi = min(lo + RUN, m)
+        for k in range(lo + 1, hi):
+            i, j = order[k], k - 1
+            while j >= lo and _before(key, i, order[j]):
+                order[j + 1] = order[j]
+                j -= 1
+            order[j + 1] = i
+    src, dst = order, buffer
+    in_buffer = False  # where the last pass wrote
+    width = RUN
+    while width < m:
+        for lo in range(0, m, 2 * width):
+            mid, hi = min(lo + width, m), min(lo + 2 * width, m)
+            a, b = lo, mid
+            if mid == hi or _before(key, src[mid - 1], src[mid]):  # in order already
+                for k in range(lo, hi):
+                    dst[k] = src[k]
+                continue
+            for k in range(lo, hi):
+                if a < mid and (b >= hi or not _before(key, src[b], src[a])):
+                    dst[k] = src[a]
+                    a += 1
+                else:
+                    dst[k] = src[b]
+                    b += 1
+        src, dst = dst, src
+        in_buffer = not in_buffer
+        width *= 2
+    if in_buffer:
+        for k in range(m):
+            order[k] = src[k]
+
+
+@njit(cache=True)
+def sort_order(order, m, key, buffer, max_moves):
+    """``order[:m]`` by (key, index): by insertion from where it is, or, past ``max_moves``,
+    afresh by ``merge_sort``."""
+    if not insertion_sort(order, m, key, max_moves):
+        merge_sort(order, m, key, buffer)
