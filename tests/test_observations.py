@@ -4,8 +4,13 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import marl_highway
+import scenarios
+from marl_highway.observations.slots import _road_slots, _truth_slots
+from marl_highway.world import World
 
 # paper-n5: N_D = 10, N_V = 5, x_max = 100 m, traffic v_max 25 m/s, ego v_max 30 m/s
 FAR = {f"veh_{k}": {"x": 5000.0 + 50 * k} for k in range(10)}
@@ -89,3 +94,24 @@ def test_the_normalised_kinematic_observation_is_the_raw_one_over_its_bounds():
                              render_mode="rgb_array").unwrapped)
     with pytest.raises(ValueError, match="observation.normalised = True: applies to observation.kind"):
         marl_highway.parallel_env("paper-n5", observation={"normalised": True})
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 3), st.integers(0, 2**32 - 1))
+def test_the_walk_along_the_road_finds_the_searches_slots(n, lanes, seed):
+    """``_road_slots`` (one walk, every observer) against ``_truth_slots`` (a search per
+    observer and lane), to the bit: ties of position within and across lanes, vehicles
+    off the road, any subset of observers in any order."""
+    rng = np.random.default_rng(seed)
+    sc = scenarios.load("paper-n5").with_overrides(**{"road.lanes": lanes})
+    x = rng.integers(0, 8, n).astype(float) * 5.0  # few positions: many ties
+    lane = rng.integers(-1, lanes, n)  # -1: off the road
+    w = World(sc, x, rng.random(n) * 20, lane, np.full(n, 5.0), np.full(n, 30.0), np.ones(n), np.arange(n) == 0)
+    observers = rng.permutation(n)[:rng.integers(0, n + 1)]
+    slots = 2 * lanes
+    want = [np.full((observers.size, slots), 7.0) for _ in range(3)]
+    got = [np.full((observers.size, slots), 7.0) for _ in range(3)]
+    _truth_slots(w.sorted, w.x_m[observers], w.lane[observers], *want)
+    _road_slots(w.sorted, w.order, observers, np.empty(n, np.int64), *got)
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)

@@ -81,6 +81,7 @@ class IntWork(IntEnum):
     OWN_LANE = 6
     PLACE_ORDER = 7
     PLACE_BUFFER = 8
+    ROW_OF = 9  # the observation's: each vehicle's row
 
 
 class BoolWork(IntEnum):
@@ -114,7 +115,7 @@ def workspace(lanes: int, n_per_lane: int, n: int, width: int) -> tuple[np.ndarr
 def _views(wf, wi, wb, slots, n):
     """The observation's buffers (``highway.observe_scratch``) and the delivery's, as views."""
     observing = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :n], wf[FloatWork.OWN_V, :n],
-                 wi[IntWork.OWN_LANE, :n])
+                 wi[IntWork.OWN_LANE, :n], wi[IntWork.ROW_OF, :n])
     deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
     return observing, deliveries
 

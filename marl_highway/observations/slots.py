@@ -58,6 +58,44 @@ def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
                 inv[r, s] = sorted_inv[p]
 
 
+@njit(cache=True)
+def _road_slots(sorted_, order, observers, row_of, dx, v, inv):
+    """``_truth_slots`` of ``observers`` (rows in their order) in one walk along the road:
+    O(N L) however many observe, rather than a search per observer and lane. Walking
+    the road order, the observer's key in each lane only grows (but where a lane's
+    block begins, when it restarts), so the index a search would find is reached by
+    stepping on from the last: the same index, so the same slots to the bit. ``order``:
+    the road order (``World.order``); ``row_of``: a buffer of N, overwritten."""
+    sorted_u, sorted_x, sorted_lane = sorted_[S_U], sorted_[S_X], sorted_[S_LANE]
+    sorted_v, sorted_inv = sorted_[S_V], sorted_[S_INV_V_MAX]
+    n = order.size
+    for j in range(n):
+        row_of[j] = -1
+    for r in range(observers.size):
+        row_of[observers[r]] = r
+    for lane in range(dx.shape[1] // 2):
+        left, last = 0, -np.inf
+        for k in range(n):
+            r = row_of[order[k]]
+            if r < 0:
+                continue
+            key = lane * LANE_STRIDE_M + sorted_x[k]
+            if key < last:
+                left = 0
+            last = key
+            while sorted_u[left] < key:  # (the sentinel, +inf, stops it)
+                left += 1
+            front = left + 1 if sorted_lane[k] == lane else left
+            rear = left - 1 if left > 0 else n  # (index -1 of the search: the sentinel)
+            for s, p, empty in ((2 * lane, front, np.inf), (2 * lane + 1, rear, -np.inf)):
+                if sorted_lane[p] == lane:
+                    dx[r, s] = sorted_x[p] - sorted_x[k]
+                else:
+                    dx[r, s] = empty
+                v[r, s] = sorted_v[p]
+                inv[r, s] = sorted_inv[p]
+
+
 def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor_range_m: float,
                 dead_reckoning: bool) -> Slots:
     """The view through communication: each observer's neighbour table, plus the vehicles
