@@ -102,6 +102,7 @@ class BatchedEnv:
         one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *fixed_rows(self.scenario)[3:])
         return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
                 "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, WIDTH)),
+                "road_order": np.zeros((b, n + 1), np.int64),
                 "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),
                 "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64),
                 "ended": np.zeros(b, bool),
@@ -128,7 +129,7 @@ class BatchedEnv:
         self.seed = int(seed)
         self._calls = [self._bind(lo, hi) for lo, hi in self._chunks]
         self._whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)
-        self._run(reset_batch, [c[:16] + (c[18],) + c[20:] for c in self._calls])
+        self._run(reset_batch, [c[:17] + (c[19],) + c[21:] for c in self._calls])
         return self._obs, self._info
 
     def step(self, actions):
@@ -155,9 +156,9 @@ class BatchedEnv:
         their own: bound once)."""
         s = {k: a[lo:hi] for k, a in self._state.items()}
         sc, n = self.scenario, len(self.agents)
-        return (s["f"], s["ints"], s["sorted"], s["data"], s["counts"], s["flags"], s["out"], s["clock"], s["ended"],
-                s["t_s"], self.roles, self._p, self._placement, self._egos, np.uint64(self.seed), lo, self._act[lo:hi],
-                self.focus, s["obs"], s["final_obs"],
+        return (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["counts"], s["flags"], s["out"],
+                s["clock"], s["ended"], s["t_s"], self.roles, self._p, self._placement, self._egos,
+                np.uint64(self.seed), lo, self._act[lo:hi], self.focus, s["obs"], s["final_obs"],
                 *workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2]))
 
     def _step(self) -> int:

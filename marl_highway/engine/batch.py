@@ -121,8 +121,8 @@ def _views(wf, wi, wb, slots, n):
 
 
 @njit(cache=True)
-def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed,
-                  env0, obs, wf, wi, wb, lanes_f, slots, rows):
+def start_episode(b, f, ints, sorted_, data, road_order, counts, flags, out, clock, t_s, roles, p, placement, egos,
+                  seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
     """Place highway ``b``'s vehicles from its episode's stream, deliver, observe."""
     n = f.shape[2]
     observing, deliveries = _views(wf, wi, wb, slots, n)
@@ -147,7 +147,7 @@ def start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, rol
             x0[m], v0[m], lane0[m] = traffic_x[lane, j], traffic_v[lane, j], lane
     reset_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], data[b], counts[b, 0],
                   counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p, x0[:n], v0[:n], lane0[:n],
-                  wb[BoolWork.ON, :n], deliveries)
+                  wb[BoolWork.ON, :n], (road_order[b],) + deliveries[1:])
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
     who = wi[IntWork.WHO]
@@ -181,23 +181,23 @@ def _observers(roles, alive, out):
 
 
 @njit(**KERNEL)
-def reset_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, roles, p, placement, egos, seed, env0,
-                obs, wf, wi, wb, lanes_f, slots, rows):
+def reset_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, ended, t_s, roles, p, placement, egos,
+                seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
     for b in range(f.shape[0]):
         clock[b, Clock.EPISODE] = 0
         ended[b] = False
         flags[b, Flag.TERMINATED:] = False
-        start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos, seed,
-                      env0, obs, wf, wi, wb, lanes_f, slots, rows)
+        start_episode(b, f, ints, sorted_, data, road_order, counts, flags, out, clock, t_s, roles, p, placement,
+                      egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows)
         for k in range(f.shape[2]):
             out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = x0[k], v0[k], lane0[k] + 1
             out[b, Out.REWARD, k] = 0.0
 
 
 @njit(**KERNEL)
-def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, roles, p, placement, egos, seed, env0,
-               actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
+def step_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, ended, t_s, roles, p, placement, egos,
+               seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
     """One step of every highway. Returns -1, or b * N + k of the first action of an alive
     agent outside 0 .. 3L - 1 (then nothing was stepped). ``focus`` >= 0: that agent's
     end ends the episode (a single-agent view)."""
@@ -256,7 +256,7 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
             observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
             leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
         communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p,
-                    t_s[b], on, deliveries)
+                    t_s[b], on, (road_order[b],) + deliveries[1:])  # (each highway's own road order, kept)
         m = _observers(roles, alive, who)
         observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
@@ -271,6 +271,6 @@ def step_batch(f, ints, sorted_, data, counts, flags, out, clock, ended, t_s, ro
                 for c in range(obs.shape[2]):
                     final_obs[b, k, c] = obs[b, k, c]
             clock[b, Clock.EPISODE] += 1
-            start_episode(b, f, ints, sorted_, data, counts, flags, out, clock, t_s, roles, p, placement, egos,
-                          seed, env0, obs, wf, wi, wb, lanes_f, slots, rows)
+            start_episode(b, f, ints, sorted_, data, road_order, counts, flags, out, clock, t_s, roles, p,
+                          placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows)
     return BAD_NONE
