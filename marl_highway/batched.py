@@ -29,14 +29,13 @@ import numpy as np
 
 from comms.table import WIDTH
 
-from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, reset_batch, step_batch, workspace
+from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, first_bad_action, reset_batch, step_batch, workspace
 from .engine.highway import highway_params, uncovered
 from .env import HighwayEnv
 from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
 
 MAX_SEED = 2**64 - 1
-SLICES_PER_THREAD = 4
 TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 8  # every 128 steps, 4 of the mode (threads or one) that has been slower
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
 
@@ -75,10 +74,11 @@ class BatchedEnv:
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)
         self._threads = int(min(threads, self.num_envs))
-        self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 else None
+        # The calling thread steps a slice itself: one thread to wake per other slice, not one per slice.
+        self._pool = ThreadPoolExecutor(self._threads - 1) if self._threads > 1 else None
         # The last step times on one thread and on the pool (see _step).
         self._times, self._k, self._last = (deque(maxlen=SAMPLES), deque(maxlen=SAMPLES)), 0, None
-        bounds = np.linspace(0, self.num_envs, min(self.num_envs, SLICES_PER_THREAD * self._threads) + 1).astype(int)
+        bounds = np.linspace(0, self.num_envs, self._threads + 1).astype(int)
         self._chunks = [(0, self.num_envs)] if self._pool is None else list(zip(bounds[:-1], bounds[1:]))
         self._act = np.zeros((self.num_envs, n), np.int64)
         st = self._state
@@ -176,7 +176,11 @@ class BatchedEnv:
         best = min(pooled_times, default=0.0) <= PREFER_ONE * min(serial, default=0.0)  # (untimed: tried first)
         pooled = (not best) if self._k % TUNE_EVERY < TRIAL else best
         start = time.perf_counter()
-        bad = self._run(step_batch, self._calls) if pooled else step_batch(*self._whole)
+        if pooled:  # (checked first: a slice that found a bad action would leave the others stepped)
+            bad = first_bad_action(self._state["flags"], self.roles, self._p, self._act)
+            bad = self._run(step_batch, self._calls) if bad == BAD_NONE else bad
+        else:
+            bad = step_batch(*self._whole)
         spent = time.perf_counter() - start
         if pooled == self._last:
             self._times[pooled].append(spent)
@@ -184,13 +188,13 @@ class BatchedEnv:
         return bad
 
     def _run(self, kernel, calls: list[tuple]) -> int:
-        """``kernel`` over the batch: one call, or slices shared out to the threads (each
-        highway is independent, so the split changes no result). Several slices a thread,
-        so that one held up by a busy core leaves its work to the other. Returns the
-        first bad action's flat index in the whole batch, or BAD_NONE."""
+        """``kernel`` over the batch: one call, or a slice a thread, the first on this one
+        (each highway is independent, so the split changes no result). Returns the first
+        bad action's flat index in the whole batch, or BAD_NONE."""
         if self._pool is None:
             return kernel(*calls[0])
-        results = list(self._pool.map(lambda c: kernel(*c), calls))
+        others = [self._pool.submit(kernel, *c) for c in calls[1:]]
+        results = [kernel(*calls[0])] + [f.result() for f in others]
         n = len(self.agents)
         for (lo, _), r in zip(self._chunks, results):
             if r is not None and r != BAD_NONE:

@@ -196,17 +196,27 @@ def reset_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, e
 
 
 @njit(**KERNEL)
-def step_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, ended, t_s, roles, p, placement, egos,
-               seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
-    """One step of every highway. Returns -1, or b * N + k of the first action of an alive
-    agent outside 0 .. 3L - 1 (then nothing was stepped). ``focus`` >= 0: that agent's
-    end ends the episode (a single-agent view)."""
+def first_bad_action(flags, roles, p, actions):
+    """b * N + k of the first action of an alive agent outside 0 .. 3L - 1, or BAD_NONE."""
     n_b, n = actions.shape
     n_actions = 3 * int(p[P.LANES])
     for b in range(n_b):
         for k in range(n):
             if flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k] and not 0 <= actions[b, k] < n_actions:
                 return b * n + k
+    return BAD_NONE
+
+
+@njit(**KERNEL)
+def step_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, ended, t_s, roles, p, placement, egos,
+               seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
+    """One step of every highway. Returns -1, or b * N + k of the first action of an alive
+    agent outside 0 .. 3L - 1 (then nothing was stepped). ``focus`` >= 0: that agent's
+    end ends the episode (a single-agent view)."""
+    n_b, n = actions.shape
+    bad = first_bad_action(flags, roles, p, actions)
+    if bad != BAD_NONE:
+        return bad
     observing, deliveries = _views(wf, wi, wb, slots, n)
     act, scripted_act, lane_out = wi[IntWork.ACT, :n], wi[IntWork.SCRIPTED_ACT], wi[IntWork.LANE_OUT, :n]
     done, was_alive, on = wb[BoolWork.DONE, :n], wb[BoolWork.WAS_ALIVE], wb[BoolWork.ON, :n]

@@ -165,3 +165,20 @@ def test_vector_env_is_the_single_agent_view_of_the_batch(scenario, agent):
     assert info["_final_obs"][2]
     with pytest.raises(ValueError, match=r"actions: shape \(3,\); this env takes \(4,\)"):
         vec.step(np.zeros(3, int))
+
+
+def test_a_bad_action_steps_no_highway_on_either_way_of_stepping():
+    batch = BatchedEnv("paper-n5", 4, threads=2)
+    batch.reset(seed=1)
+    batch.step(np.zeros((4, 11), int))
+    bad = np.zeros((4, 11), int)
+    bad[3, 0] = 9  # in the last slice: the first (this thread's) must not have stepped either
+    modes = set()
+    for _ in range(40):
+        before = {k: a.copy() for k, a in batch._state.items()}
+        with pytest.raises(ValueError, match=r"actions\[3, 0\]"):
+            batch.step(bad)
+        modes.add(batch._last)
+        for k, a in batch._state.items():
+            np.testing.assert_array_equal(a, before[k], err_msg=k)
+    assert modes == {True, False}
