@@ -23,8 +23,7 @@ from . import render as rendering
 from .observations import observation_factory
 from .world.fcd import fcd_start
 from .engine.fields import pack
-from .stepping import (COLLIDED, MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, P_DRAWS, P_LATENCY, P_MODE, P_NOW,
-                       P_RECEIVE, TERMINATED, StepParam, step_kernel)
+from .stepping import MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, IntOut, StepParam, step_kernel
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
@@ -173,7 +172,7 @@ class HighwayEnv(ParallelEnv):
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
-        self._params[P_MODE] = self._mode = self._step_mode()
+        self._params[StepParam.MODE] = self._mode = self._step_mode()
         self._communicate()
         obs = self._observe(self._live)
         w, live = self.world, self._live
@@ -195,7 +194,7 @@ class HighwayEnv(ParallelEnv):
         obs_buf = np.empty((n, self._obs_width), dtype=np.int64) if mode != MODE_SCORE else self._no_obs
         net = self.network
         arrays = net.step_arrays if net is not None else self._no_comms
-        self._params[P_NOW] = w.t_s + w.dt_s
+        self._params[StepParam.NOW] = w.t_s + w.dt_s
         egos_left, n_done, n_hit, bad, links = step_kernel(w.f, w.i, w.sorted, live, self._action_array(actions),
                                                            self._params, fout, iout, obs_buf, *arrays)
         if bad >= 0:
@@ -210,7 +209,7 @@ class HighwayEnv(ParallelEnv):
         collided = [c != 0 for c in hit] if n_hit else [False] * n
         infos = self._infos(agents, x, v, lane, collided)
         if n_hit:
-            self._name_partners(infos, live[iout[COLLIDED] != 0])
+            self._name_partners(infos, live[iout[IntOut.COLLIDED] != 0])
         over = self.steps >= self._max_steps or egos_left == 0
         # The step that ends the episode truncates everyone in it, finishers too: wrappers
         # that test all(truncations), as RLlib's ParallelPettingZooEnv does, see the end.
@@ -219,7 +218,7 @@ class HighwayEnv(ParallelEnv):
         # A finisher's last observation is what it saw on the road; then it leaves, and
         # the others communicate and observe without it.
         if n_done:
-            terminated = iout[TERMINATED] != 0
+            terminated = iout[IntOut.TERMINATED] != 0
             terminations = dict(zip(agents, terminated.tolist()))
             gone = live[terminated]
             obs = dict(zip([a for a in agents if terminations[a]], self._observe(gone)))
@@ -319,7 +318,8 @@ class HighwayEnv(ParallelEnv):
             return MODE_TRUTH
         net, small = self.network, self.world.n < comms.window.PARALLEL_MIN_VEHICLES
         if net.every_step_beacons and small:
-            _, self._params[P_RECEIVE], self._params[P_DRAWS], self._params[P_LATENCY] = net.beacon_constants
+            p = self._params
+            _, p[StepParam.RECEIVE], p[StepParam.DRAWS], p[StepParam.LATENCY] = net.beacon_constants
             return MODE_BEACONS
         return MODE_DIRECT if net.every_step_direct and small else MODE_SCORE
 

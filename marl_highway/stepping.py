@@ -2,7 +2,7 @@
 scored (eq. (6)) and, in the common cases, beacons delivered and observations made.
 
 Handing arrays to compiled code costs time per argument, so the env's constants travel
-packed in one float array (rows ``P_*``) and the outcome comes back in two small arrays.
+packed in one float array (rows ``StepParam``) and the outcome comes back in two small arrays.
 """
 
 from __future__ import annotations
@@ -63,15 +63,11 @@ class StepParam(IntEnum):
     LATENCY = 19
 
 
-R, OUT_X, OUT_V = FloatOut
-TERMINATED, COLLIDED, OUT_LANE = IntOut
-(P_DT, P_FINISH, P_TERMINATE_ON_COLLISION, P_COLLISION_REWARD, P_SPEED_WEIGHT, P_NORMALISED, P_N_ACTIONS,
- P_N_D, P_N_V, P_X_MAX, P_SIGNED, P_MODE, P_NOW, P_RANGE, P_MAX_AGE, P_SENSOR_RANGE, P_DEAD_RECKONING,
- P_RECEIVE, P_DRAWS, P_LATENCY) = StepParam
 # What the call does after scoring, when no agent is done (else the env takes over):
 # nothing more; observe the truth; deliver beacons directly (``comms.window.deliver_in_range``)
 # or through the air (``comms.flight.beacon_step``), then observe the tables.
 MODE_SCORE, MODE_TRUTH, MODE_DIRECT, MODE_BEACONS = 0, 1, 2, 3
+S = StepParam  # (short, as the engine's ``HighwayParam as P``)
 
 
 @njit(cache=True)
@@ -85,15 +81,15 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
     observations are not made; MODE_BEACONS: ``comms.flight.ROOM_LOW`` after a finished
     step that left too little room for the next), else -1.
     """
-    n_actions = p[P_N_ACTIONS]
+    n_actions = p[S.N_ACTIONS]
     for k in range(live.size):
         if live_action[k] < 0 or live_action[k] >= n_actions:
             return 0, 0, 0, k, -1
     action = ints[ACTION]
     for k in range(live.size):
         action[live[k]] = live_action[k]
-    step_world(f, ints, sorted_, action, p[P_DT])
-    finish_m, terminate_on_collision = p[P_FINISH], p[P_TERMINATE_ON_COLLISION] != 0
+    step_world(f, ints, sorted_, action, p[S.DT])
+    finish_m, terminate_on_collision = p[S.FINISH], p[S.TERMINATE_ON_COLLISION] != 0
     egos_left = terminated = collided = 0
     for k in range(live.size):
         i = live[k]
@@ -102,16 +98,18 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
         # Every vehicle that crashes is done under on_collision = "terminate" (a learning
         # traffic vehicle as much as an ego); only egos finish.
         done = (ego and f[X, i] >= finish_m) or (terminate_on_collision and hit)
-        fout[R, k] = reward(f[V, i], f[V_MAX, i], hit, p[P_COLLISION_REWARD], p[P_SPEED_WEIGHT], p[P_NORMALISED] != 0)
-        fout[OUT_X, k], fout[OUT_V, k] = f[X, i], f[V, i]
-        iout[TERMINATED, k], iout[COLLIDED, k], iout[OUT_LANE, k] = done, hit, ints[LANE, i] + 1
+        fout[FloatOut.R, k] = reward(f[V, i], f[V_MAX, i], hit, p[S.COLLISION_REWARD], p[S.SPEED_WEIGHT],
+                                     p[S.NORMALISED] != 0)
+        fout[FloatOut.OUT_X, k], fout[FloatOut.OUT_V, k] = f[X, i], f[V, i]
+        iout[IntOut.TERMINATED, k], iout[IntOut.COLLIDED, k] = done, hit
+        iout[IntOut.OUT_LANE, k] = ints[LANE, i] + 1
         egos_left += ego and not done
         terminated += done
         collided += hit
     links = -1
-    mode = p[P_MODE]
+    mode = p[S.MODE]
     if terminated == 0 and mode != MODE_SCORE:
-        n_d, n_v, x_max, signed = int(p[P_N_D]), int(p[P_N_V]), p[P_X_MAX], p[P_SIGNED] != 0
+        n_d, n_v, x_max, signed = int(p[S.N_D]), int(p[S.N_V]), p[S.X_MAX], p[S.SIGNED] != 0
         if mode == MODE_TRUTH:
             observe_truth_paper(sorted_, f, ints, live, n_d, n_v, x_max, signed, obs)
             return egos_left, terminated, collided, -1, links
@@ -119,15 +117,15 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
         for i in range(on.size):
             on[i] = ints[LANE, i] != OFF_ROAD and not gone[i]
         if mode == MODE_DIRECT:
-            links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P_RANGE],
-                                     p[P_NOW], p[P_MAX_AGE], gone, np.ones(on.size, np.bool_))
+            links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[S.RANGE],
+                                     p[S.NOW], p[S.MAX_AGE], gone, np.ones(on.size, np.bool_))
         else:
-            links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P_RANGE],
-                                p[P_RECEIVE], p[P_DRAWS] != 0, p[P_LATENCY], p[P_NOW], p[P_MAX_AGE], gone, data,
+            links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[S.RANGE],
+                                p[S.RECEIVE], p[S.DRAWS] != 0, p[S.LATENCY], p[S.NOW], p[S.MAX_AGE], gone, data,
                                 count, cursor)
         if links >= 0:
-            _observe_table_paper(sorted_, f, ints, live, data, count, p[P_NOW], p[P_SENSOR_RANGE],
-                                 p[P_DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs)
-            if mode == MODE_BEACONS and room_low(flight, state, uniforms, p[P_DRAWS] != 0):
+            _observe_table_paper(sorted_, f, ints, live, data, count, p[S.NOW], p[S.SENSOR_RANGE],
+                                 p[S.DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs)
+            if mode == MODE_BEACONS and room_low(flight, state, uniforms, p[S.DRAWS] != 0):
                 links = ROOM_LOW  # observed, but make room before the next step
     return egos_left, terminated, collided, -1, links
