@@ -2,24 +2,47 @@
 on the same exploration stream as ``marl_highway.learners`` (whose classes are the
 reference: ``tests/engine`` holds the two to the same bits).
 
-A learner's state is a ``Table``: the keys of the states met (an observation packed into
-one int64) mapping to rows of ``q``, and Dyna-Q's model of the last transition seen from
-each (state, action) pair, with the pairs in the order first seen. Rows are created as
-the reference creates them, at ``q_init``.
+A learner's state: the keys of the states met (an observation packed into one int64)
+mapping to rows of ``q`` (``keys``: an open-addressing hash table of (key, row) slots, in
+arrays made before the run, so that the run allocates nothing), and Dyna-Q's model of the
+last transition seen from each (state, action) pair, with the pairs in the order first
+seen. Rows are created as the reference creates them, in order, at ``q_init``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
-from numba.typed import Dict
+from numba import njit
 
 from .fields import Algorithm
 from .fields import LearnerParam as L
 
-@njit(cache=True)
-def new_keys():
-    return Dict.empty(key_type=types.int64, value_type=types.int64)
+EMPTY = -1  # a free slot of ``keys`` (packed observations are >= 0)
+FIBONACCI = np.uint64(0x9E3779B97F4A7C15)  # 2^64 / golden ratio: multiplicative hashing
+
+
+def new_keys(rows: int) -> np.ndarray:
+    """A hash table for up to ``rows`` keys: (2, slots) of (key, row), slots a power of
+    two at least twice ``rows`` (probes stay short at half full)."""
+    slots = 1 << max(2, int(2 * rows - 1).bit_length())
+    return np.full((2, slots), EMPTY, np.int64)
+
+
+@njit(cache=True, inline="always")
+def _slot(keys, key):
+    """Where ``key`` is in ``keys``, or the free slot where it would go (linear probing)."""
+    mask = keys.shape[1] - 1
+    h = int((np.uint64(key) * FIBONACCI) >> np.uint64(32)) & mask
+    while keys[0, h] != key and keys[0, h] != EMPTY:
+        h = (h + 1) & mask
+    return h
+
+
+@njit(cache=True, inline="always")
+def find(keys, key):
+    """The row of ``key``, or -1 if it was never met."""
+    h = _slot(keys, key)
+    return keys[1, h] if keys[0, h] == key else -1
 
 
 @njit(cache=True)
@@ -41,29 +64,15 @@ def epsilon(lp, episode, steps):
 @njit(cache=True)
 def row_of(keys, key, q, n_rows, q_init):
     """The row of ``key``, created at ``q_init`` if new (the caller keeps room for it)."""
-    if key in keys:
-        return keys[key]
+    h = _slot(keys, key)
+    if keys[0, h] == key:
+        return keys[1, h]
     r = n_rows[0]
     n_rows[0] = r + 1
-    keys[key] = r
-    q[r, :] = q_init
+    keys[0, h], keys[1, h] = key, r
+    for a in range(q.shape[1]):
+        q[r, a] = q_init
     return r
-
-
-@njit(cache=True)
-def grown(a, rows):
-    """``a`` with room for ``rows`` rows (its first axis), contents kept."""
-    out = np.empty((rows,) + a.shape[1:], a.dtype)
-    out[:a.shape[0]] = a
-    return out
-
-
-@njit(cache=True)
-def grown_flags(a, size):
-    """Dyna-Q's per-pair flags (-1: never seen) with room for ``size`` pairs."""
-    out = np.full(size, -1, a.dtype)
-    out[:a.size] = a
-    return out
 
 
 @njit(cache=True, inline="always")
@@ -83,9 +92,9 @@ def act(keys, q, n_rows, lp, episode, steps, key, greedy, gen):
     creating no row and drawing nothing."""
     n_actions = q.shape[1]
     if greedy:
-        if key not in keys:
+        r = find(keys, key)
+        if r < 0:
             return 0  # every action at q_init: the first
-        r = keys[key]
         best_a = 0
         for a in range(1, n_actions):
             if q[r, a] > q[r, best_a]:
@@ -132,7 +141,7 @@ def plan(keys, q, n_rows, lp, key, action, reward, next_key, terminated, model_r
     """Dyna-Q after a real update: remember (r, s', done) for (s, a), then replay
     ``planning_steps`` remembered pairs drawn uniformly through eq. (11)."""
     n_actions = q.shape[1]
-    pair = keys[key] * n_actions + action
+    pair = find(keys, key) * n_actions + action
     if model_done[pair] < 0:  # first seen
         seen[n_seen[0]] = pair
         n_seen[0] += 1

@@ -11,13 +11,14 @@ Generator, so the two paths draw the same numbers in the same order.
 from __future__ import annotations
 
 import dataclasses
+from enum import IntEnum
 
 import numpy as np
 from gymnasium.utils import seeding
 from numba import njit
 
 from comms.table import NeighbourTable
-from comms.window import delivery_scratch
+from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
 from ..env import HighwayEnv
 from ..learners import Epsilon
@@ -25,9 +26,9 @@ from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, HighwayParam, LearnerParam, Outcome, pack
-from .highway import (communicate, highway_params, leave, move_and_score, observe, observe_scratch, reset_highway,
+from .highway import (communicate, highway_params, leave, move_and_score, observe, reset_highway,
                       time_to_collision_s, uncovered)
-from .tabular import act, epsilon, grown, grown_flags, new_keys, pack_key, plan, update
+from .tabular import act, epsilon, new_keys, pack_key, plan, update
 
 ALGORITHMS = {"qlearning": Algorithm.QLEARNING, "sarsa": Algorithm.SARSA, "dyna_q": Algorithm.DYNA_Q}
 COMPILED_OPTIONS = {"alpha", "discount", "epsilon", "q_init", "planning_steps"}  # what learner_params packs
@@ -116,16 +117,27 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
     if why:
         raise ValueError(f"run {spec.label!r}: the compiled engine does not cover {why}")
     plan_rows, starts, labels = plan_episodes(spec, env, traffic_seed, eval_seed)
-    world = World(env.scenario, *starts[0, :2], starts[0, 2].astype(np.int64), *_fixed(env))
-    table = NeighbourTable(world.n)
-    n = world.n
-    outcomes = np.zeros((len(plan_rows), len(Outcome)))
-    traces = np.zeros((len(set(spec.trace_episodes)), env.scenario.episode.max_steps, 4))
-    _train(world.f, world.i, world.sorted, table.data, table.count, np.zeros(n, np.int64), np.zeros(n, bool),
-           highway_params(env), learner_params(spec, env.n_actions), plan_rows, starts, _key_bits(env),
-           np.random.default_rng(learner_seed), np.empty((1, 4 * env.scenario.road.lanes), np.int64), outcomes,
-           traces)
-    return outcomes, traces, labels
+    sc, n_actions = env.scenario, env.n_actions
+    start_lanes = starts[:, 2].astype(np.int64)
+    rows = _rows_needed[0]
+    while True:  # (the same run from the start with a bigger table, if it needed one: the same bits)
+        world = World(sc, *starts[0, :2], start_lanes[0], *_fixed(env))
+        table = NeighbourTable(world.n)
+        n = world.n
+        outcomes = np.zeros((len(plan_rows), len(Outcome)))
+        traces = np.zeros((len(set(spec.trace_episodes)), sc.episode.max_steps, 4))
+        pairs = rows * n_actions
+        used = _train(world.f, world.i, world.sorted, table.data, table.count, np.zeros(n, np.int64),
+                      np.zeros(n, bool), highway_params(env), learner_params(spec, n_actions), plan_rows, starts,
+                      start_lanes, _key_bits(env), np.random.default_rng(learner_seed),
+                      np.empty((1, 4 * sc.road.lanes), np.int64), outcomes, traces, new_keys(rows),
+                      np.empty((rows, n_actions)), np.empty(pairs), np.empty(pairs, np.int64),
+                      np.full(pairs, -1, np.int8), np.empty(pairs, np.int64), np.zeros(2, np.int64),
+                      *workspace(n, 4 * sc.road.lanes))
+        if used != NEED_ROOM:
+            return outcomes, traces, labels
+        rows *= 2
+        _rows_needed[0] = max(_rows_needed[0], rows)
 
 
 def _fixed(env: HighwayEnv):
@@ -133,31 +145,83 @@ def _fixed(env: HighwayEnv):
     return fixed_rows(env.scenario)[3:]
 
 
-@njit(cache=True, nogil=True)
-def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, bits, gen, obs, outcomes, traces):
-    """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step."""
-    n, n_actions = f.shape[1], int(lp[LearnerParam.N_ACTIONS])
+class FloatWork(IntEnum):
+    """Rows of the run's float workspace (len(FloatWork) + FLOAT_ROWS, N + 1)."""
+
+    TARGET = 0  # the scripted drivers' wanted speeds
+    REWARD = 1
+    V_OUT = 2
+    OWN_X = 3  # the observer's, for the observation
+    OWN_V = 4
+
+
+class IntWork(IntEnum):
+    """Rows of the run's int workspace (len(IntWork) + INT_ROWS, N + 1)."""
+
+    ACTIONS = 0
+    SCRIPTED_ACT = 1
+    SCRIPTED = 2
+    LANE_OUT = 3
+    EGO = 4
+    OWN_LANE = 5
+    ROW_OF = 6
+
+
+class BoolWork(IntEnum):
+    """Rows of the run's bool workspace (len(BoolWork) + BOOL_ROWS, N + 1)."""
+
+    ALIVE = 0
+    DONE = 1
+    ON = 2
+    READERS = 3
+
+
+FLOAT_DELIVERY, INT_DELIVERY, BOOL_DELIVERY = len(FloatWork), len(IntWork), len(BoolWork)
+NEED_ROOM = -1  # _train ran out of rows for the states met: run it again with more
+FIRST_ROWS = 4096  # rows of a first run's table; later runs start from the most one needed
+_rows_needed = [FIRST_ROWS]  # (that most, in this process)
+
+
+def workspace(n: int, width: int) -> tuple[np.ndarray, ...]:
+    """The buffers ``_train`` reuses (rows, then the delivery's) and the observer's slots."""
+    return (np.zeros((FLOAT_DELIVERY + FLOAT_ROWS, n + 1)), np.zeros((INT_DELIVERY + INT_ROWS, n + 1), np.int64),
+            np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_), np.zeros((3, 1, width // 2)))
+
+
+# Without numba's reference counting (atomic counts on every array view cost the run a
+# third of its time): the run allocates nothing, its table comes sized, and a run that
+# meets more states than fit returns NEED_ROOM, to be run again with more (the same bits).
+@njit(cache=True, nogil=True, _nrt=False)
+def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, start_lanes, bits, gen, obs,
+           outcomes, traces, keys, q, model_r, model_next, model_done, seen, counters, wf, wi, wb, slots):
+    """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step.
+    Returns the rows of ``q`` used, or NEED_ROOM."""
+    n = f.shape[1]
     dyna = int(lp[LearnerParam.ALGORITHM]) == Algorithm.DYNA_Q
-    keys, cap = new_keys(), 1024
-    q = np.empty((cap, n_actions))
-    model_r, model_next = np.empty(cap * n_actions), np.empty(cap * n_actions, np.int64)
-    model_done, seen = np.full(cap * n_actions, -1, np.int8), np.empty(cap * n_actions, np.int64)
-    n_rows, n_seen = np.zeros(1, np.int64), np.zeros(1, np.int64)
+    cap = q.shape[0]
+    n_rows, n_seen = counters[0:1], counters[1:2]
     episode = steps = 0  # the learner's counters: epsilon's t
-    alive, target = np.ones(n, np.bool_), np.empty(n)
-    actions, scripted_act, scripted = np.empty(n, np.int64), np.empty(n - 1, np.int64), np.arange(1, n)
-    reward_out, done_out, v_out, lane_out = np.zeros(n), np.zeros(n, np.bool_), np.zeros(n), np.zeros(n, np.int64)
-    ego = np.zeros(1, np.int64)
-    scratch, deliveries, on = observe_scratch(1, obs.shape[1] // 2), delivery_scratch(n), np.empty(n, np.bool_)
-    readers = np.zeros(n, np.bool_)  # only the ego reads its table: the others' are not written
-    readers[EGO] = True
+    alive, target = wb[BoolWork.ALIVE, :n], wf[FloatWork.TARGET, :n]
+    actions, scripted_act = wi[IntWork.ACTIONS, :n], wi[IntWork.SCRIPTED_ACT, :n - 1]
+    scripted, ego = wi[IntWork.SCRIPTED, :n - 1], wi[IntWork.EGO, :1]
+    for k in range(n - 1):
+        scripted[k] = k + 1
+    ego[0] = EGO
+    reward_out, done_out = wf[FloatWork.REWARD, :n], wb[BoolWork.DONE, :n]
+    v_out, lane_out = wf[FloatWork.V_OUT, :n], wi[IntWork.LANE_OUT, :n]
+    scratch = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :1], wf[FloatWork.OWN_V, :1],
+               wi[IntWork.OWN_LANE, :1], wi[IntWork.ROW_OF, :1])
+    deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
+    on, readers = wb[BoolWork.ON, :n], wb[BoolWork.READERS, :n]
+    for k in range(n):
+        readers[k] = k == EGO  # only the ego reads its table: the others' are not written
     dt, min_gap = p[HighwayParam.DT_S], p[HighwayParam.MIN_GAP_M]
     max_steps, finish_m = p[HighwayParam.MAX_STEPS], p[HighwayParam.FINISH_M]
     for row in range(plan_rows.shape[0]):
         greedy, trace = plan_rows[row, PLAN_PHASE] == EVAL, plan_rows[row, PLAN_TRACE]
         s = plan_rows[row, PLAN_START]
         links = reset_highway(f, ints, sorted_, alive, target, data, count, cursor, gone, readers, p, starts[s, 0],
-                              starts[s, 1], starts[s, 2].astype(np.int64), on, deliveries)
+                              starts[s, 1], start_lanes[s], on, deliveries)
         t_s = 0.0
         observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
         key = pack_key(obs[0], bits)
@@ -169,15 +233,13 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         min_ttc = np.inf
         action = -1
         while True:
-            if n_rows[0] + 4 > cap:  # room for the rows a step can create
-                cap *= 2
-                q, model_r, model_next, seen = grown(q, cap), grown(model_r, cap * n_actions), \
-                    grown(model_next, cap * n_actions), grown(seen, cap * n_actions)
-                model_done = grown_flags(model_done, cap * n_actions)
+            if n_rows[0] + 4 > cap:  # no room for the rows a step can create
+                return NEED_ROOM
             if action < 0:
                 action = act(keys, q, n_rows, lp, episode, steps, key, greedy, gen)
             _choose(scripted, target, f, ints, dt, min_gap, scripted_act)  # the traffic acts first
-            actions[1:] = scripted_act
+            for k in range(n - 1):
+                actions[k + 1] = scripted_act[k]
             actions[EGO] = action
             t_s += dt
             egos_left, n_done = move_and_score(f, ints, sorted_, alive, actions, p, reward_out, done_out, v_out,
@@ -218,3 +280,4 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         o[Outcome.STALLED], o[Outcome.DISTANCE_M], o[Outcome.STEPS] = stalled, x_m - x_start, n_steps
         o[Outcome.RETURN], o[Outcome.EPSILON], o[Outcome.MEAN_SPEED_MPS] = total, eps_start, speed_sum / n_steps
         o[Outcome.MIN_TTC_S], o[Outcome.SHARE_TTC_BELOW], o[Outcome.LINKS] = min_ttc, below / n_steps, links
+    return n_rows[0]

@@ -5,6 +5,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from marl_highway import parallel_env
 from marl_highway.engine import training
@@ -95,5 +97,32 @@ def test_greedy_acting_on_an_unseen_state_takes_the_first_action_and_draws_nothi
     lp = np.zeros(len(LearnerParam))
     gen = np.random.default_rng(0)
     before = gen.bit_generator.state
-    assert act(new_keys(), np.zeros((4, 6)), np.zeros(1, np.int64), lp, 0, 0, 123, True, gen) == 0
+    assert act(new_keys(4), np.zeros((4, 6)), np.zeros(1, np.int64), lp, 0, 0, 123, True, gen) == 0
     assert gen.bit_generator.state == before
+
+
+def test_a_run_that_outgrows_its_table_runs_again_with_more_and_gives_the_same_bits(monkeypatch):
+    spec = replace(CASES["platoon-normalised"], algorithm="dyna_q", seed=3, trace_episodes=(19,))
+    want = run(spec, engine="compiled")
+    monkeypatch.setattr(training, "_rows_needed", [8])  # far fewer rows than the run meets (~100)
+    got = run(spec, engine="compiled")
+    assert training._rows_needed[0] >= 64  # it ran out, and went again with more, several times
+    assert_same_rows(want["episodes"], got["episodes"])
+    assert_same_rows(want["traces"], got["traces"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(0, 2**62), min_size=0, max_size=300), st.integers(0, 2**32 - 1))
+def test_the_state_table_numbers_states_in_the_order_first_met(keys, seed):
+    """The hash table against a dict: rows in order of first sight, found again, unknown ones -1."""
+    from marl_highway.engine.tabular import find, new_keys, row_of
+
+    rng = np.random.default_rng(seed)
+    keys = keys + [int(k) for k in rng.choice(keys, 50)] if keys else keys  # keys met again
+    table, q, n_rows, ref = new_keys(len(keys) + 1), np.zeros((len(keys) + 1, 3)), np.zeros(1, np.int64), {}
+    for k in keys:
+        assert row_of(table, k, q, n_rows, 2.5) == ref.setdefault(k, len(ref))
+    assert n_rows[0] == len(ref) and (q[:len(ref)] == 2.5).all()
+    for k, r in ref.items():
+        assert find(table, k) == r
+    assert find(table, 2**62 + 1) == -1
