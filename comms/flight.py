@@ -17,7 +17,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from .order import insertion_sort
+from .order import insertion_sort, merge_sort
 from .table import Record, _append, _expire, _find
 
 
@@ -38,8 +38,8 @@ class Message(IntEnum):
 
 class Queue(IntEnum):
     """Rows of ``state``. SENT and DELIVERED count the beacon step's links and receptions so
-    far; ON_ROAD vehicles are in road order from row N_STATE, and the entries follow the n
-    of those."""
+    far; ON_ROAD vehicles are in road order from row N_STATE, the entries follow the n
+    of those, and then n of room for a fresh sort."""
 
     IN_FLIGHT = 0
     NEXT_UNIFORM = 1
@@ -70,9 +70,11 @@ TABLE_FULL, NEED_ROOM, ROOM_LOW = Status
 
 
 def new_state(n_vehicles: int) -> np.ndarray:
-    """An empty queue's ``state`` for ``n_vehicles``: no one in road order, no entry found."""
-    state = np.zeros(N_STATE + 2 * n_vehicles, dtype=np.int64)
-    state[N_STATE + n_vehicles:] = -1
+    """An empty queue's ``state`` for ``n_vehicles``: no one in road order, no entry found
+    (then n of room for a fresh sort of the road order)."""
+    n = n_vehicles
+    state = np.zeros(N_STATE + 3 * n, dtype=np.int64)
+    state[N_STATE + n:N_STATE + 2 * n] = -1
     return state
 
 
@@ -112,10 +114,16 @@ def _road_order(state, x, on):
         if on[order[k]]:
             order[m] = order[k]
             m += 1
-    if m != np.count_nonzero(on) or not insertion_sort(order, m, x, 4 * m + 64):
-        idx = np.flatnonzero(on)
-        m = idx.size
-        order[:m] = idx[np.argsort(x[idx], kind="mergesort")]
+    n_on = 0
+    for i in range(x.size):
+        n_on += on[i]
+    if m != n_on or not insertion_sort(order, m, x, 4 * m + 64):
+        m = 0
+        for i in range(x.size):
+            if on[i]:
+                order[m] = i
+                m += 1
+        merge_sort(order, m, x, state[N_STATE + 2 * x.size:])
     state[ON_ROAD] = m
     return order, m
 
@@ -224,7 +232,8 @@ def land_in_order(flight, state, now, max_age, gone, data, count, cursor):
     while end < state[IN_FLIGHT] and flight[end, T_ARRIVE] <= due_s:  # the messages due: q .. end - 1
         flight[end, T_ARRIVE] = now  # from now on: when it was delivered
         end += 1
-    entry = state[N_STATE + count.size:]  # each sender's entry in the current receiver's row, else -1
+    # Each sender's entry in the current receiver's row, else -1.
+    entry = state[N_STATE + count.size:N_STATE + 2 * count.size]
     while q < end:
         receiver = flight[q, RECEIVER]
         r = int(receiver)

@@ -23,7 +23,7 @@ from . import render as rendering
 from .observations import observation_factory
 from .world.fcd import fcd_start
 from .engine.fields import pack
-from .stepping import MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, IntOut, StepParam, step_kernel
+from .stepping import MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, IntOut, StepParam, step_kernel, step_workspace
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
@@ -87,6 +87,7 @@ class HighwayEnv(ParallelEnv):
         self._obs_width = self.observation_kind.width
         self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
         self._no_obs = np.empty((0, 0), dtype=np.int64)
+        self._work = step_workspace(0, 1)  # (made for the road at reset)
         self._no_comms = (np.zeros((0, 0, comms.table.WIDTH)), np.zeros(0, np.int64), np.zeros(0, np.int64),
                           np.zeros(0, bool), np.zeros((0, comms.flight.N_FIELDS)), comms.flight.new_state(0),
                           np.zeros(0))
@@ -172,6 +173,8 @@ class HighwayEnv(ParallelEnv):
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
+        if self._work[0].shape[1] != self.world.n + 1:  # the step's buffers, kept while the road's size is
+            self._work = step_workspace(self.world.n, self._obs_width // 2)
         self._params[StepParam.MODE] = self._mode = self._step_mode()
         self._communicate()
         obs = self._observe(self._live)
@@ -196,7 +199,7 @@ class HighwayEnv(ParallelEnv):
         arrays = net.step_arrays if net is not None else self._no_comms
         self._params[StepParam.NOW] = w.t_s + w.dt_s
         egos_left, n_done, n_hit, bad, links = step_kernel(w.f, w.i, w.sorted, live, self._action_array(actions),
-                                                           self._params, fout, iout, obs_buf, *arrays)
+                                                           self._params, fout, iout, obs_buf, *arrays, *self._work)
         if bad >= 0:
             raise ValueError(f"action for {agents[bad]!r} = {actions[agents[bad]]!r}: allowed values are "
                              f"integers 0 .. {self.n_actions - 1} (Table I)")

@@ -3,6 +3,8 @@ scored (eq. (6)) and, in the common cases, beacons delivered and observations ma
 
 Handing arrays to compiled code costs time per argument, so the env's constants travel
 packed in one float array (rows ``StepParam``) and the outcome comes back in two small arrays.
+The call runs without numba's reference counting (atomic counts on every array view cost it
+about half its time), so it allocates nothing: its buffers are the env's ``step_workspace``.
 """
 
 from __future__ import annotations
@@ -13,9 +15,9 @@ import numpy as np
 from numba import njit
 
 from comms.flight import ROOM_LOW, beacon_step, room_low
-from comms.window import deliver_in_range
+from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, deliver_in_range_into, delivery_views
 
-from .observations.paper import _observe_table_paper, observe_truth_paper
+from .observations.paper import observe_paper
 from .rewards import reward
 from .world.world import ACTION, COLLISION, IS_EGO, LANE, OFF_ROAD, A, V, V_MAX, X, step_world
 
@@ -70,16 +72,46 @@ MODE_SCORE, MODE_TRUTH, MODE_DIRECT, MODE_BEACONS = 0, 1, 2, 3
 S = StepParam  # (short, as the engine's ``HighwayParam as P``)
 
 
-@njit(cache=True)
+class FloatWork(IntEnum):
+    """Rows of the step's float workspace (then the delivery's ``FLOAT_ROWS``), N + 1 long."""
+
+    OWN_X = 0  # the observers' own state, for the observation
+    OWN_V = 1
+
+
+class IntWork(IntEnum):
+    OWN_LANE = 0
+    ROW_OF = 1  # the observation's: each vehicle's row
+
+
+class BoolWork(IntEnum):
+    ON = 0  # on the road and not forgotten
+    READERS = 1  # every table is read: all True
+
+
+FLOAT_DELIVERY, INT_DELIVERY, BOOL_DELIVERY = len(FloatWork), len(IntWork), len(BoolWork)
+
+
+def step_workspace(n: int, slots: int) -> tuple[np.ndarray, ...]:
+    """The buffers ``step_kernel`` reuses for a road of ``n`` vehicles and observations of
+    ``slots`` slots: float, int and bool rows, and the observers' slots (3, n, slots)."""
+    ints = np.zeros((INT_DELIVERY + INT_ROWS, n + 1), np.int64)
+    bools = np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_)
+    bools[BoolWork.READERS] = True
+    return np.zeros((FLOAT_DELIVERY + FLOAT_ROWS, n + 1)), ints, bools, np.zeros((3, n, slots))
+
+
+@njit(cache=True, _nrt=False)
 def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, count, cursor, gone, flight, state,
-                uniforms):
+                uniforms, wf, wi, wb, slots):
     """One env step. ``fout`` (3, live) receives reward, x, v; ``iout`` (3, live)
     terminated, collided and 1-based lane. Returns (egos still on the road, agents
     terminated, agents collided, bad, links): ``bad`` is the live position of the first
     action outside 0 .. n_actions - 1 (nothing was stepped) or -1; ``links`` what the
     delivery returned (MODE_DIRECT, MODE_BEACONS: < 0 if it could not finish, and the
     observations are not made; MODE_BEACONS: ``comms.flight.ROOM_LOW`` after a finished
-    step that left too little room for the next), else -1.
+    step that left too little room for the next), else -1. ``wf`` .. ``slots``:
+    ``step_workspace``.
     """
     n_actions = p[S.N_ACTIONS]
     for k in range(live.size):
@@ -109,23 +141,28 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
     links = -1
     mode = p[S.MODE]
     if terminated == 0 and mode != MODE_SCORE:
+        n = f.shape[1]
+        observing = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :n], wf[FloatWork.OWN_V, :n],
+                     wi[IntWork.OWN_LANE, :n], wi[IntWork.ROW_OF, :n])
         n_d, n_v, x_max, signed = int(p[S.N_D]), int(p[S.N_V]), p[S.X_MAX], p[S.SIGNED] != 0
         if mode == MODE_TRUTH:
-            observe_truth_paper(sorted_, f, ints, live, n_d, n_v, x_max, signed, obs)
+            observe_paper(sorted_, f, ints, live, data, count, 0.0, True, 0.0, False, n_d, n_v, x_max, signed, obs,
+                          observing)
             return egos_left, terminated, collided, -1, links
-        on = np.empty(gone.size, np.bool_)  # on the road and not forgotten: one array, not three
-        for i in range(on.size):
+        on = wb[BoolWork.ON, :n]  # on the road and not forgotten: one array, not three
+        for i in range(n):
             on[i] = ints[LANE, i] != OFF_ROAD and not gone[i]
         if mode == MODE_DIRECT:
-            links = deliver_in_range(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[S.RANGE],
-                                     p[S.NOW], p[S.MAX_AGE], gone, np.ones(on.size, np.bool_))
+            links = deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[S.RANGE],
+                                          p[S.NOW], p[S.MAX_AGE], gone, wb[BoolWork.READERS, :n],
+                                          delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n))
         else:
             links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[S.RANGE],
                                 p[S.RECEIVE], p[S.DRAWS] != 0, p[S.LATENCY], p[S.NOW], p[S.MAX_AGE], gone, data,
                                 count, cursor)
         if links >= 0:
-            _observe_table_paper(sorted_, f, ints, live, data, count, p[S.NOW], p[S.SENSOR_RANGE],
-                                 p[S.DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs)
+            observe_paper(sorted_, f, ints, live, data, count, p[S.NOW], False, p[S.SENSOR_RANGE],
+                          p[S.DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs, observing)
             if mode == MODE_BEACONS and room_low(flight, state, uniforms, p[S.DRAWS] != 0):
                 links = ROOM_LOW  # observed, but make room before the next step
     return egos_left, terminated, collided, -1, links

@@ -113,7 +113,7 @@ def workspace(lanes: int, n_per_lane: int, n: int, width: int) -> tuple[np.ndarr
 
 @njit(cache=True, inline="always")
 def _views(wf, wi, wb, slots, n):
-    """The observation's buffers (``highway.observe_scratch``) and the delivery's, as views."""
+    """The observation's buffers (``observations.paper.observe_scratch``) and the delivery's, as views."""
     observing = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :n], wf[FloatWork.OWN_V, :n],
                  wi[IntWork.OWN_LANE, :n], wi[IntWork.ROW_OF, :n])
     deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)

@@ -13,10 +13,9 @@ from numba import njit
 
 from comms.window import deliver_in_range_into
 
-from ..observations.paper import _encode_paper
-from ..observations.slots import _road_slots, _table_slots, _truth_slots
+from ..observations.paper import observe_paper
 from ..rewards import reward
-from ..world.world import (A, ACTION, COLLISION, IS_EGO, LANE, LEADER, LENGTH, OFF_ROAD, ORDER, V, V_MAX, X, X_PREV,
+from ..world.world import (A, ACTION, COLLISION, IS_EGO, LANE, LEADER, LENGTH, OFF_ROAD, V, V_MAX, X, X_PREV,
                            _sort, step_world)
 from .fields import Comms, HighwayParam, pack
 from .fields import HighwayParam as P
@@ -122,36 +121,13 @@ def leave(f, ints, sorted_, alive, gone, done_out):
     _sort(f, ints, sorted_)
 
 
-@njit(cache=True)
-def observe_scratch(n, slots):
-    """Buffers for ``observe`` of up to ``n`` observers of ``slots`` slots each, made once
-    (with n the road's vehicles, the walk along the road is open to it)."""
-    return np.empty((n, slots)), np.empty((n, slots)), np.empty((n, slots)), np.empty(n), np.empty(n), \
-        np.empty(n, np.int64), np.empty(n, np.int64)
-
-
 @njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
 def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch):
-    """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``: the slots of the
-    truth, or of each observer's table (and sensors), then the encoding, as
-    ``observations.observe_truth_paper`` and ``_observe_table_paper`` make them."""
-    dx, vs, inv, own_x, own_v, own_lane, row_of = scratch
-    m = observers.size
-    dx, vs, inv, own_x, own_v, own_lane = dx[:m], vs[:m], inv[:m], own_x[:m], own_v[:m], own_lane[:m]
-    for r in range(m):
-        i = observers[r]
-        own_x[r], own_v[r], own_lane[r] = f[X, i], f[V, i], ints[LANE, i]
-    n_d, n_v, x_max, signed = int(p[P.N_D]), int(p[P.N_V]), p[P.X_MAX_M], p[P.SIGNED] != 0
-    sensor_range = p[P.SENSOR_RANGE_M]
-    truth = int(p[P.COMMS]) == Comms.TRUTH
-    if truth or sensor_range > 0:  # (without sensors the table fills every slot)
-        if 4 * m >= ints.shape[1] and row_of.size >= ints.shape[1]:  # most of the road: one walk along it
-            _road_slots(sorted_, ints[ORDER], observers, row_of, dx, vs, inv)
-        else:
-            _truth_slots(sorted_, own_x, own_lane, dx, vs, inv)
-    if not truth:
-        _table_slots(data, count, now_s, observers, f, ints, sensor_range, p[P.DEAD_RECKONING] != 0, dx, vs, inv)
-    _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
+    """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``
+    (``observations.paper.observe_paper`` with this highway's constants)."""
+    observe_paper(sorted_, f, ints, observers, data, count, now_s, int(p[P.COMMS]) == Comms.TRUTH,
+                  p[P.SENSOR_RANGE_M], p[P.DEAD_RECKONING] != 0, int(p[P.N_D]), int(p[P.N_V]), p[P.X_MAX_M],
+                  p[P.SIGNED] != 0, out, scratch)
 
 
 @njit(cache=True)

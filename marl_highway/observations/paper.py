@@ -14,8 +14,8 @@ from gymnasium import spaces
 from numba import njit
 
 from .base import ObservationKind, register
-from .slots import Slots, _table_slots, _truth_slots
-from ..world.world import LANE, V, X
+from .slots import Slots, _road_slots, _table_slots, _truth_slots
+from ..world.world import LANE, ORDER, V, X
 
 
 @register("paper")
@@ -52,22 +52,48 @@ class Paper(ObservationKind):
 
 
 @njit(cache=True)
+def observe_scratch(n, slots):
+    """Buffers for ``observe_paper`` of up to ``n`` observers of ``slots`` slots each, made
+    once (with n the road's vehicles, the walk along the road is open to it): (dx, v,
+    1/v_max, own x, own v, own lane, row of each vehicle)."""
+    return np.empty((n, slots)), np.empty((n, slots)), np.empty((n, slots)), np.empty(n), np.empty(n), \
+        np.empty(n, np.int64), np.empty(n, np.int64)
+
+
+@njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
+def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_range, dead_reckoning, n_d, n_v,
+                  x_max, signed, out, scratch):
+    """Paper observations of ``observers`` into ``out``: the slots of the truth (``truth``),
+    or of each observer's table and sensors, then the encoding. ``scratch``:
+    ``observe_scratch``; nothing is allocated."""
+    dx, vs, inv, own_x, own_v, own_lane, row_of = scratch
+    m = observers.size
+    dx, vs, inv, own_x, own_v, own_lane = dx[:m], vs[:m], inv[:m], own_x[:m], own_v[:m], own_lane[:m]
+    for r in range(m):
+        i = observers[r]
+        own_x[r], own_v[r], own_lane[r] = f[X, i], f[V, i], ints[LANE, i]
+    if truth or sensor_range > 0:  # (without sensors the table fills every slot)
+        if 4 * m >= ints.shape[1] and row_of.size >= ints.shape[1]:  # most of the road: one walk along it
+            _road_slots(sorted_, ints[ORDER], observers, row_of, dx, vs, inv)
+        else:
+            _truth_slots(sorted_, own_x, own_lane, dx, vs, inv)
+    if not truth:
+        _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, vs, inv)
+    _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
+
+
+@njit(cache=True)
 def observe_truth_paper(sorted_, f, ints, observers, n_d, n_v, x_max, signed, out):
-    n_obs, k = observers.size, out.shape[1] // 2
-    dx, vs, inv = np.empty((n_obs, k)), np.empty((n_obs, k)), np.empty((n_obs, k))
-    _truth_slots(sorted_, f[X][observers], ints[LANE][observers], dx, vs, inv)
-    _encode_paper(dx, vs, inv, f[V][observers], n_d, n_v, x_max, signed, out)
+    empty = np.zeros((0, 1, 6))
+    observe_paper(sorted_, f, ints, observers, empty, np.zeros(0, np.int64), 0.0, True, 0.0, False, n_d, n_v, x_max,
+                  signed, out, observe_scratch(f.shape[1], out.shape[1] // 2))
 
 
 @njit(cache=True)
 def _observe_table_paper(sorted_, f, ints, observers, data, count, now, sensor_range, dead_reckoning, n_d, n_v,
                          x_max, signed, out):
-    n_obs, k = observers.size, out.shape[1] // 2
-    dx, vs, inv = np.empty((n_obs, k)), np.empty((n_obs, k)), np.empty((n_obs, k))
-    if sensor_range > 0:  # else no sensors, and the table fills every slot
-        _truth_slots(sorted_, f[X][observers], ints[LANE][observers], dx, vs, inv)
-    _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, vs, inv)
-    _encode_paper(dx, vs, inv, f[V][observers], n_d, n_v, x_max, signed, out)
+    observe_paper(sorted_, f, ints, observers, data, count, now, False, sensor_range, dead_reckoning, n_d, n_v,
+                  x_max, signed, out, observe_scratch(f.shape[1], out.shape[1] // 2))
 
 
 @njit(cache=True, inline="always")

@@ -224,7 +224,8 @@ def test_the_beacon_step_is_the_general_path_step_for_step(latency_s, loss):
                 links, data = (s.tolist(), r.tolist(), d.tolist(), lat.tolist()), net.table.data.tolist()
             out.append((links, net.table.count.tolist(), data, net.metrics.summary(), s.size))
         runs.append(out)
-        assert (net._state[flight.N_STATE + 60:] == -1).all()  # landing leaves its entry scratch as it found it
+        entries = net._state[flight.N_STATE + 60:flight.N_STATE + 120]
+        assert (entries == -1).all()  # landing leaves its entry scratch as it found it
     fast, general = runs
     assert fast == general and sum(step[-1] for step in fast) > 1000
 
