@@ -43,19 +43,25 @@ def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
     the slot is empty: +inf ahead, -inf behind. Offsets are taken from x, not u, so they
     are exact.
     """
-    sorted_u, sorted_x, sorted_lane = sorted_[S_U], sorted_[S_X], sorted_[S_LANE]
-    sorted_v, sorted_inv = sorted_[S_V], sorted_[S_INV_V_MAX]
+    sorted_u = sorted_[S_U]
     for r in range(obs_x.size):
         for lane in range(dx.shape[1] // 2):
             left = np.searchsorted(sorted_u, lane * LANE_STRIDE_M + obs_x[r])
             front = left + 1 if obs_lane[r] == lane else left
-            for s, p, empty in ((2 * lane, front, np.inf), (2 * lane + 1, left - 1, -np.inf)):
-                if sorted_lane[p] == lane:
-                    dx[r, s] = sorted_x[p] - obs_x[r]
-                else:
-                    dx[r, s] = empty
-                v[r, s] = sorted_v[p]
-                inv[r, s] = sorted_inv[p]
+            _fill(sorted_, r, lane, front, left - 1, obs_x[r], dx, v, inv)
+
+
+@njit(cache=True, inline="always")
+def _fill(sorted_, r, lane, front, rear, own_x, dx, v, inv):
+    """Row r's two slots of ``lane`` from the sorted neighbours at ``front`` and ``rear``."""
+    sorted_x, sorted_lane, sorted_v, sorted_inv = sorted_[S_X], sorted_[S_LANE], sorted_[S_V], sorted_[S_INV_V_MAX]
+    for s, p, empty in ((2 * lane, front, np.inf), (2 * lane + 1, rear, -np.inf)):
+        if sorted_lane[p] == lane:
+            dx[r, s] = sorted_x[p] - own_x
+        else:
+            dx[r, s] = empty
+        v[r, s] = sorted_v[p]
+        inv[r, s] = sorted_inv[p]
 
 
 @njit(cache=True)
@@ -67,7 +73,6 @@ def _road_slots(sorted_, order, observers, row_of, dx, v, inv):
     stepping on from the last: the same index, so the same slots to the bit. ``order``:
     the road order (``World.order``); ``row_of``: a buffer of N, overwritten."""
     sorted_u, sorted_x, sorted_lane = sorted_[S_U], sorted_[S_X], sorted_[S_LANE]
-    sorted_v, sorted_inv = sorted_[S_V], sorted_[S_INV_V_MAX]
     n = order.size
     for j in range(n):
         row_of[j] = -1
@@ -87,13 +92,7 @@ def _road_slots(sorted_, order, observers, row_of, dx, v, inv):
                 left += 1
             front = left + 1 if sorted_lane[k] == lane else left
             rear = left - 1 if left > 0 else n  # (index -1 of the search: the sentinel)
-            for s, p, empty in ((2 * lane, front, np.inf), (2 * lane + 1, rear, -np.inf)):
-                if sorted_lane[p] == lane:
-                    dx[r, s] = sorted_x[p] - sorted_x[k]
-                else:
-                    dx[r, s] = empty
-                v[r, s] = sorted_v[p]
-                inv[r, s] = sorted_inv[p]
+            _fill(sorted_, r, lane, front, rear, sorted_x[k], dx, v, inv)
 
 
 def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor_range_m: float,
