@@ -38,6 +38,7 @@ from .world.world import World, fixed_rows
 MAX_SEED = 2**64 - 1
 INT64 = np.dtype(np.int64)
 TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 8  # every 128 steps, 4 of the mode (threads or one) that has been slower
+SELDOM_EVERY = 8192  # a trial that changed nothing comes half as often, down to once in this many steps
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
 
 
@@ -79,6 +80,7 @@ class BatchedEnv:
         self._pool = ThreadPoolExecutor(self._threads - 1) if self._threads > 1 else None
         # The last step times on one thread and on the pool (see _step).
         self._times, self._k, self._last = (deque(maxlen=SAMPLES), deque(maxlen=SAMPLES)), 0, None
+        self._every, self._ahead = TUNE_EVERY, None  # steps between trials; who led when the last began
         bounds = np.linspace(0, self.num_envs, self._threads + 1).astype(int)
         self._chunks = [(0, self.num_envs)] if self._pool is None else list(zip(bounds[:-1], bounds[1:]))
         self._act = np.zeros((self.num_envs, n), np.int64)
@@ -173,16 +175,22 @@ class BatchedEnv:
         """One step of the batch, on the threads or on this one, whichever has been faster.
         Each mode keeps its last ``SAMPLES`` step times and is judged by their minimum (a busy
         machine only ever adds time); every ``TUNE_EVERY`` steps the slower one runs ``TRIAL``
-        steps again, its first not counted (it wakes the threads). So a core taken by another
-        process never makes the threads cost more than one thread would, for long. The split
-        changes no result."""
+        steps again, its first not counted (it wakes the threads), and a trial that leaves the
+        same mode ahead makes the next come twice as late (up to ``SELDOM_EVERY``). So a core
+        taken by another process never makes the threads cost more than one thread would, for
+        long, and a core that stays taken costs ever fewer trials. The split changes no result."""
         if self._pool is None:
             return step_batch(*self._head, act, *self._tail)
         self._k += 1
         serial, pooled_times = self._times
         # The threads must win clearly (by PREFER_ONE): switching back and forth costs time of its own.
         best = min(pooled_times, default=0.0) <= PREFER_ONE * min(serial, default=0.0)  # (untimed: tried first)
-        pooled = (not best) if self._k % TUNE_EVERY < TRIAL else best
+        phase = self._k % self._every
+        if phase == 0:
+            self._ahead = best
+        elif phase == TRIAL and self._ahead is not None:  # a trial just ended
+            self._every = min(2 * self._every, SELDOM_EVERY) if best == self._ahead else TUNE_EVERY
+        pooled = (not best) if phase < TRIAL else best
         start = time.perf_counter()
         if pooled:  # (checked first: a slice that found a bad action would leave the others stepped)
             bad = first_bad_action(self._state["flags"], self.roles, self._p, self._act)

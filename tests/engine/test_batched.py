@@ -182,3 +182,27 @@ def test_a_bad_action_steps_no_highway_on_either_way_of_stepping():
         for k, a in batch._state.items():
             np.testing.assert_array_equal(a, before[k], err_msg=k)
     assert modes == {True, False}
+
+
+def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
+    import types
+
+    import marl_highway.batched as mb
+
+    clock = [0.0]
+    real = mb.step_batch
+
+    def kernel(*args):  # every slice costs one tick: the two threads' step two, one thread's one
+        clock[0] += 1.0
+        return real(*args)
+
+    monkeypatch.setattr(mb, "step_batch", kernel)
+    monkeypatch.setattr(mb, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
+    batch = BatchedEnv("paper-n5", 2, threads=2)
+    batch.reset(seed=0)
+    pooled = 0
+    for _ in range(2000):
+        batch.step(np.zeros((2, 11), int))
+        pooled += batch._last
+    # Trials after 128, 256, 512 and 1024 more steps, 4 steps each (and a few at the start).
+    assert batch._every == 2048 and pooled <= 5 * mb.TRIAL
