@@ -99,10 +99,11 @@ class Network:
                         and not (track_metrics or keep_attempts or cpm_range_m > 0)
                         and (load is not None or not every_step or n_vehicles >= window.PARALLEL_MIN_VEHICLES))
         self._beacons = p is not None and jitter_s == 0 and plain and every_step and not (self._direct or self._window)
-        self._scratch = window.delivery_scratch(n_vehicles) if self._window else None
-        # Threads pay off only for many receivers. The direct call makes its own buffers: from
-        # Python, handing it a tuple of them costs more than making them.
+        # Threads pay off only for many receivers. The small road's direct call makes its own
+        # buffers: from Python, handing it a tuple of them costs more than making them.
         self._threaded = n_vehicles >= window.PARALLEL_MIN_VEHICLES
+        self._scratch = window.delivery_scratch(n_vehicles) if self._window or (self._direct and self._threaded) \
+            else None
         self._decided = np.zeros(0, dtype=bool)  # the window path's decisions, one per link
         self._window_uniforms = np.zeros(0)
         # (1 - 2T/dt)^H for every H there can be: both paths read it, so they agree to the bit.
@@ -389,9 +390,10 @@ class Network:
             self.next_send_s[senders] += period if self.dcc is None else period[senders]
         if self._direct:  # everyone in range hears every sender: one compiled call
             t = self.table
-            deliver = window.deliver_in_range_parallel if self._threaded else window.deliver_in_range
-            while (links := deliver(t.data, t.count, t._cursor, x_m, v_mps, lane, a_mps2, senders, on,
-                                    self.channel.range_m, now_s, self.max_age_s, self._gone, t._all_read)) < 0:
+            args = (x_m, v_mps, lane, a_mps2, senders, on, self.channel.range_m, now_s, self.max_age_s, self._gone,
+                    t._all_read)
+            while (links := window.deliver_in_range_parallel(t.data, t.count, t._cursor, *args, self._scratch)
+                   if self._threaded else window.deliver_in_range(t.data, t.count, t._cursor, *args)) < 0:
                 t.grow()
             # References, not copies: the state changes only in the caller's next step,
             # which calls this again first.

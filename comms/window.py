@@ -254,8 +254,8 @@ def deliver_in_range(data, count, cursor, x, v, lane, a, senders, on, range_m, n
 
 @njit(cache=True)
 def deliver_in_range_parallel(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
-                              readers):
-    """``deliver_in_range``, its receivers shared out over threads."""
-    scratch = delivery_scratch(x.size)
+                              readers, scratch):
+    """``deliver_in_range_into``, its receivers shared out over threads (a large road:
+    ``scratch`` kept from step to step, so its road order is sorted by a few moves)."""
     n, _ = plan(x, v, lane, a, senders, on, range_m, scratch, False)
     return write_parallel(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, scratch[-1])

@@ -144,7 +144,7 @@ def test_bad_network_parameters():
 
 
 def test_parallel_and_serial_direct_delivery_write_the_same_tables():
-    from comms.window import deliver_in_range, deliver_in_range_parallel
+    from comms.window import deliver_in_range, deliver_in_range_parallel, delivery_scratch
 
     rng = np.random.default_rng(5)
     n = 3000
@@ -152,7 +152,8 @@ def test_parallel_and_serial_direct_delivery_write_the_same_tables():
     lane, on = rng.integers(0, 4, n), rng.random(n) < 0.95
     gone = ~on & (rng.random(n) < 0.5)
     tables = []
-    for deliver in (deliver_in_range, deliver_in_range_parallel):
+    kept = delivery_scratch(n)  # the threaded call's buffers, its road order kept from step to step
+    for deliver in (deliver_in_range, lambda *args: deliver_in_range_parallel(*args, kept)):
         t = NeighbourTable(n, capacity=4)
         for step in range(3):  # vehicles move: rows keep unexpired entries of senders now out of range
             while deliver(t.data, t.count, t._cursor, x + 5.0 * v * step, v, lane, a, on, on, 300.0, 0.1 * step,
