@@ -25,6 +25,7 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+import numba
 import numpy as np
 
 from comms.table import WIDTH
@@ -36,10 +37,16 @@ from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
 
 MAX_SEED = 2**64 - 1
-INT64 = np.dtype(np.int64)
 TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 8  # every 128 steps, 4 of the mode (threads or one) that has been slower
 SELDOM_EVERY = 8192  # a trial that changed nothing comes half as often, down to once in this many steps
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
+
+
+def compiled_for(kernel, args: tuple):
+    """``kernel`` compiled for the types of ``args``, to be called without the dispatcher's
+    type checks (a quarter of a one-highway step): only with these very arrays, bound once
+    and changed in place, whose types therefore cannot change."""
+    return kernel.compile(tuple(numba.typeof(a) for a in args))
 
 
 class BatchedEnv:
@@ -131,35 +138,29 @@ class BatchedEnv:
             raise ValueError(f"seed = {seed!r}: must be an integer in 0 .. 2^64 - 1, or None")
         self.seed = int(seed)
         self._calls = [self._bind(lo, hi) for lo, hi in self._chunks]
-        whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)
-        self._head, self._tail = whole[:17], whole[18:]  # the call's arguments around the actions
+        self._whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)
+        self._kernel = compiled_for(step_batch, self._whole)
         self._run(reset_batch, [c[:17] + (c[19],) + c[21:] for c in self._calls])
         return self._obs, self._info
 
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        act = self._actions(actions)
-        bad = self._step(act)
+        self._act[:] = self._actions(actions)
+        bad = self._step()
         if bad != BAD_NONE:
             b, k = divmod(bad, len(self.agents))
-            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(act[b, k])}: allowed values "
+            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
                              f"are integers 0 .. {self.n_actions - 1} (Table I)")
         return self._obs, self._reward, self._terminated, self._truncated, self._info
 
     def _actions(self, actions) -> np.ndarray:
-        """The actions to step with: the caller's array itself when it is int64 in C order and
-        one call steps the batch (the kernel only reads it), else a copy in ``_act``, which
-        the threads' slices are bound to."""
-        arr = actions if type(actions) is np.ndarray else np.asarray(actions)
+        arr = np.asarray(actions)
         if arr.shape != self._act.shape:
             raise ValueError(f"actions: shape {arr.shape}; this batch takes (num_envs, agents) = {self._act.shape}")
-        if arr.dtype is INT64 and self._pool is None and arr.flags.c_contiguous:
-            return arr
         if arr.dtype.kind not in "iu":
             raise ValueError(f"actions: dtype {arr.dtype}; expected integers 0 .. {self.n_actions - 1} (Table I)")
-        self._act[:] = arr
-        return self._act
+        return arr
 
     def _bind(self, lo: int, hi: int) -> tuple:
         """The compiled step's arguments for highways lo .. hi - 1 (views, and a workspace of
@@ -171,7 +172,7 @@ class BatchedEnv:
                 np.uint64(self.seed), lo, self._act[lo:hi], self.focus, s["obs"], s["final_obs"],
                 *workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2]))
 
-    def _step(self, act: np.ndarray) -> int:
+    def _step(self) -> int:
         """One step of the batch, on the threads or on this one, whichever has been faster.
         Each mode keeps its last ``SAMPLES`` step times and is judged by their minimum (a busy
         machine only ever adds time); every ``TUNE_EVERY`` steps the slower one runs ``TRIAL``
@@ -180,7 +181,7 @@ class BatchedEnv:
         taken by another process never makes the threads cost more than one thread would, for
         long, and a core that stays taken costs ever fewer trials. The split changes no result."""
         if self._pool is None:
-            return step_batch(*self._head, act, *self._tail)
+            return self._kernel(*self._whole)
         self._k += 1
         serial, pooled_times = self._times
         # The threads must win clearly (by PREFER_ONE): switching back and forth costs time of its own.
@@ -194,9 +195,9 @@ class BatchedEnv:
         start = time.perf_counter()
         if pooled:  # (checked first: a slice that found a bad action would leave the others stepped)
             bad = first_bad_action(self._state["flags"], self.roles, self._p, self._act)
-            bad = self._run(step_batch, self._calls) if bad == BAD_NONE else bad
+            bad = self._run(self._kernel, self._calls) if bad == BAD_NONE else bad
         else:
-            bad = step_batch(*self._head, act, *self._tail)
+            bad = self._kernel(*self._whole)
         spent = time.perf_counter() - start
         if pooled == self._last:
             self._times[pooled].append(spent)

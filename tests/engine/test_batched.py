@@ -190,13 +190,17 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
     import marl_highway.batched as mb
 
     clock = [0.0]
-    real = mb.step_batch
+    compiled_for = mb.compiled_for
 
-    def kernel(*args):  # every slice costs one tick: the two threads' step two, one thread's one
-        clock[0] += 1.0
-        return real(*args)
+    def ticking(kernel, args):  # every slice costs one tick: the two threads' step two, one thread's one
+        step = compiled_for(kernel, args)
 
-    monkeypatch.setattr(mb, "step_batch", kernel)
+        def tick(*a):
+            clock[0] += 1.0
+            return step(*a)
+        return tick
+
+    monkeypatch.setattr(mb, "compiled_for", ticking)
     monkeypatch.setattr(mb, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
     batch = BatchedEnv("paper-n5", 2, threads=2)
     batch.reset(seed=0)
