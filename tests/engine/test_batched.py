@@ -210,3 +210,22 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
         pooled += batch._last
     # Trials after 128, 256, 512 and 1024 more steps, 4 steps each (and a few at the start).
     assert batch._every == 2048 and pooled <= 5 * mb.TRIAL
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
+    """The step calls its compiled kernel without the dispatcher's checks: every argument
+    (the slices' too) keeps its type through steps, resets inside the call, new seeds and
+    actions of another integer dtype."""
+    import numba
+
+    batch = BatchedEnv("paper-n5", 3, threads=threads, scripted=["veh_0"])
+    batch.reset(seed=1)
+    compiled = tuple(numba.typeof(a) for a in batch._whole)
+    rng = np.random.default_rng(0)
+    for step in range(400):
+        batch.step(rng.integers(0, 6, (3, 11)).astype(np.int32 if step % 2 else np.int64))
+    batch.reset(seed=2**64 - 1)
+    assert batch.episodes.sum() == 0 and compiled == tuple(numba.typeof(a) for a in batch._whole)
+    for call in batch._calls:
+        assert tuple(numba.typeof(a) for a in call) == compiled
