@@ -44,10 +44,18 @@ CASES = {
 }
 
 
+# Traffic the ego catches up with: as drawn, paper-n5's traffic mostly outruns an ego starting
+# from standstill, and a run may meet one state only (seed 5 does, in most cases above).
+SLOW = {"traffic.speed_min_mps": 5.0, "traffic.speed_max_mps": 12.0}
+
+
+@pytest.mark.parametrize("traffic", ["as drawn", "slow"])
 @pytest.mark.parametrize("seed", [0, 5])
 @pytest.mark.parametrize("case", list(CASES))
-def test_the_compiled_run_gives_the_env_runs_bits(case, seed):
+def test_the_compiled_run_gives_the_env_runs_bits(case, seed, traffic):
     spec = replace(CASES[case], seed=seed)
+    if traffic == "slow":
+        spec = replace(spec, overrides={**spec.overrides, **SLOW})
     expected, got = run(spec, engine="env"), run(spec, engine="compiled")
     assert_same_rows(expected["episodes"], got["episodes"])
     assert_same_rows(expected["traces"], got["traces"])
