@@ -17,7 +17,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from .order import insertion_sort, merge_sort
+from .order import road_order
 from .table import Record, _append, _expire, _find
 
 
@@ -109,21 +109,7 @@ def _road_order(state, x, on):
     so insertion sort does O(n + overtakes); past a few moves per vehicle, or when a
     vehicle came on (a new road), a fresh O(n log n) sort. Returns the view and its length."""
     order = state[N_STATE:N_STATE + x.size]
-    m = 0
-    for k in range(state[ON_ROAD]):  # those still on, in the order they were
-        if on[order[k]]:
-            order[m] = order[k]
-            m += 1
-    n_on = 0
-    for i in range(x.size):
-        n_on += on[i]
-    if m != n_on or not insertion_sort(order, m, x, 4 * m + 64):
-        m = 0
-        for i in range(x.size):
-            if on[i]:
-                order[m] = i
-                m += 1
-        merge_sort(order, m, x, state[N_STATE + 2 * x.size:])
+    m = road_order(order, state[ON_ROAD], on, x, state[N_STATE + 2 * x.size:])
     state[ON_ROAD] = m
     return order, m
 

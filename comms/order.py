@@ -81,3 +81,27 @@ def sort_order(order, m, key, buffer, max_moves):
     afresh by ``merge_sort``."""
     if not insertion_sort(order, m, key, max_moves):
         merge_sort(order, m, key, buffer)
+
+
+@njit(cache=True)
+def road_order(order, kept, on, key, buffer):
+    """The vehicles ``on`` by (key, index) into the front of ``order``; their number. From
+    the first ``kept`` of ``order`` (the last call's order, which a step changes little),
+    those still on; afresh, from index order, when a vehicle came on. ``buffer``: at least
+    as long as ``key``, overwritten."""
+    m = 0
+    for k in range(kept):  # those still on, in the order they were
+        if on[order[k]]:
+            order[m] = order[k]
+            m += 1
+    n_on = 0
+    for i in range(key.size):
+        n_on += on[i]
+    if m != n_on:
+        m = 0
+        for i in range(key.size):
+            if on[i]:
+                order[m] = i
+                m += 1
+    sort_order(order, m, key, buffer, 4 * m + 64)
+    return m

@@ -25,7 +25,7 @@ from numba import njit
 
 from .flight import TABLE_FULL
 from .links import windows_into
-from .order import sort_order
+from .order import road_order
 from .streams import uniform
 from .table import SENDER, SOURCE, T_SENT, A, LANE, V, X, _expire_row
 
@@ -61,39 +61,16 @@ def delivery_views(floats, ints, bools, n):
             ints[4, :n], ints[5], bools[1, :n], ints[6], ints[7, :n], ints[8, :n], hear_all)
 
 
-@njit(cache=True)
-def _road_order(x, on, order, buffer):
-    """The vehicles ``on`` in ascending x, ties by index (a stable argsort), into the front
-    of ``order``; their number. Sorted from the last call's order (``order[x.size]`` of
-    them), which a step changes little; afresh when a vehicle came on. ``buffer``: at least
-    as long as ``x``, overwritten."""
-    n_all = x.size
-    kept = 0
-    for k in range(order[n_all]):  # those still on, in the order they were
-        if on[order[k]]:
-            order[kept] = order[k]
-            kept += 1
-    n = 0
-    for i in range(n_all):
-        n += on[i]
-    if kept != n:
-        n = 0
-        for i in range(n_all):
-            if on[i]:
-                order[n] = i
-                n += 1
-    sort_order(order, n, x, buffer, 4 * n + 64)
-    order[n_all] = n
-    return n
-
-
 @njit(cache=True, inline="always")
 def plan(x, v, lane, a, senders, on, range_m, scratch, numbered=True):
     """The vehicles ``on`` in road order with what ``senders`` among them send, each one's
     window and, if ``numbered``, where its links start (which decisions need). Returns
     (vehicles on, links; -1 unless numbered)."""
     order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, _, _, _ = scratch
-    n = _road_order(x, on, order, rank)  # (the buffers are used up to n, not sliced: slices compile slower)
+    # From the last call's road order, of ``order[x.size]`` vehicles (rank lends the sort its
+    # memory). The buffers are used up to n, not sliced: slices compile slower.
+    n = road_order(order, order[x.size], on, x, rank)
+    order[x.size] = n
     rank[:] = -1  # each vehicle's place in the road order
     on_air_before[0] = 0  # senders among the first k in road order
     for k in range(n):

@@ -17,7 +17,7 @@ from numba import njit
 from comms.flight import ROOM_LOW, beacon_step, room_low
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, deliver_in_range_into, delivery_views
 
-from .observations.paper import observe_paper
+from .observations.paper import observe_paper, observe_views
 from .rewards import reward
 from .world.world import ACTION, COLLISION, IS_EGO, LANE, OFF_ROAD, A, V, V_MAX, X, step_world
 
@@ -142,8 +142,8 @@ def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, c
     mode = p[S.MODE]
     if terminated == 0 and mode != MODE_SCORE:
         n = f.shape[1]
-        observing = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :n], wf[FloatWork.OWN_V, :n],
-                     wi[IntWork.OWN_LANE, :n], wi[IntWork.ROW_OF, :n])
+        observing = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1],
+                                  wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1], slots, n)
         n_d, n_v, x_max, signed = int(p[S.N_D]), int(p[S.N_V]), p[S.X_MAX], p[S.SIGNED] != 0
         if mode == MODE_TRUTH:
             observe_paper(sorted_, f, ints, live, data, count, 0.0, True, 0.0, False, n_d, n_v, x_max, signed, obs,

@@ -16,6 +16,7 @@ from numba import njit
 from comms.streams import stream_key, uniform
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
+from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
 from ..world.world import COLLISION, X
@@ -79,9 +80,9 @@ class IntWork(IntEnum):
     LANE_OUT = 4
     SCRIPTED = 5  # the scripted slots (a prefix)
     OWN_LANE = 6
-    PLACE_ORDER = 7
-    PLACE_BUFFER = 8
-    ROW_OF = 9  # the observation's: each vehicle's row
+    ROW_OF = 7  # the observation's: each vehicle's row
+    PLACE_ORDER = 8
+    PLACE_BUFFER = 9
 
 
 class BoolWork(IntEnum):
@@ -113,9 +114,9 @@ def workspace(lanes: int, n_per_lane: int, n: int, width: int) -> tuple[np.ndarr
 
 @njit(cache=True, inline="always")
 def _views(wf, wi, wb, slots, n):
-    """The observation's buffers (``observations.paper.observe_scratch``) and the delivery's, as views."""
-    observing = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :n], wf[FloatWork.OWN_V, :n],
-                 wi[IntWork.OWN_LANE, :n], wi[IntWork.ROW_OF, :n])
+    """The observation's buffers and the delivery's, as views of the workspace."""
+    observing = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1], wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1],
+                              slots, n)
     deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
     return observing, deliveries
 

@@ -22,6 +22,7 @@ from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
 from ..env import HighwayEnv
 from ..learners import Epsilon
+from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
@@ -209,8 +210,8 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
     ego[0] = EGO
     reward_out, done_out = wf[FloatWork.REWARD, :n], wb[BoolWork.DONE, :n]
     v_out, lane_out = wf[FloatWork.V_OUT, :n], wi[IntWork.LANE_OUT, :n]
-    scratch = (slots[0], slots[1], slots[2], wf[FloatWork.OWN_X, :1], wf[FloatWork.OWN_V, :1],
-               wi[IntWork.OWN_LANE, :1], wi[IntWork.ROW_OF, :1])
+    scratch = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1], wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1],
+                            slots, 1)  # (one observer: the ego)
     deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
     on, readers = wb[BoolWork.ON, :n], wb[BoolWork.READERS, :n]
     for k in range(n):

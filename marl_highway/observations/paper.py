@@ -54,10 +54,16 @@ class Paper(ObservationKind):
 @njit(cache=True)
 def observe_scratch(n, slots):
     """Buffers for ``observe_paper`` of up to ``n`` observers of ``slots`` slots each, made
-    once (with n the road's vehicles, the walk along the road is open to it): (dx, v,
-    1/v_max, own x, own v, own lane, row of each vehicle)."""
-    return np.empty((n, slots)), np.empty((n, slots)), np.empty((n, slots)), np.empty(n), np.empty(n), \
-        np.empty(n, np.int64), np.empty(n, np.int64)
+    once (with n the road's vehicles, the walk along the road is open to it)."""
+    return observe_views(np.empty((2, n)), np.empty((2, n), np.int64), np.empty((3, n, slots)), n)
+
+
+@njit(cache=True, inline="always")
+def observe_views(floats, ints, slots, n):
+    """``observe_paper``'s buffers for up to ``n`` observers as views of what a caller owns
+    (so that it allocates nothing): (dx, v, 1/v_max: ``slots`` (3, n, 2L); own x, own v:
+    ``floats``' two rows; own lane, each vehicle's row: ``ints``' two rows)."""
+    return slots[0], slots[1], slots[2], floats[0, :n], floats[1, :n], ints[0, :n], ints[1, :n]
 
 
 @njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
