@@ -22,13 +22,16 @@ from . import cards
 from . import render as rendering
 from .observations import observation_factory
 from .world.fcd import fcd_start
-from .engine.fields import pack
-from .stepping import MODE_BEACONS, MODE_DIRECT, MODE_SCORE, MODE_TRUTH, IntOut, StepParam, step_kernel, step_workspace
+from .engine.fields import Comms
+from .engine.fields import HighwayParam as P
+from .engine.highway import scenario_params
+from .stepping import IntOut, step_kernel, step_workspace
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
 from .world.world import X_PREV
 
 
+PATHS = {Comms.TRUTH: "truth", Comms.DIRECT: "direct", Comms.BEACONS: "beacons", Comms.OUTSIDE: "network"}
 STREAMS = 0x5354  # the spawn-key branch of the per-episode streams ("ST")
 EQUIPMENT = 0x4551  # the branch of an episode's network stream that draws who has V2X ("EQ")
 
@@ -75,17 +78,9 @@ class HighwayEnv(ParallelEnv):
         self._masks_in_infos = action_masks  # off by default: a mask that is all ones tells nothing
         self.keep_attempts = False  # networks from the next reset keep every step's attempted links
         self._state_space: spaces.Box | None = None
-        o, c = sc.observation, sc.comms
-        self._params = pack(
-            StepParam, dt=sc.dt_s, finish=sc.road.finish_m,
-            terminate_on_collision=sc.episode.on_collision == "terminate",
-            collision_reward=sc.reward.collision_reward, speed_weight=sc.reward.speed_weight,
-            normalised=sc.reward.speed_units == "normalised", n_actions=self.n_actions, n_d=o.n_d, n_v=o.n_v,
-            x_max=o.x_max_m, signed=o.relative_speed == "signed", mode=MODE_SCORE, now=0.0, range=c.range_m,
-            max_age=c.max_age_s, sensor_range=c.sensor_range_m, dead_reckoning=c.dead_reckoning, receive=1.0,
-            draws=False, latency=0.0)
+        self._params = scenario_params(sc)  # (the comms stage set by each reset: it depends on the network)
         self._obs_width = self.observation_kind.width
-        self._max_steps, self._mode = sc.episode.max_steps, MODE_SCORE
+        self._max_steps, self._mode = sc.episode.max_steps, Comms.OUTSIDE
         self._no_obs = np.empty((0, 0), dtype=np.int64)
         self._work = step_workspace(0, 1)  # (made for the road at reset)
         self._no_comms = (np.zeros((0, 0, comms.table.WIDTH)), np.zeros(0, np.int64), np.zeros(0, np.int64),
@@ -175,7 +170,7 @@ class HighwayEnv(ParallelEnv):
         self.network = self._make_network()
         if self._work[0].shape[1] != self.world.n + 1:  # the step's buffers, kept while the road's size is
             self._work = step_workspace(self.world.n, self._obs_width // 2)
-        self._params[StepParam.MODE] = self._mode = self._step_mode()
+        self._params[P.COMMS] = self._mode = self._step_mode()
         self._communicate()
         obs = self._observe(self._live)
         w, live = self.world, self._live
@@ -194,12 +189,12 @@ class HighwayEnv(ParallelEnv):
                              dict.fromkeys(agents, True))
         _, fout, iout, all_false, all_true = self._scratch
         mode = self._mode
-        obs_buf = np.empty((n, self._obs_width), dtype=np.int64) if mode != MODE_SCORE else self._no_obs
+        obs_buf = np.empty((n, self._obs_width), dtype=np.int64) if mode != Comms.OUTSIDE else self._no_obs
         net = self.network
         arrays = net.step_arrays if net is not None else self._no_comms
-        self._params[StepParam.NOW] = w.t_s + w.dt_s
         egos_left, n_done, n_hit, bad, links = step_kernel(w.f, w.i, w.sorted, live, self._action_array(actions),
-                                                           self._params, fout, iout, obs_buf, *arrays, *self._work)
+                                                           self._params, w.t_s + w.dt_s, fout, iout, obs_buf, *arrays,
+                                                           *self._work)
         if bad >= 0:
             raise ValueError(f"action for {agents[bad]!r} = {actions[agents[bad]]!r}: allowed values are "
                              f"integers 0 .. {self.n_actions - 1} (Table I)")
@@ -235,14 +230,14 @@ class HighwayEnv(ParallelEnv):
             obs = {a: obs[a] for a in agents}
         else:
             terminations = all_false.copy()
-            if mode == MODE_SCORE:
+            if mode == Comms.OUTSIDE:
                 self._communicate()
                 obs_buf = self._observe(live)
-            elif links < 0 and mode != MODE_TRUTH:  # the kernel's delivery could not finish, or left little room
+            elif links < 0 and mode != Comms.TRUTH:  # the kernel's delivery could not finish, or left little room
                 net.finish_step(links, w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, self._on_road())
                 if links != comms.flight.ROOM_LOW:  # (else the kernel observed)
                     obs_buf = self._observe(live)
-            elif mode == MODE_DIRECT:
+            elif mode == Comms.DIRECT:
                 net.record_direct(links, w.x_m, self._on_road)
             # (A beacon step has nothing to book: the queue keeps its counts and landed links.)
             obs = dict(zip(agents, obs_buf))
@@ -311,29 +306,34 @@ class HighwayEnv(ParallelEnv):
                              load=load, keep_attempts=self.keep_attempts,
                              cpm_range_m=c.sensor_range_m if c.cpm else 0.0)
 
-    def _step_mode(self) -> int:
+    def _step_mode(self) -> Comms:
         """What the step's compiled call does besides scoring: paper observations of the
         truth, or of tables it fills itself, from a direct channel or through the air.
         Large roads deliver through the network's own (multi-threaded) call instead."""
         if not self.observation_kind.in_step:
-            return MODE_SCORE
+            return Comms.OUTSIDE
         if self.network is None:
-            return MODE_TRUTH
+            return Comms.TRUTH
         net, small = self.network, self.world.n < comms.window.PARALLEL_MIN_VEHICLES
         if net.every_step_beacons and small:
             p = self._params
-            _, p[StepParam.RECEIVE], p[StepParam.DRAWS], p[StepParam.LATENCY] = net.beacon_constants
-            return MODE_BEACONS
-        return MODE_DIRECT if net.every_step_direct and small else MODE_SCORE
+            _, p[P.RECEIVE], p[P.DRAWS], p[P.LATENCY_S] = net.beacon_constants
+            return Comms.BEACONS
+        return Comms.DIRECT if net.every_step_direct and small else Comms.OUTSIDE
+
+    @property
+    def comms_stage(self) -> Comms:
+        """What the step's compiled call does after scoring, as the first ``reset`` chose."""
+        if self.world is None:
+            self.reset()
+        return self._mode
 
     @property
     def comms_path(self) -> str:
         """How this scenario's steps deliver and observe, as the first ``reset`` chose:
         ``truth`` (no network), ``direct`` or ``beacons`` (inside the step's compiled call), or
         ``network`` (the network's own call)."""
-        if self.world is None:
-            self.reset()
-        return {MODE_TRUTH: "truth", MODE_DIRECT: "direct", MODE_BEACONS: "beacons"}.get(self._mode, "network")
+        return PATHS[self.comms_stage]
 
     def _on_road(self) -> np.ndarray:
         return self.world.lane != OFF_ROAD

@@ -1,10 +1,12 @@
-"""The env's step as one compiled call: actions checked, world stepped, every live agent
-scored (eq. (6)) and, in the common cases, beacons delivered and observations made.
+"""The env's step as one compiled call: the engine's highway step (``engine.highway``:
+the world stepped, eq. (6), the direct delivery, the paper observations) for the env's
+live agents, or through the air (``comms.flight.beacon_step``) in the common cases.
 
 Handing arrays to compiled code costs time per argument, so the env's constants travel
-packed in one float array (rows ``StepParam``) and the outcome comes back in two small arrays.
-The call runs without numba's reference counting (atomic counts on every array view cost it
-about half its time), so it allocates nothing: its buffers are the env's ``step_workspace``.
+packed in one float array (rows ``HighwayParam``, the engine's) and the outcome comes back
+in two small arrays. The call runs without numba's reference counting (atomic counts on
+every array view cost it about half its time), so it allocates nothing: its buffers are
+the env's ``step_workspace``.
 """
 
 from __future__ import annotations
@@ -15,12 +17,13 @@ import numpy as np
 from numba import njit
 
 from comms.flight import ROOM_LOW, beacon_step, room_low
-from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, deliver_in_range_into, delivery_views
+from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
-from .observations.paper import observe_paper, observe_views
-from .rewards import reward
-from .world.world import ACTION, COLLISION, IS_EGO, LANE, OFF_ROAD, A, V, V_MAX, X, step_world
-
+from .engine.fields import Comms
+from .engine.fields import HighwayParam as P
+from .engine.highway import communicate, move_and_score, observe
+from .observations.paper import observe_views
+from .world.world import ACTION, COLLISION, LANE, OFF_ROAD, A, V, X
 
 
 class FloatOut(IntEnum):
@@ -39,54 +42,26 @@ class IntOut(IntEnum):
     OUT_LANE = 2  # 1-based
 
 
-class StepParam(IntEnum):
-    """The packed constants of ``step_kernel`` (``pack(StepParam, ...)``); NOW, the time
-    after the step, is set before each call, MODE and the beacon ones with each network."""
-
-    DT = 0
-    FINISH = 1
-    TERMINATE_ON_COLLISION = 2
-    COLLISION_REWARD = 3
-    SPEED_WEIGHT = 4
-    NORMALISED = 5
-    N_ACTIONS = 6
-    N_D = 7
-    N_V = 8
-    X_MAX = 9
-    SIGNED = 10
-    MODE = 11
-    NOW = 12
-    RANGE = 13
-    MAX_AGE = 14
-    SENSOR_RANGE = 15
-    DEAD_RECKONING = 16
-    RECEIVE = 17
-    DRAWS = 18
-    LATENCY = 19
-
-
-# What the call does after scoring, when no agent is done (else the env takes over):
-# nothing more; observe the truth; deliver beacons directly (``comms.window.deliver_in_range``)
-# or through the air (``comms.flight.beacon_step``), then observe the tables.
-MODE_SCORE, MODE_TRUTH, MODE_DIRECT, MODE_BEACONS = 0, 1, 2, 3
-S = StepParam  # (short, as the engine's ``HighwayParam as P``)
-
-
 class FloatWork(IntEnum):
     """Rows of the step's float workspace (then the delivery's ``FLOAT_ROWS``), N + 1 long."""
 
     OWN_X = 0  # the observers' own state, for the observation
     OWN_V = 1
+    REWARD = 2  # every vehicle's, as the engine's step writes them
+    V_OUT = 3
 
 
 class IntWork(IntEnum):
     OWN_LANE = 0
     ROW_OF = 1  # the observation's: each vehicle's row
+    LANE_OUT = 2
 
 
 class BoolWork(IntEnum):
     ON = 0  # on the road and not forgotten
     READERS = 1  # every table is read: all True
+    ALIVE = 2  # the live agents
+    DONE = 3
 
 
 FLOAT_DELIVERY, INT_DELIVERY, BOOL_DELIVERY = len(FloatWork), len(IntWork), len(BoolWork)
@@ -102,67 +77,54 @@ def step_workspace(n: int, slots: int) -> tuple[np.ndarray, ...]:
 
 
 @njit(cache=True, _nrt=False)
-def step_kernel(f, ints, sorted_, live, live_action, p, fout, iout, obs, data, count, cursor, gone, flight, state,
-                uniforms, wf, wi, wb, slots):
-    """One env step. ``fout`` (3, live) receives reward, x, v; ``iout`` (3, live)
-    terminated, collided and 1-based lane. Returns (egos still on the road, agents
-    terminated, agents collided, bad, links): ``bad`` is the live position of the first
-    action outside 0 .. n_actions - 1 (nothing was stepped) or -1; ``links`` what the
-    delivery returned (MODE_DIRECT, MODE_BEACONS: < 0 if it could not finish, and the
-    observations are not made; MODE_BEACONS: ``comms.flight.ROOM_LOW`` after a finished
-    step that left too little room for the next), else -1. ``wf`` .. ``slots``:
-    ``step_workspace``.
+def step_kernel(f, ints, sorted_, live, live_action, p, now_s, fout, iout, obs, data, count, cursor, gone, flight,
+                state, uniforms, wf, wi, wb, slots):
+    """One env step to the time ``now_s`` after it. ``fout`` (3, live) receives reward, x,
+    v; ``iout`` (3, live) terminated, collided and 1-based lane. Returns (egos still on the
+    road, agents terminated, agents collided, bad, links): ``bad`` is the live position of
+    the first action outside 0 .. 3L - 1 (nothing was stepped) or -1; ``links`` what the
+    delivery returned (``Comms.DIRECT``, ``Comms.BEACONS``: < 0 if it could not finish,
+    and the observations are not made; BEACONS: ``comms.flight.ROOM_LOW`` after a finished
+    step that left too little room for the next), else -1. When an agent is done, or with
+    ``Comms.OUTSIDE``, the env delivers and observes. ``wf`` .. ``slots``: ``step_workspace``.
     """
-    n_actions = p[S.N_ACTIONS]
+    n = f.shape[1]
+    n_actions = 3 * p[P.LANES]
     for k in range(live.size):
         if live_action[k] < 0 or live_action[k] >= n_actions:
             return 0, 0, 0, k, -1
+    alive, done = wb[BoolWork.ALIVE, :n], wb[BoolWork.DONE, :n]
     action = ints[ACTION]
+    for i in range(n):
+        alive[i] = False
     for k in range(live.size):
+        alive[live[k]] = True
         action[live[k]] = live_action[k]
-    step_world(f, ints, sorted_, action, p[S.DT])
-    finish_m, terminate_on_collision = p[S.FINISH], p[S.TERMINATE_ON_COLLISION] != 0
-    egos_left = terminated = collided = 0
+    reward_out, v_out, lane_out = wf[FloatWork.REWARD, :n], wf[FloatWork.V_OUT, :n], wi[IntWork.LANE_OUT, :n]
+    egos_left, terminated = move_and_score(f, ints, sorted_, alive, action, p, reward_out, done, v_out, lane_out)
+    collided = 0
     for k in range(live.size):
         i = live[k]
-        hit = ints[COLLISION, i] != 0
-        ego = ints[IS_EGO, i] != 0
-        # Every vehicle that crashes is done under on_collision = "terminate" (a learning
-        # traffic vehicle as much as an ego); only egos finish.
-        done = (ego and f[X, i] >= finish_m) or (terminate_on_collision and hit)
-        fout[FloatOut.R, k] = reward(f[V, i], f[V_MAX, i], hit, p[S.COLLISION_REWARD], p[S.SPEED_WEIGHT],
-                                     p[S.NORMALISED] != 0)
-        fout[FloatOut.OUT_X, k], fout[FloatOut.OUT_V, k] = f[X, i], f[V, i]
-        iout[IntOut.TERMINATED, k], iout[IntOut.COLLIDED, k] = done, hit
-        iout[IntOut.OUT_LANE, k] = ints[LANE, i] + 1
-        egos_left += ego and not done
-        terminated += done
-        collided += hit
-    links = -1
-    mode = p[S.MODE]
-    if terminated == 0 and mode != MODE_SCORE:
-        n = f.shape[1]
-        observing = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1],
-                                  wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1], slots, n)
-        n_d, n_v, x_max, signed = int(p[S.N_D]), int(p[S.N_V]), p[S.X_MAX], p[S.SIGNED] != 0
-        if mode == MODE_TRUTH:
-            observe_paper(sorted_, f, ints, live, data, count, 0.0, True, 0.0, False, n_d, n_v, x_max, signed, obs,
-                          observing)
-            return egos_left, terminated, collided, -1, links
-        on = wb[BoolWork.ON, :n]  # on the road and not forgotten: one array, not three
-        for i in range(n):
+        hit = ints[COLLISION, i]
+        fout[FloatOut.R, k], fout[FloatOut.OUT_X, k], fout[FloatOut.OUT_V, k] = reward_out[i], f[X, i], v_out[i]
+        iout[IntOut.TERMINATED, k], iout[IntOut.COLLIDED, k], iout[IntOut.OUT_LANE, k] = done[i], hit, lane_out[i] + 1
+        collided += hit != 0
+    stage = int(p[P.COMMS])
+    if terminated or stage == Comms.OUTSIDE:
+        return egos_left, terminated, collided, -1, -1
+    observing = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1], wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1],
+                              slots, n)
+    on = wb[BoolWork.ON, :n]
+    if stage == Comms.BEACONS:
+        for i in range(n):  # on the road and not forgotten: one array, not three
             on[i] = ints[LANE, i] != OFF_ROAD and not gone[i]
-        if mode == MODE_DIRECT:
-            links = deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[S.RANGE],
-                                          p[S.NOW], p[S.MAX_AGE], gone, wb[BoolWork.READERS, :n],
-                                          delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n))
-        else:
-            links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[S.RANGE],
-                                p[S.RECEIVE], p[S.DRAWS] != 0, p[S.LATENCY], p[S.NOW], p[S.MAX_AGE], gone, data,
-                                count, cursor)
-        if links >= 0:
-            observe_paper(sorted_, f, ints, live, data, count, p[S.NOW], False, p[S.SENSOR_RANGE],
-                          p[S.DEAD_RECKONING] != 0, n_d, n_v, x_max, signed, obs, observing)
-            if mode == MODE_BEACONS and room_low(flight, state, uniforms, p[S.DRAWS] != 0):
-                links = ROOM_LOW  # observed, but make room before the next step
+        links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], p[P.RECEIVE],
+                            p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor)
+    else:  # (the truth: nothing delivered, 0 links)
+        links = communicate(f, ints, data, count, cursor, gone, wb[BoolWork.READERS, :n], p, now_s, on,
+                            delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n))
+    if links >= 0:
+        observe(f, ints, sorted_, live, data, count, p, now_s, obs, observing)
+        if stage == Comms.BEACONS and room_low(flight, state, uniforms, p[P.DRAWS] != 0):
+            links = ROOM_LOW  # observed, but make room before the next step
     return egos_left, terminated, collided, -1, links

@@ -158,7 +158,7 @@ def test_same_seed_same_observations_through_a_lossy_channel():
 def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
     """The compiled step that also delivers beacons and observes gives what the separate
     network step and observation give, also when a table row fills mid-episode."""
-    from marl_highway.stepping import MODE_SCORE, StepParam
+    from marl_highway.engine.fields import Comms, HighwayParam
 
     def run(fused):
         env = marl_highway.parallel_env(scenario, episode={"on_collision": "continue", "max_steps": 60}, **overrides)
@@ -168,7 +168,7 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
             t.data, t.count[:] = np.zeros((env.world.n, 1, t.data.shape[2])), 0
             env.network._arrays_moved()  # as growing the table does
         if not fused:
-            env._params[StepParam.MODE] = env._mode = MODE_SCORE
+            env._params[HighwayParam.COMMS] = env._mode = Comms.OUTSIDE
         rng = np.random.default_rng(0)
         out = []
         while env.agents:

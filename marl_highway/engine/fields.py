@@ -32,14 +32,21 @@ class HighwayParam(IntEnum):
     SPEED_MAX_MPS = 19
     LANES = 20
     N_PER_LANE = 21  # scripted traffic vehicles per lane
+    RECEIVE = 22  # Comms.BEACONS: the channel's constant reception probability
+    DRAWS = 23  # Comms.BEACONS: whether reception is drawn (RECEIVE < 1)
+    LATENCY_S = 24  # Comms.BEACONS
 
 
 class Comms(IntEnum):
-    """How a highway's agents observe: the truth, or tables filled by a lossless,
-    instantaneous broadcast to everyone in range every step."""
+    """What a highway's compiled step does after scoring: observe the truth; deliver to
+    everyone in range, lossless and at once (``comms.window``), or through the air
+    (``comms.flight.beacon_step``: constant reception, fixed latency), then observe the
+    tables; or nothing more, the caller's network delivering and observing outside it."""
 
     TRUTH = 0
     DIRECT = 1
+    BEACONS = 2
+    OUTSIDE = 3
 
 
 class LearnerParam(IntEnum):

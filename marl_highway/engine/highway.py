@@ -1,9 +1,10 @@
 """One highway's reset and step on its packed arrays, as compiled functions.
 
-These are the ParallelEnv's step (``stepping.step_kernel`` and the env around it) for the
-cases the engine covers: every agent scored by eq. (6), finished and crashed vehicles
-taken off the road, then one delivery of the direct channel (``Comms.DIRECT``) or none
-(``Comms.TRUTH``), in the order the env does them, so that both give the same bits.
+The step of every path is made of these: the ParallelEnv's (``stepping.step_kernel``, for
+its live agents), the batch's and the training runs'. Every agent is scored by eq. (6),
+finished and crashed vehicles leave the road, then one delivery of the direct channel
+(``Comms.DIRECT``) or none (``Comms.TRUTH``), and the paper observations; the env's step
+also delivers through the air (``Comms.BEACONS``) or leaves comms to its network.
 """
 
 from __future__ import annotations
@@ -38,19 +39,27 @@ def uncovered(env) -> str | None:
 
 
 def highway_params(env) -> np.ndarray:
-    """A ``HighwayEnv``'s constants as the compiled highway takes them (``HighwayParam``)."""
-    sc = env.scenario
+    """A ``HighwayEnv``'s constants as the compiled highway takes them (``HighwayParam``),
+    with the comms its first reset chose."""
+    p = scenario_params(env.scenario)
+    p[P.COMMS] = env.comms_stage
+    return p
+
+
+def scenario_params(sc) -> np.ndarray:
+    """A scenario's constants (``HighwayParam``), the comms stage OUTSIDE and the beacon
+    channel's unset (each reset sets them: they depend on the network it made)."""
     o, c = sc.observation, sc.comms
     return pack(HighwayParam, dt_s=sc.dt_s, finish_m=sc.road.finish_m,
                 terminate_on_collision=sc.episode.on_collision == "terminate",
                 collision_reward=sc.reward.collision_reward, speed_weight=sc.reward.speed_weight,
                 normalised=sc.reward.speed_units == "normalised", n_d=o.n_d, n_v=o.n_v, x_max_m=o.x_max_m,
-                signed=o.relative_speed == "signed", comms=Comms.TRUTH if env.comms_path == "truth" else Comms.DIRECT,
-                range_m=c.range_m, max_age_s=c.max_age_s, sensor_range_m=c.sensor_range_m,
-                dead_reckoning=c.dead_reckoning, min_gap_m=sc.traffic.min_gap_m, max_steps=sc.episode.max_steps,
+                signed=o.relative_speed == "signed", comms=Comms.OUTSIDE, range_m=c.range_m,
+                max_age_s=c.max_age_s, sensor_range_m=c.sensor_range_m, dead_reckoning=c.dead_reckoning,
+                min_gap_m=sc.traffic.min_gap_m, max_steps=sc.episode.max_steps,
                 p_speed_change=-np.expm1(-sc.traffic.speed_change_hz * sc.dt_s),
                 speed_min_mps=sc.traffic.speed_min_mps, speed_max_mps=sc.traffic.speed_max_mps, lanes=sc.road.lanes,
-                n_per_lane=sc.traffic.n_per_lane)
+                n_per_lane=sc.traffic.n_per_lane, receive=1.0, draws=False, latency_s=0.0)
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
@@ -100,7 +109,9 @@ def move_and_score(f, ints, sorted_, alive, action, p, reward_out, done_out, v_o
             continue
         hit = ints[COLLISION, k] != 0
         ego = ints[IS_EGO, k] != 0
-        done = (ego and f[X, k] >= finish_m) or (terminate_on_collision and hit)  # as stepping.step_kernel
+        # Every vehicle that crashes is done under on_collision = "terminate" (a learning
+        # traffic vehicle as much as an ego); only egos finish.
+        done = (ego and f[X, k] >= finish_m) or (terminate_on_collision and hit)
         reward_out[k] = reward(f[V, k], f[V_MAX, k], hit, p[P.COLLISION_REWARD], p[P.SPEED_WEIGHT],
                                p[P.NORMALISED] != 0)
         done_out[k], v_out[k], lane_out[k] = done, f[V, k], ints[LANE, k]
