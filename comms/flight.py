@@ -78,6 +78,15 @@ def new_state(n_vehicles: int) -> np.ndarray:
     return state
 
 
+@njit(cache=True)
+def clear_queue(state, n_vehicles):
+    """``state`` as ``new_state`` makes it, in place: an empty queue, no road order kept."""
+    for k in range(N_STATE):
+        state[k] = 0
+    for k in range(n_vehicles):
+        state[N_STATE + n_vehicles + k] = -1
+
+
 @njit(cache=True, inline="always")
 def _put(flight, q, sender, receiver, distance, x, v, lane, a, now, arrive):
     flight[q, SENDER], flight[q, RECEIVER], flight[q, DISTANCE] = sender, receiver, distance
@@ -129,6 +138,19 @@ def _window(x, order, m, k, left, right, range_m):
 
 
 @njit(cache=True)
+def links_in_range(state, x, on, range_m):
+    """The links the next ``beacon_step`` of these vehicles makes: pairs of vehicles ``on``
+    within ``range_m`` of each other, counted both ways (the road order sorted into
+    ``state`` as that step finds it: a caller that draws its own uniforms knows how many)."""
+    order, m = _road_order(state, x, on)
+    links = left = right = 0
+    for k in range(m):
+        left, right = _window(x, order, m, k, left, right, range_m)
+        links += right - left  # the window less the receiver itself
+    return links
+
+
+@njit(cache=True)
 def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, draws, latency, now,
                 max_age, gone, data, count, cursor):
     """Every vehicle ``on`` beacons; each other vehicle on within ``range_m`` receives it
@@ -137,12 +159,9 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
     Returns the links in range (also in ``state[LINKS]``); TABLE_FULL if a table row
     filled (see ``land``); or NEED_ROOM, having done nothing, if the queue or the
     uniforms left are too short for the ``state[LINKS]`` links there are: make room and
-    call again. Allocates nothing unless a vehicle came on the road."""
-    order, m = _road_order(state, x, on)
-    links = left = right = 0
-    for k in range(m):
-        left, right = _window(x, order, m, k, left, right, range_m)
-        links += right - left  # the window less the receiver itself
+    call again. Allocates nothing."""
+    links = links_in_range(state, x, on, range_m)
+    order, m = state[N_STATE:N_STATE + x.size], state[ON_ROAD]
     head, total = state[HEAD], state[IN_FLIGHT]
     if head == total:  # an empty queue starts again at the top
         head = total = state[HEAD] = state[IN_FLIGHT] = 0

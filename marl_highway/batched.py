@@ -13,9 +13,10 @@
 
 Finished agents keep their slot under ``alive`` (B, N). Agents named in ``scripted`` are
 driven inside the call by the scenario's random-speed policy (their actions are ignored).
-Episode k of highway b is placed from the counter-based stream (seed, b, k), so results do
-not depend on ``threads``. The arrays returned are the batch's own buffers, overwritten by
-the next call: copy what you keep.
+Episode k of highway b is placed from the counter-based stream (seed, b, k), and a lossy
+channel's losses in its step t from (seed, b, k, t), so results do not depend on
+``threads``. The arrays returned are the batch's own buffers, overwritten by the next call:
+copy what you keep.
 """
 
 from __future__ import annotations
@@ -28,9 +29,13 @@ from typing import Any
 import numba
 import numpy as np
 
+from comms.flight import N_FIELDS, N_STATE
 from comms.table import WIDTH
 
-from .engine.batch import BAD_NONE, Clock, Flag, Out, Role, first_bad_action, reset_batch, step_batch, workspace
+from .engine.batch import (BAD_NONE, COMMS_FAILED, Clock, Flag, Out, Role, first_bad_action, reset_batch, step_batch,
+                           workspace)
+from .engine.fields import Comms
+from .engine.fields import HighwayParam as P
 from .engine.highway import highway_params, uncovered
 from .env import HighwayEnv
 from .world.placement import place_egos, placement_params
@@ -110,9 +115,13 @@ class BatchedEnv:
     def _allocate(self, env: HighwayEnv) -> dict[str, np.ndarray]:
         b, n, w = self.num_envs, len(self.agents), env.observation_kind.width
         one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *fixed_rows(self.scenario)[3:])
+        links = n * (n - 1) if self._p[P.COMMS] == Comms.BEACONS else 0  # (at most, a step)
+        # A message is in the air for ceil(latency / dt) steps: room for as many steps' links, and one more.
+        in_air_steps = int(np.ceil(self._p[P.LATENCY_S] / self._p[P.DT_S] - 1e-9)) + 2
         return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
                 "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, WIDTH)),
-                "road_order": np.zeros((b, n + 1), np.int64),
+                "road_order": np.zeros((b, n + 1), np.int64), "flight": np.zeros((b, links * in_air_steps, N_FIELDS)),
+                "queue": np.zeros((b, N_STATE + 3 * n if links else 0), np.int64), "uniforms": np.zeros((b, links)),
                 "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),
                 "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64),
                 "ended": np.zeros(b, bool),
@@ -137,17 +146,17 @@ class BatchedEnv:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
             raise ValueError(f"seed = {seed!r}: must be an integer in 0 .. 2^64 - 1, or None")
         self.seed = int(seed)
-        self._calls = [self._bind(lo, hi) for lo, hi in self._chunks]
-        self._whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)
+        resets, self._calls = zip(*(self._bind(lo, hi) for lo, hi in self._chunks))
+        self._whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)[1]
         self._kernel = compiled_for(step_batch, self._whole)
-        self._run(reset_batch, [c[:17] + (c[19],) + c[21:] for c in self._calls])
+        self._check(self._run(reset_batch, resets))
         return self._obs, self._info
 
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
         self._act[:] = self._actions(actions)
-        bad = self._step()
+        bad = self._check(self._step())
         if bad != BAD_NONE:
             b, k = divmod(bad, len(self.agents))
             raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
@@ -162,15 +171,23 @@ class BatchedEnv:
             raise ValueError(f"actions: dtype {arr.dtype}; expected integers 0 .. {self.n_actions - 1} (Table I)")
         return arr
 
-    def _bind(self, lo: int, hi: int) -> tuple:
-        """The compiled step's arguments for highways lo .. hi - 1 (views, and a workspace of
-        their own: bound once)."""
+    @staticmethod
+    def _check(code: int) -> int:
+        if code == COMMS_FAILED:  # (the buffers are sized so that this cannot happen)
+            raise RuntimeError("batched_env: a delivery found no room in the batch's buffers")
+        return code
+
+    def _bind(self, lo: int, hi: int) -> tuple[tuple, tuple]:
+        """The compiled reset's and step's arguments for highways lo .. hi - 1 (views, and a
+        workspace of their own: bound once)."""
         s = {k: a[lo:hi] for k, a in self._state.items()}
         sc, n = self.scenario, len(self.agents)
-        return (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["counts"], s["flags"], s["out"],
-                s["clock"], s["ended"], s["t_s"], self.roles, self._p, self._placement, self._egos,
-                np.uint64(self.seed), lo, self._act[lo:hi], self.focus, s["obs"], s["final_obs"],
-                *workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2]))
+        head = (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["flight"], s["queue"], s["uniforms"],
+                s["counts"], s["flags"], s["out"], s["clock"], s["ended"], s["t_s"], self.roles, self._p,
+                self._placement, self._egos, np.uint64(self.seed), lo)
+        work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
+        return (head + (s["obs"],) + work,
+                head + (self._act[lo:hi], self.focus, s["obs"], s["final_obs"]) + work)
 
     def _step(self) -> int:
         """One step of the batch, on the threads or on this one, whichever has been faster.
@@ -214,7 +231,9 @@ class BatchedEnv:
         results = [kernel(*calls[0])] + [f.result() for f in others]
         n = len(self.agents)
         for (lo, _), r in zip(self._chunks, results):
-            if r is not None and r != BAD_NONE:
+            if r == COMMS_FAILED:
+                return r
+            if r != BAD_NONE:
                 return lo * n + r
         return BAD_NONE
 

@@ -329,6 +329,13 @@ class HighwayEnv(ParallelEnv):
         return self._mode
 
     @property
+    def step_params(self) -> np.ndarray:
+        """The compiled step's constants (``engine.fields.HighwayParam``) as the first
+        ``reset`` set them: a copy."""
+        self.comms_stage
+        return self._params.copy()
+
+    @property
     def comms_path(self) -> str:
         """How this scenario's steps deliver and observe, as the first ``reset`` chose:
         ``truth`` (no network), ``direct`` or ``beacons`` (inside the step's compiled call), or

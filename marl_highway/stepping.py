@@ -1,6 +1,7 @@
 """The env's step as one compiled call: the engine's highway step (``engine.highway``:
 the world stepped, eq. (6), the direct delivery, the paper observations) for the env's
-live agents, or through the air (``comms.flight.beacon_step``) in the common cases.
+live agents, delivering through the air too (``comms.flight.beacon_step``) in the common
+cases.
 
 Handing arrays to compiled code costs time per argument, so the env's constants travel
 packed in one float array (rows ``HighwayParam``, the engine's) and the outcome comes back
@@ -16,14 +17,14 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from comms.flight import ROOM_LOW, beacon_step, room_low
+from comms.flight import ROOM_LOW, room_low
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
 from .engine.highway import communicate, move_and_score, observe
 from .observations.paper import observe_views
-from .world.world import ACTION, COLLISION, LANE, OFF_ROAD, A, V, X
+from .world.world import ACTION, COLLISION, X
 
 
 class FloatOut(IntEnum):
@@ -114,15 +115,9 @@ def step_kernel(f, ints, sorted_, live, live_action, p, now_s, fout, iout, obs, 
         return egos_left, terminated, collided, -1, -1
     observing = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1], wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1],
                               slots, n)
-    on = wb[BoolWork.ON, :n]
-    if stage == Comms.BEACONS:
-        for i in range(n):  # on the road and not forgotten: one array, not three
-            on[i] = ints[LANE, i] != OFF_ROAD and not gone[i]
-        links = beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], p[P.RECEIVE],
-                            p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor)
-    else:  # (the truth: nothing delivered, 0 links)
-        links = communicate(f, ints, data, count, cursor, gone, wb[BoolWork.READERS, :n], p, now_s, on,
-                            delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n))
+    links = communicate(f, ints, data, count, cursor, gone, wb[BoolWork.READERS, :n], p, now_s, wb[BoolWork.ON, :n],
+                        delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n),
+                        (flight, state, uniforms))  # (the truth: nothing delivered, 0 links)
     if links >= 0:
         observe(f, ints, sorted_, live, data, count, p, now_s, obs, observing)
         if stage == Comms.BEACONS and room_low(flight, state, uniforms, p[P.DRAWS] != 0):

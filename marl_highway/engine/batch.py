@@ -13,15 +13,17 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
+from comms.flight import NEXT_UNIFORM, clear_queue, links_in_range
 from comms.streams import stream_key, uniform
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
-from ..world.world import COLLISION, X
+from ..world.world import COLLISION, LANE, OFF_ROAD, X
+from .fields import Comms
 from .fields import HighwayParam as P
-from .highway import communicate, leave, move_and_score, observe, reset_highway
+from .highway import communicate, leave, move_and_score, observe, start_highway
 
 
 class Flag(IntEnum):
@@ -96,6 +98,8 @@ class BoolWork(IntEnum):
 # Where the delivery's rows start in each workspace (numba takes no len() of an IntEnum).
 FLOAT_DELIVERY, INT_DELIVERY, BOOL_DELIVERY = len(FloatWork), len(IntWork), len(BoolWork)
 BAD_NONE = -1
+COMMS_FAILED = -2  # a delivery found no room (the batch's buffers are sized so that none can)
+LOSSES = 0x4C4F  # the branch of an episode's stream that draws a channel's losses ("LO")
 # The kernels run without numba's reference counting (``_nrt=False``): atomic counts on
 # every array view took half their time. So they, and all they call, allocate nothing:
 # the workspace is made once, with the batch (``workspace``).
@@ -121,10 +125,29 @@ def _views(wf, wi, wb, slots, n):
     return observing, deliveries
 
 
+@njit(cache=True, inline="always")  # (a call would pass every buffer of ``deliveries`` along)
+def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, now_s, clock, seed, env0,
+            on, deliveries):
+    """Highway ``b``'s delivery at ``now_s`` (``highway.communicate``), a channel's losses
+    drawn first: one uniform per link, from the stream of (seed, env, episode) and the step."""
+    fb, ib, gone = f[b], ints[b], flags[b, Flag.GONE]
+    if int(p[P.COMMS]) == Comms.BEACONS and p[P.DRAWS] != 0:
+        for k in range(on.size):
+            on[k] = ib[LANE, k] != OFF_ROAD and not gone[k]
+        links = links_in_range(queue[b], fb[X], on, p[P.RANGE_M])
+        key = stream_key(stream_key(seed, env0 + b, clock[b, Clock.EPISODE]), LOSSES, clock[b, Clock.STEPS])
+        for c in range(links):
+            uniforms[b, c] = uniform(key, c)
+        queue[b, NEXT_UNIFORM] = 0
+    return communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], gone, roles[Role.OBSERVER], p, now_s, on,
+                       (road_order[b],) + deliveries[1:], (flight[b], queue[b], uniforms[b]))
+
+
 @njit(cache=True)
-def start_episode(b, f, ints, sorted_, data, road_order, counts, flags, out, clock, t_s, roles, p, placement, egos,
-                  seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
-    """Place highway ``b``'s vehicles from its episode's stream, deliver, observe."""
+def start_episode(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, t_s,
+                  roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
+    """Place highway ``b``'s vehicles from its episode's stream, deliver, observe. Returns
+    the links delivered, or a ``comms.flight.Status``."""
     n = f.shape[2]
     observing, deliveries = _views(wf, wi, wb, slots, n)
     u, x0, v0, lane0 = lanes_f[:2], wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
@@ -146,14 +169,18 @@ def start_episode(b, f, ints, sorted_, data, road_order, counts, flags, out, clo
         for j in range(n_per_lane):
             m = k + lane * n_per_lane + j
             x0[m], v0[m], lane0[m] = traffic_x[lane, j], traffic_v[lane, j], lane
-    reset_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], data[b], counts[b, 0],
-                  counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p, x0[:n], v0[:n], lane0[:n],
-                  wb[BoolWork.ON, :n], (road_order[b],) + deliveries[1:])
+    start_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], counts[b, 0], counts[b, 1],
+                  flags[b, Flag.GONE], x0[:n], v0[:n], lane0[:n])
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
+    if queue.shape[1]:  # (a channel through the air: its queue emptied, as a new network's)
+        clear_queue(queue[b], n)
+    links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, 0.0, clock, seed,
+                    env0, wb[BoolWork.ON, :n], deliveries)
     who = wi[IntWork.WHO]
     m = _observers(roles, flags[b, Flag.ALIVE], who)
     observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], counts[b, 0], p, 0.0, rows, observing, obs[b])
+    return links
 
 
 @njit(cache=True)
@@ -182,18 +209,21 @@ def _observers(roles, alive, out):
 
 
 @njit(**KERNEL)
-def reset_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, ended, t_s, roles, p, placement, egos,
-                seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
+def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, ended, t_s,
+                roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
+    """Episode 0 of every highway. Returns BAD_NONE, or COMMS_FAILED."""
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
     for b in range(f.shape[0]):
         clock[b, Clock.EPISODE] = 0
         ended[b] = False
         flags[b, Flag.TERMINATED:] = False
-        start_episode(b, f, ints, sorted_, data, road_order, counts, flags, out, clock, t_s, roles, p, placement,
-                      egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows)
+        if start_episode(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock,
+                         t_s, roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows) < 0:
+            return COMMS_FAILED
         for k in range(f.shape[2]):
             out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = x0[k], v0[k], lane0[k] + 1
             out[b, Out.REWARD, k] = 0.0
+    return BAD_NONE
 
 
 @njit(**KERNEL)
@@ -209,11 +239,11 @@ def first_bad_action(flags, roles, p, actions):
 
 
 @njit(**KERNEL)
-def step_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, ended, t_s, roles, p, placement, egos,
-               seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
-    """One step of every highway. Returns -1, or b * N + k of the first action of an alive
-    agent outside 0 .. 3L - 1 (then nothing was stepped). ``focus`` >= 0: that agent's
-    end ends the episode (a single-agent view)."""
+def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, ended, t_s,
+               roles, p, placement, egos, seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
+    """One step of every highway. Returns BAD_NONE; b * N + k of the first action of an
+    alive agent outside 0 .. 3L - 1 (then nothing was stepped); or COMMS_FAILED.
+    ``focus`` >= 0: that agent's end ends the episode (a single-agent view)."""
     n_b, n = actions.shape
     bad = first_bad_action(flags, roles, p, actions)
     if bad != BAD_NONE:
@@ -266,8 +296,9 @@ def step_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, en
                     m += 1
             observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
             leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
-        communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], flags[b, Flag.GONE], roles[Role.OBSERVER], p,
-                    t_s[b], on, (road_order[b],) + deliveries[1:])  # (each highway's own road order, kept)
+        if deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, t_s[b], clock, seed,
+                   env0, on, deliveries) < 0:
+            return COMMS_FAILED
         m = _observers(roles, alive, who)
         observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
         focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
@@ -282,6 +313,7 @@ def step_batch(f, ints, sorted_, data, road_order, counts, flags, out, clock, en
                 for c in range(obs.shape[2]):
                     final_obs[b, k, c] = obs[b, k, c]
             clock[b, Clock.EPISODE] += 1
-            start_episode(b, f, ints, sorted_, data, road_order, counts, flags, out, clock, t_s, roles, p,
-                          placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows)
+            if start_episode(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock,
+                             t_s, roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows) < 0:
+                return COMMS_FAILED
     return BAD_NONE

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from comms.window import deliver_in_range_into
+from comms.flight import beacon_step
+from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into
 
 from ..observations.paper import observe_paper
 from ..rewards import reward
@@ -33,17 +34,17 @@ def uncovered(env) -> str | None:
         return "observations other than the paper's"
     if sc.comms.penetration < 1:
         return "comms.penetration below 1"
-    if env.comms_path not in ("truth", "direct"):
-        return f"comms {sc.comms.model} (not lossless and instantaneous every step)"
+    if env.comms_path == "network":
+        return (f"comms {sc.comms.model} as configured (it covers the truth, and every vehicle beaconing every "
+                "step with a constant reception probability and latency: no jitter, metrics, channel load or "
+                f"CPM, on roads of under {PARALLEL_MIN_VEHICLES:,} vehicles)")
     return None
 
 
 def highway_params(env) -> np.ndarray:
     """A ``HighwayEnv``'s constants as the compiled highway takes them (``HighwayParam``),
     with the comms its first reset chose."""
-    p = scenario_params(env.scenario)
-    p[P.COMMS] = env.comms_stage
-    return p
+    return env.step_params
 
 
 def scenario_params(sc) -> np.ndarray:
@@ -63,23 +64,31 @@ def scenario_params(sc) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
-def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scratch):
-    """Every vehicle on the road (and not forgotten) beacons to all in range; the links
-    made. Only the tables of ``readers`` (a mask) are written. ``on`` (a mask, overwritten)
-    and ``scratch`` (``comms.window.delivery_scratch``): buffers for the road's vehicles."""
-    if int(p[P.COMMS]) != Comms.DIRECT:
+def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scratch, beacons):
+    """Every vehicle on the road (and not forgotten) beacons to all in range: straight into
+    the tables (``Comms.DIRECT``; only those of ``readers``, a mask, are written) or
+    through the air (``Comms.BEACONS``: ``comms.flight.beacon_step`` on ``beacons``, its
+    (flight, state, uniforms)); nothing else. Returns the links made, or a
+    ``comms.flight.Status``. ``on`` (a mask, overwritten) and ``scratch``
+    (``comms.window.delivery_scratch``): buffers for the road's vehicles."""
+    stage = int(p[P.COMMS])
+    if stage != Comms.DIRECT and stage != Comms.BEACONS:
         return 0
     for k in range(on.size):
         on[k] = ints[LANE, k] != OFF_ROAD and not gone[k]
+    if stage == Comms.BEACONS:
+        flight, state, uniforms = beacons
+        return beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], p[P.RECEIVE],
+                           p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor)
     return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
                                  p[P.MAX_AGE_S], gone, readers, scratch)
 
 
 @njit(cache=True)
-def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone, readers, p, x0_m, v0_mps,
-                  lane0, on, scratch):
-    """Start an episode from the given vehicles (``World.__init__`` then the env's first
-    delivery); the scripted targets are the initial speeds. Returns the links made."""
+def start_highway(f, ints, sorted_, alive, target_mps, count, cursor, gone, x0_m, v0_mps, lane0):
+    """Start an episode from the given vehicles (``World.__init__``, and tables emptied);
+    the scripted targets are the initial speeds. The env's first delivery follows:
+    ``communicate`` at time 0."""
     for k in range(x0_m.size):
         f[X, k], f[V, k], f[A, k] = x0_m[k], v0_mps[k], 0.0
         ints[LANE, k], ints[ACTION, k], ints[COLLISION, k] = lane0[k], MAINTAIN_LANE_1, 0
@@ -88,7 +97,6 @@ def reset_highway(f, ints, sorted_, alive, target_mps, data, count, cursor, gone
         count[k] = cursor[k] = 0
         f[X_PREV, k] = x0_m[k]
     _sort(f, ints, sorted_)
-    return communicate(f, ints, data, count, cursor, gone, readers, p, 0.0, on, scratch)
 
 
 @njit(cache=True)

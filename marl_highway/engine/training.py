@@ -27,7 +27,7 @@ from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, HighwayParam, LearnerParam, Outcome, pack
-from .highway import (communicate, highway_params, leave, move_and_score, observe, reset_highway,
+from .highway import (communicate, highway_params, leave, move_and_score, observe, start_highway,
                       time_to_collision_s, uncovered)
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
 
@@ -55,6 +55,8 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
     if sc.traffic.speed_change_hz != 0:
         return "traffic other than random speeds held fixed"
     why = uncovered(env)
+    if why is None and env.comms_path == "beacons":
+        return f"comms {sc.comms.model} through the air (the compiled run keeps no queue of messages)"
     if why is None and _key_bits(env) * 4 * sc.road.lanes > 63:
         return "observations too fine to pack in 64 bits"
     return why
@@ -214,6 +216,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                             slots, 1)  # (one observer: the ego)
     deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
     on, readers = wb[BoolWork.ON, :n], wb[BoolWork.READERS, :n]
+    no_beacons = (wf[:0], wi[0, :0], wf[0, :0])  # (the run covers no channel through the air)
     for k in range(n):
         readers[k] = k == EGO  # only the ego reads its table: the others' are not written
     dt, min_gap = p[HighwayParam.DT_S], p[HighwayParam.MIN_GAP_M]
@@ -221,8 +224,8 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
     for row in range(plan_rows.shape[0]):
         greedy, trace = plan_rows[row, PLAN_PHASE] == EVAL, plan_rows[row, PLAN_TRACE]
         s = plan_rows[row, PLAN_START]
-        links = reset_highway(f, ints, sorted_, alive, target, data, count, cursor, gone, readers, p, starts[s, 0],
-                              starts[s, 1], start_lanes[s], on, deliveries)
+        start_highway(f, ints, sorted_, alive, target, count, cursor, gone, starts[s, 0], starts[s, 1], start_lanes[s])
+        links = communicate(f, ints, data, count, cursor, gone, readers, p, 0.0, on, deliveries, no_beacons)
         t_s = 0.0
         observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
         key = pack_key(obs[0], bits)
@@ -247,7 +250,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                                                lane_out)
             if n_done:
                 leave(f, ints, sorted_, alive, gone, done_out)
-            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s, on, deliveries)
+            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s, on, deliveries, no_beacons)
             n_steps += 1
             ttc = time_to_collision_s(f, ints, EGO)
             min_ttc = min(min_ttc, ttc)

@@ -1,10 +1,13 @@
 """The batched engine steps each highway as the ParallelEnv does, whatever the batch size
 or thread count; episodes reset inside it from counter-based streams."""
 
+import importlib
+
 import numpy as np
 import pytest
 
 import marl_highway
+from comms.flight import DELIVERED, LINKS, SENT
 from marl_highway.batched import BatchedEnv
 from marl_highway.runner import ScriptedDriver
 
@@ -30,6 +33,7 @@ def _twins(scenario, scripted=(), **overrides):
     ("paper-n5", {"comms.model": "ground_truth", "observation.relative_speed": "signed"}),
     ("paper-n5", {"episode.on_collision": "continue", "ego.start_speed_mps": 25.0}),
     ("paper-n5", {"ego.count": 3, "comms.range_m": 70.0, "comms.max_age_s": 2.0}),
+    ("paper-n5", {"comms.latency_s": 0.25, "comms.max_age_s": 0.5}),  # through the air, nothing drawn
 ])
 def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides):
     batch, env, obs = _twins(scenario, **overrides)
@@ -77,6 +81,67 @@ def test_scripted_vehicles_inside_the_call_drive_as_the_scripted_driver(scenario
         assert np.array_equal(binfo["x_m"][0], env.world.x_m) or not env.agents
 
 
+class _Draws:
+    """A Generator's ``random(k)`` that hands out a given sequence, in order."""
+
+    def __init__(self, values):
+        self.values, self.used = np.concatenate(values), 0
+
+    def random(self, k):
+        out = np.full(k, 0.5)
+        got = self.values[self.used:self.used + k]
+        out[:got.size] = got
+        self.used += k
+        return out
+
+
+ENDLESS = {"episode.on_collision": "continue", "road.finish_m": 1e6, "road.length_m": 1e6}
+
+
+@pytest.mark.parametrize("overrides", [{}, {"comms.latency_s": 0.0, "comms.max_age_s": 0.3}])
+def test_a_lossy_highway_steps_as_the_parallel_env_does_given_the_same_draws(monkeypatch, overrides):
+    """The batch draws each step's losses from its counter-based stream; handed the same
+    uniforms, the env's network receives the same links, and every agent sees the same
+    (one episode that does not end: a reset in the call would overwrite the last draws)."""
+    scenario, overrides = "paper-n5-lossy", {**overrides, **ENDLESS}
+    assert marl_highway.parallel_env(scenario, **overrides).comms_path == "beacons"
+    acts = np.random.default_rng(1).integers(0, 6, (150, 1, 11))
+    batch = BatchedEnv(scenario, 1, **overrides)
+    batch.reset(seed=11)
+    queue = batch._state["queue"]
+    draws = [batch._state["uniforms"][0, :queue[0, LINKS]].copy()]  # (the reset's delivery, at time 0)
+    for a in acts:
+        batch.step(a)
+        draws.append(batch._state["uniforms"][0, :queue[0, LINKS]].copy())
+    assert sum(d.size for d in draws) > 5000 and not batch._info["_final_obs"].any()
+    monkeypatch.setattr(importlib.import_module("marl_highway.env"), "_stream", lambda *args: _Draws(draws))
+    batch, env, obs = _twins(scenario, **overrides)
+    queue = batch._state["queue"]
+    np.testing.assert_array_equal(batch._state["obs"][0], np.stack([obs[a] for a in batch.agents]))
+    for a in acts:
+        o, r, *_ = env.step({x: int(a[0, k]) for k, x in enumerate(batch.agents)})
+        bo, br, *_ = batch.step(a)
+        np.testing.assert_array_equal(bo[0], np.stack([o[x] for x in batch.agents]))
+        np.testing.assert_array_equal(br[0], [r[x] for x in batch.agents])
+        assert queue[0, SENT] == env.comm_stats()["sent"] and queue[0, DELIVERED] == env.comm_stats()["delivered"]
+    assert 0.6 < queue[0, DELIVERED] / queue[0, SENT] < 0.8 and len(env.agents) == 11
+
+
+def test_the_batchs_channel_receives_each_link_with_its_probability():
+    """Over many highways and steps the share of links received is 1 - loss, within the
+    binomial's spread (4 sigma), and every highway draws its own."""
+    batch = BatchedEnv("paper-n5", 64, **{**LOSSY, "road.finish_m": 1e6, "road.length_m": 1e6})
+    batch.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        batch.step(rng.integers(0, 6, (64, 11)))
+    queue = batch._state["queue"]
+    sent, delivered = queue[:, SENT].sum(), queue[:, DELIVERED].sum()
+    assert sent > 50_000
+    assert abs(delivered / sent - 0.7) < 4 * np.sqrt(0.7 * 0.3 / sent)
+    assert len(set(queue[:, DELIVERED].tolist())) > 32
+
+
 def _rollout(threads, steps=300, modes=None, **kw):
     batch = BatchedEnv("paper-n5", 7, threads=threads, scripted=[f"veh_{k}" for k in range(10)], **kw)
     batch.reset(seed=5)
@@ -90,10 +155,14 @@ def _rollout(threads, steps=300, modes=None, **kw):
     return trail, batch.episodes.copy()
 
 
-def test_results_do_not_depend_on_the_thread_count():
-    one, ep1 = _rollout(1, **{"traffic.speed_change_hz": 0.2})
+LOSSY = {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 0.1}
+
+
+@pytest.mark.parametrize("overrides", [{}, LOSSY])
+def test_results_do_not_depend_on_the_thread_count(overrides):
+    one, ep1 = _rollout(1, **{"traffic.speed_change_hz": 0.2}, **overrides)
     modes = set()
-    two, ep2 = _rollout(2, modes=modes, **{"traffic.speed_change_hz": 0.2})
+    two, ep2 = _rollout(2, modes=modes, **{"traffic.speed_change_hz": 0.2}, **overrides)
     assert (ep1 == ep2).all() and ep1.sum() >= 3  # several episodes reset inside the call
     assert modes == {True, False}  # the two-thread batch took both ways, timing each, with the same bits
     for a, b in zip(one, two):
@@ -138,8 +207,8 @@ def test_bad_input_is_named():
         BatchedEnv("paper-n5", 0)
     with pytest.raises(ValueError, match="does not cover traffic other than random speeds; use parallel_env"):
         BatchedEnv("paper-n5", 2, **{"traffic.policy": "idm_mobil"})
-    with pytest.raises(ValueError, match="does not cover comms bernoulli"):
-        BatchedEnv("paper-n5", 2, **{"comms.model": "bernoulli", "comms.channel.loss": 0.2})
+    with pytest.raises(ValueError, match="does not cover comms bernoulli as configured"):
+        BatchedEnv("paper-n5", 2, **{"comms.model": "bernoulli", "comms.channel.loss": 0.2, "comms.jitter_s": 0.05})
     with pytest.raises(ValueError, match="seed = -1"):
         batch.reset(seed=-1)
 

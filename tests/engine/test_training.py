@@ -79,7 +79,8 @@ def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     ({"overrides": {"traffic.policy": "idm_mobil"}}, "traffic other than"),
     ({"overrides": {"traffic.speed_change_hz": 0.1}}, "traffic other than"),
     ({"overrides": {"observation.kind": "kinematic"}}, "observations other than"),
-    ({"overrides": {"comms.latency_s": 0.5}}, "not lossless and instantaneous"),
+    ({"overrides": {"comms.latency_s": 0.5}}, "comms ideal through the air"),
+    ({"overrides": {"comms.latency_s": 0.5, "comms.jitter_s": 0.1}}, "comms ideal as configured"),
 ])
 def test_what_the_compiled_run_does_not_cover_is_named(change, reason):
     assert reason in training.unsupported(replace(RunSpec("x"), **change))
