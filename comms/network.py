@@ -189,7 +189,8 @@ class Network:
         """Set ``step_arrays``: the table's (data, count, cursor), the forgotten vehicles,
         then ``beacon_arrays``: what a fused step takes (``comms.window.deliver_in_range``,
         ``flight.beacon_step``). Read every step, so it is kept, and set again whenever one
-        of them is replaced (the queue or the uniforms grown here, the table by ``grow``)."""
+        of them is replaced: the queue or the uniforms grown here, or the table's records
+        (which tell it, however they are replaced)."""
         t = self.table
         self.step_arrays = (t.data, t.count, t._cursor, self._gone, self._flight, self._state, self._uniforms)
 

@@ -44,8 +44,20 @@ class NeighbourTable:
         self._all_read = np.ones(n_vehicles, dtype=bool)  # every row is kept up to date
         if capacity is None:  # a small road's rows have room for everyone at once; others grow as needed
             capacity = n_vehicles if n_vehicles <= SMALL_ROAD else 16
+        self.on_grow: Callable[[], None] | None = None  # told whenever ``data`` is replaced
         self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), len(Record) if with_sources else WIDTH))
-        self.on_grow: Callable[[], None] | None = None  # told when ``grow`` replaced ``data``
+
+    @property
+    def data(self) -> np.ndarray:
+        """The records, (receivers, capacity, fields). Whoever replaces it (``grow``, or a
+        caller) tells ``on_grow``, so that what holds the old array fetches the new one."""
+        return self._data
+
+    @data.setter
+    def data(self, records: np.ndarray) -> None:
+        self._data = records
+        if self.on_grow is not None:
+            self.on_grow()
 
     @property
     def capacity(self) -> int:
@@ -75,8 +87,6 @@ class NeighbourTable:
         grown = np.zeros((self.n, 2 * self.capacity, self.data.shape[2]))
         grown[:, :self.capacity] = self.data
         self.data = grown
-        if self.on_grow is not None:
-            self.on_grow()
 
     def expire(self, now_s: float, max_age_s: float, gone: np.ndarray) -> None:
         """Drop entries older than ``max_age_s`` and entries from senders marked ``gone``."""

@@ -165,8 +165,7 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
         env.reset(seed=2)
         if env.network is not None:  # a table with room for one sender: rows fill and grow while driving
             t = env.network.table
-            t.data, t.count[:] = np.zeros((env.world.n, 1, t.data.shape[2])), 0
-            env.network._arrays_moved()  # as growing the table does
+            t.data, t.count[:] = np.zeros((env.world.n, 1, t.data.shape[2])), 0  # (the network is told)
         if not fused:
             env._params[HighwayParam.COMMS] = env._mode = Comms.OUTSIDE
         rng = np.random.default_rng(0)
