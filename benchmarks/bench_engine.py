@@ -3,9 +3,10 @@
     python benchmarks/bench_engine.py [--seconds 2] [--sizes 1,64,1024]
 
 Prints, on paper-n5 (random actions for every agent): agent-steps/s of ``batched_env`` at
-each batch size with comms off and with the ideal channel, in one endless episode as
-``ParallelEnv.step`` (the dict API) is measured in the same run, and on the scenario as it
-is (episodes end and reset inside the call); ``vector_env`` learner
+each batch size with comms off, the ideal channel and the lossy one (paper-n5-lossy's), and
+on two threads with comms off, in one endless episode as ``ParallelEnv.step`` (the dict
+API) is measured in the same run, and on the scenario as it is (episodes end and reset
+inside the call); ``vector_env`` learner
 steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env``; one thread
 against two, with the other core idle and with it kept busy by another process; and the
 default replication (warm).
@@ -26,6 +27,7 @@ from marl_highway.experiments.replicate import DEFAULT_SEEDS, configurations, ru
 from bench_env import interleaved, parallel_stepper, show
 
 OFF = {"comms.model": "ground_truth"}
+LOSSY = {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 0.1}  # (paper-n5-lossy)
 # Like ``bench_env.ENDLESS``: one long episode, so that the dict API is timed stepping, not resetting.
 ENDLESS = {"road.finish_m": 1e8, "road.length_m": 1e8, "episode.max_steps": 10**8, "episode.on_collision": "continue"}
 
@@ -62,19 +64,25 @@ def _spin(stop) -> None:
 def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
     """Every figure of this benchmark as (what, value, unit), measured in this order."""
     s, n = seconds, 11
+    big = max(sizes)
     rate = interleaved({"dict": parallel_stepper(comms={"model": "ground_truth"}),
                         **{f"off{b}": batched_stepper(b, **OFF, **ENDLESS) for b in sizes},
                         **{f"ideal{b}": batched_stepper(b, **ENDLESS) for b in sizes},
-                        **{f"reset{b}": batched_stepper(b, **OFF) for b in sizes}}, s)
+                        **{f"lossy{b}": batched_stepper(b, **LOSSY, **ENDLESS) for b in sizes},
+                        **{f"reset{b}": batched_stepper(b, **OFF) for b in sizes},
+                        "two": batched_stepper(big, threads=2, **OFF, **ENDLESS)}, s)
     dict_rate = rate["dict"] * n
     rows = [("ParallelEnv.step, comms off", dict_rate, "agent-steps/s")]
     for b in sizes:
-        off, ideal, reset = (rate[f"{k}{b}"] * b * n for k in ("off", "ideal", "reset"))
+        off, ideal, lossy, reset = (rate[f"{k}{b}"] * b * n for k in ("off", "ideal", "lossy", "reset"))
         rows += [(f"batched_env B = {b}, comms off, one thread", off, "agent-steps/s"),
                  (f"batched_env B = {b} against ParallelEnv.step, comms off", off / dict_rate, "x"),
                  (f"batched_env B = {b}, ideal channel against comms off", ideal / off, "%"),
+                 (f"batched_env B = {b}, lossy channel (30 % loss, 100 ms latency) against comms off", lossy / off,
+                  "%"),
                  (f"batched_env B = {b}, comms off, episodes ending and resetting", reset, "agent-steps/s")]
-    big = max(sizes)
+    rows.append((f"batched_env B = {big}, comms off, 2 threads, both cores free", rate["two"] * big * n,
+                 "agent-steps/s"))
     vec = interleaved({"vector": vector_stepper(big), "sync": sync_stepper(8)}, s)
     v, sy = vec["vector"] * big, vec["sync"] * 8
     rows += [(f"vector_env B = {big}", v, "learner steps/s"),

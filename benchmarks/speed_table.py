@@ -40,6 +40,7 @@ TARGETS = {
     "scale-10k: world + comms, with channel load and hidden terminals": (">=", 1_000_000),
     "scale-10k: world + comms, Bernoulli 10 % loss with channel load and hidden terminals": (">=", 1_000_000),
     "batched_env B = 1024, comms off, one thread": (">=", 15_000_000),
+    "batched_env B = 1024, comms off, 2 threads, both cores free": (">=", 25_000_000),
     "batched_env B = 1024 against ParallelEnv.step, comms off": (">=", 20.0),
     "batched_env B = 1 against ParallelEnv.step, comms off": (">=", 4.0),
     "batched_env B = 1024, ideal channel against comms off": (">=", 0.75),
