@@ -152,10 +152,12 @@ def links_in_range(state, x, on, range_m):
 
 @njit(cache=True)
 def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, draws, latency, now,
-                max_age, gone, data, count, cursor):
+                max_age, gone, data, count, cursor, readers):
     """Every vehicle ``on`` beacons; each other vehicle on within ``range_m`` receives it
     with probability ``p_receive`` (one pre-drawn uniform per link, in the order of
     ``links_in_range``, if ``draws``; else always), ``latency`` later; then ``land_in_order``.
+    Only what ``readers`` (a mask) receive is put in the air (every link draws its uniform
+    all the same, so the others' receptions do not change with who reads).
     Returns the links in range (also in ``state[LINKS]``); TABLE_FULL if a table row
     filled (see ``land``); or NEED_ROOM, having done nothing, if the queue or the
     uniforms left are too short for the ``state[LINKS]`` links there are: make room and
@@ -183,6 +185,9 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
         r = order[k]
         xk = x[r]
         left, right = _window(x, order, m, k, left, right, range_m)
+        if not readers[r]:
+            u += (right - left) if draws else 0
+            continue
         for j in range(left, right + 1):
             if j == k:
                 continue
@@ -197,7 +202,7 @@ def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, 
     state[IN_FLIGHT], state[NEXT_UNIFORM], state[RECEIVED] = total, u, total - n
     state[LANDED_FROM] = head
     state[SENT] += links
-    state[DELIVERED] += total - n
+    state[DELIVERED] += total - n  # (to readers)
     return links if land_in_order(flight, state, now, max_age, gone, data, count, cursor) else TABLE_FULL
 
 

@@ -409,7 +409,8 @@ class Network:
             t = self.table
             while True:
                 links = flight.beacon_step(*self.beacon_arrays, x_m, v_mps, lane, a_mps2, on, *self.beacon_constants,
-                                           now_s, self.max_age_s, self._gone, t.data, t.count, t._cursor)
+                                           now_s, self.max_age_s, self._gone, t.data, t.count, t._cursor,
+                                           t._all_read)
                 if links != NEED_ROOM:
                     break
                 self._make_room(4 * int(self._state[LINKS]))  # room for a few steps: stopping is slow

@@ -66,9 +66,9 @@ def scenario_params(sc) -> np.ndarray:
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
 def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scratch, beacons):
     """Every vehicle on the road (and not forgotten) beacons to all in range: straight into
-    the tables (``Comms.DIRECT``; only those of ``readers``, a mask, are written) or
-    through the air (``Comms.BEACONS``: ``comms.flight.beacon_step`` on ``beacons``, its
-    (flight, state, uniforms)); nothing else. Returns the links made, or a
+    the tables (``Comms.DIRECT``) or through the air (``Comms.BEACONS``:
+    ``comms.flight.beacon_step`` on ``beacons``, its (flight, state, uniforms)); nothing
+    else. Only the tables of ``readers`` (a mask) are written. Returns the links made, or a
     ``comms.flight.Status``. ``on`` (a mask, overwritten) and ``scratch``
     (``comms.window.delivery_scratch``): buffers for the road's vehicles."""
     stage = int(p[P.COMMS])
@@ -79,7 +79,8 @@ def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scrat
     if stage == Comms.BEACONS:
         flight, state, uniforms = beacons
         return beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], p[P.RECEIVE],
-                           p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor)
+                           p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor,
+                           readers)
     return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
                                  p[P.MAX_AGE_S], gone, readers, scratch)
 

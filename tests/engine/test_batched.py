@@ -12,6 +12,9 @@ from marl_highway.batched import BatchedEnv
 from marl_highway.runner import ScriptedDriver
 
 
+LOSSY = {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 0.1}
+
+
 def _start(batch, b=0):
     """Highway b's current vehicles as ``HighwayEnv.reset(options={"initial_state": ...})`` takes them."""
     info = batch._info
@@ -127,6 +130,36 @@ def test_a_lossy_highway_steps_as_the_parallel_env_does_given_the_same_draws(mon
     assert 0.6 < queue[0, DELIVERED] / queue[0, SENT] < 0.8 and len(env.agents) == 11
 
 
+@pytest.mark.parametrize("overrides", [{}, LOSSY])
+def test_what_an_observer_sees_does_not_depend_on_who_else_reads(overrides):
+    """Only the observers' tables are written, and every link draws its loss all the same:
+    one vehicle observing alone (one in the middle of the road, whose links come after
+    others') sees what it sees among everyone observing, and vector_env, its single-agent
+    view, too."""
+    names = marl_highway.parallel_env("paper-n5").possible_agents
+    me, k = "veh_4", names.index("veh_4")
+    scripted = [a for a in names if a != me]
+    # (It never ends its episode before the others, which would start vector_env's anew.)
+    overrides = {**overrides, "episode.max_steps": 40, "episode.on_collision": "continue"}
+    alone = BatchedEnv("paper-n5", 3, scripted=scripted, observers=[me], **overrides)
+    among = BatchedEnv("paper-n5", 3, scripted=scripted, **overrides)
+    vec = marl_highway.vector_env("paper-n5", 3, agent=me, **overrides)
+    first = [alone.reset(seed=4)[0][:, k].copy(), among.reset(seed=4)[0][:, k].copy(), vec.reset(seed=4)[0].copy()]
+    assert all(np.array_equal(first[0], x) for x in first)
+    rng = np.random.default_rng(5)
+    for _ in range(120):
+        a = rng.integers(0, 6, (3, 11))
+        one, everyone, v = alone.step(a)[0][:, k], among.step(a)[0][:, k], vec.step(a[:, k])[0]
+        np.testing.assert_array_equal(one, everyone)
+        np.testing.assert_array_equal(one, v)
+        for b in range(3):  # its table itself (an observation is coarse, and older entries stand in)
+            rows = [env._state["data"][b, k, :env._state["counts"][b, 0, k]] for env in (alone, among, vec.batch)]
+            assert all(np.array_equal(rows[0], r) for r in rows)
+    assert (among.episodes >= 2).all()  # (through resets inside the call too)
+    if "comms.model" in overrides:  # fewer messages in the air: only its own
+        assert 0 < alone._state["queue"][:, DELIVERED].sum() < among._state["queue"][:, DELIVERED].sum() / 5
+
+
 def test_the_batchs_channel_receives_each_link_with_its_probability():
     """Over many highways and steps the share of links received is 1 - loss, within the
     binomial's spread (4 sigma), and every highway draws its own."""
@@ -153,9 +186,6 @@ def _rollout(threads, steps=300, modes=None, **kw):
         if modes is not None:
             modes.add(batch._last)  # (stepped on the threads, or on the calling one)
     return trail, batch.episodes.copy()
-
-
-LOSSY = {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 0.1}
 
 
 @pytest.mark.parametrize("overrides", [{}, LOSSY])
