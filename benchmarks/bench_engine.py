@@ -7,7 +7,8 @@ each batch size with comms off, the ideal channel and the lossy one (paper-n5-lo
 on two threads with comms off, in one endless episode as ``ParallelEnv.step`` (the dict
 API) is measured in the same run, and on the scenario as it is (episodes end and reset
 inside the call); ``vector_env`` learner
-steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env``; one thread
+steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env`` (on paper-n5-lossy
+too); one thread
 against two, with the other core idle and with it kept busy by another process; and the
 default replication (warm).
 """
@@ -40,16 +41,16 @@ def batched_stepper(b: int, threads: int = 1, **overrides):
     return lambda: env.step(pool[next(k) % 16])
 
 
-def vector_stepper(b: int):
-    env = marl_highway.vector_env("paper-n5", b)
+def vector_stepper(b: int, scenario: str = "paper-n5"):
+    env = marl_highway.vector_env(scenario, b)
     env.reset(seed=0)
     pool = np.random.default_rng(0).integers(0, 6, (16, b))
     k = iter(range(10**12))
     return lambda: env.step(pool[next(k) % 16])
 
 
-def sync_stepper(b: int):
-    env = gym.vector.SyncVectorEnv([lambda: marl_highway.single_agent_env("paper-n5") for _ in range(b)])
+def sync_stepper(b: int, scenario: str = "paper-n5"):
+    env = gym.vector.SyncVectorEnv([lambda: marl_highway.single_agent_env(scenario) for _ in range(b)])
     env.reset(seed=0)
     pool = np.random.default_rng(0).integers(0, 6, (16, b))
     k = iter(range(10**12))
@@ -83,11 +84,15 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
                  (f"batched_env B = {b}, comms off, episodes ending and resetting", reset, "agent-steps/s")]
     rows.append((f"batched_env B = {big}, comms off, 2 threads, both cores free", rate["two"] * big * n,
                  "agent-steps/s"))
-    vec = interleaved({"vector": vector_stepper(big), "sync": sync_stepper(8)}, s)
+    vec = interleaved({"vector": vector_stepper(big), "sync": sync_stepper(8),
+                       "vector_lossy": vector_stepper(big, "paper-n5-lossy"),
+                       "sync_lossy": sync_stepper(8, "paper-n5-lossy")}, s)
     v, sy = vec["vector"] * big, vec["sync"] * 8
     rows += [(f"vector_env B = {big}", v, "learner steps/s"),
              ("SyncVectorEnv x 8 of single_agent_env", sy, "learner steps/s"),
-             (f"vector_env B = {big} against SyncVectorEnv x 8", v / sy, "x")]
+             (f"vector_env B = {big} against SyncVectorEnv x 8", v / sy, "x"),
+             (f"vector_env B = {big} against SyncVectorEnv x 8, paper-n5-lossy",
+              vec["vector_lossy"] * big / (vec["sync_lossy"] * 8), "x")]
     for busy in (False, True):
         stop = multiprocessing.Event()
         spinner = multiprocessing.Process(target=_spin, args=(stop,)) if busy else None
