@@ -24,6 +24,7 @@ import marl_highway
 
 @dataclass(frozen=True)
 class Args:
+    scenario: str = "paper-n5"   # or "paper-n5-lossy": the ego learns through a lossy channel
     num_envs: int = 256          # highways in the batch
     num_steps: int = 64          # rollout length per highway
     iterations: int = 12
@@ -60,7 +61,7 @@ class Agent(nn.Module):
 
 args = Args()
 torch.manual_seed(args.seed)
-envs = marl_highway.vector_env("paper-n5", args.num_envs, **{"reward.speed_units": "normalised"})
+envs = marl_highway.vector_env(args.scenario, args.num_envs, **{"reward.speed_units": "normalised"})
 agent = Agent(envs.single_observation_space.nvec, int(envs.single_action_space.n))
 optimizer = torch.optim.Adam(agent.parameters(), lr=args.lr, eps=1e-5)
 T, B = args.num_steps, args.num_envs
