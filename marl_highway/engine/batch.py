@@ -3,7 +3,10 @@
 State is the per-highway packed arrays with a leading batch axis. Finished agents keep
 their slot: ``alive`` says who is still on the road. An episode that ends is reset in
 the same call (its last observations kept in ``final_obs``), from the counter-based
-stream of (seed, env, episode), so results do not depend on how the batch is split.
+stream of (seed, env, episode), and a lossy channel draws step t's losses from that of
+(seed, env, episode, t), so results do not depend on how the batch is split. A channel
+through the air keeps each highway's messages in a queue of its own, sized for the most
+a step can put in the air times the steps they fly (``BatchedEnv._allocate``).
 """
 
 from __future__ import annotations
