@@ -2,9 +2,9 @@
 
 The step of every path is made of these: the ParallelEnv's (``stepping.step_kernel``, for
 its live agents), the batch's and the training runs'. Every agent is scored by eq. (6),
-finished and crashed vehicles leave the road, then one delivery of the direct channel
-(``Comms.DIRECT``) or none (``Comms.TRUTH``), and the paper observations; the env's step
-also delivers through the air (``Comms.BEACONS``) or leaves comms to its network.
+finished and crashed vehicles leave the road, then one delivery, straight into the tables
+(``Comms.DIRECT``), through the air (``Comms.BEACONS``) or none (``Comms.TRUTH``; with
+``Comms.OUTSIDE`` the env's network delivers after the call), and the paper observations.
 """
 
 from __future__ import annotations
