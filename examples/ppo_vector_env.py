@@ -115,8 +115,8 @@ for iteration in range(args.iterations):
             nn.utils.clip_grad_norm_(agent.parameters(), 0.5)
             optimizer.step()
     recent = finished[-200:]
-    print(f"iteration {iteration + 1:>2}: {len(finished):>5} episodes, mean return of the last "
-          f"{len(recent)}: {np.mean(recent) if recent else float('nan'):8.1f}")
+    mean = f"{np.mean(recent):8.1f}" if recent else "       -"  # (no episode has ended yet)
+    print(f"iteration {iteration + 1:>2}: {len(finished):>5} episodes, mean return of the last {len(recent)}: {mean}")
 steps = args.iterations * T * B
 print(f"{steps:,} env steps in {time.perf_counter() - start:.1f} s; {crashes} of {len(finished)} episodes "
       "ended in a crash")
