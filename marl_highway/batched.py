@@ -37,7 +37,7 @@ from .engine.batch import (BAD_NONE, COMMS_FAILED, Clock, Flag, Out, Role, first
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
 from .engine.highway import highway_params, uncovered
-from .env import HighwayEnv
+from .env import HighwayEnv, memory_limit_bytes
 from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
 
@@ -113,20 +113,28 @@ class BatchedEnv:
         return index[agent]
 
     def _allocate(self, env: HighwayEnv) -> dict[str, np.ndarray]:
+        """Every highway's arrays, (B, ...) each; refused, before anything is allocated, if
+        they would take more than half this machine's memory."""
         b, n, w = self.num_envs, len(self.agents), env.observation_kind.width
         one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *fixed_rows(self.scenario)[3:])
         links = n * (n - 1) if self._p[P.COMMS] == Comms.BEACONS else 0  # (at most, a step)
         # A message is in the air for ceil(latency / dt) steps: room for as many steps' links, and one more.
         in_air_steps = int(np.ceil(self._p[P.LATENCY_S] / self._p[P.DT_S] - 1e-9)) + 2
-        return {"f": np.repeat(one.f[None], b, axis=0), "ints": np.repeat(one.i[None], b, axis=0),
-                "sorted": np.repeat(one.sorted[None], b, axis=0), "data": np.zeros((b, n, n, WIDTH)),
-                "road_order": np.zeros((b, n + 1), np.int64), "flight": np.zeros((b, links * in_air_steps, N_FIELDS)),
-                "queue": np.zeros((b, N_STATE + 3 * n if links else 0), np.int64), "uniforms": np.zeros((b, links)),
-                "counts": np.zeros((b, 2, n), np.int64), "flags": np.zeros((b, len(Flag), n), bool),
-                "out": np.zeros((b, len(Out), n)), "clock": np.zeros((b, len(Clock)), np.int64),
-                "ended": np.zeros(b, bool),
-                "t_s": np.zeros(b), "obs": np.zeros((b, n, w), np.int64),
-                "final_obs": np.zeros((b, n, w), np.int64)}
+        layout = {"f": (one.f.shape, float), "ints": (one.i.shape, np.int64), "sorted": (one.sorted.shape, float),
+                  "data": ((n, n, WIDTH), float), "road_order": ((n + 1,), np.int64),
+                  "flight": ((links * in_air_steps, N_FIELDS), float),
+                  "queue": ((N_STATE + 3 * n if links else 0,), np.int64), "uniforms": ((links,), float),
+                  "counts": ((2, n), np.int64), "flags": ((len(Flag), n), bool), "out": ((len(Out), n), float),
+                  "clock": ((len(Clock),), np.int64), "ended": ((), bool), "t_s": ((), float),
+                  "obs": ((n, w), np.int64), "final_obs": ((n, w), np.int64)}
+        need = b * sum(int(np.prod(shape)) * np.dtype(dtype).itemsize for shape, dtype in layout.values())
+        limit = memory_limit_bytes()
+        if limit is not None and need > limit:
+            raise ValueError(f"num_envs = {b}: the batch's arrays would take about {need / 2**30:.1f} GiB, more "
+                             f"than half this machine's memory ({limit / 2**30:.1f} GiB); use fewer highways")
+        state = {k: np.zeros((b, *shape), dtype) for k, (shape, dtype) in layout.items()}
+        state["f"][:], state["ints"][:], state["sorted"][:] = one.f, one.i, one.sorted
+        return state
 
     # -- the batch -----------------------------------------------------------------------
     @property

@@ -243,6 +243,17 @@ def test_bad_input_is_named():
         batch.reset(seed=-1)
 
 
+def test_a_batch_too_big_for_the_memory_is_refused_before_it_is_made(monkeypatch):
+    import marl_highway.batched as mb
+
+    monkeypatch.setattr(mb, "memory_limit_bytes", lambda: 2**20)  # 1 MiB
+    with pytest.raises(ValueError, match=r"num_envs = 1024: the batch's arrays would take about 0\.\d GiB, more "
+                                         r"than half this machine's memory \(0\.0 GiB\); use fewer highways"):
+        BatchedEnv("paper-n5-lossy", 1024)
+    small = BatchedEnv("paper-n5", 8)  # (about 100 KiB)
+    assert sum(a.nbytes for a in small._state.values()) < 2**20
+
+
 @pytest.mark.parametrize("scenario, agent", [("paper-n5", "ego_0"), ("multi-ego-3", "veh_3")])
 def test_vector_env_is_the_single_agent_view_of_the_batch(scenario, agent):
     vec = marl_highway.vector_env(scenario, 4, agent=agent, **{"ego.start_speed_mps": 20.0})
