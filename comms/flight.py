@@ -72,9 +72,8 @@ TABLE_FULL, NEED_ROOM, ROOM_LOW = Status
 def new_state(n_vehicles: int) -> np.ndarray:
     """An empty queue's ``state`` for ``n_vehicles``: no one in road order, no entry found
     (then n of room for a fresh sort of the road order)."""
-    n = n_vehicles
-    state = np.zeros(N_STATE + 3 * n, dtype=np.int64)
-    state[N_STATE + n:N_STATE + 2 * n] = -1
+    state = np.zeros(N_STATE + 3 * n_vehicles, dtype=np.int64)
+    clear_queue(state, n_vehicles)
     return state
 
 

@@ -36,7 +36,7 @@ from .engine.batch import (BAD_NONE, COMMS_FAILED, Clock, Flag, Out, Role, first
                            workspace)
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
-from .engine.highway import highway_params, uncovered
+from .engine.highway import uncovered
 from .env import HighwayEnv, memory_limit_bytes
 from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
@@ -83,7 +83,7 @@ class BatchedEnv:
         self.single_observation_space = env.observation_space(self.agents[0])
         self.single_action_space = env.action_space(self.agents[0])
         self.n_actions = env.n_actions
-        self._p = highway_params(env)
+        self._p = env.step_params
         self._placement = placement_params(self.scenario)
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)

@@ -41,12 +41,6 @@ def uncovered(env) -> str | None:
     return None
 
 
-def highway_params(env) -> np.ndarray:
-    """A ``HighwayEnv``'s constants as the compiled highway takes them (``HighwayParam``),
-    with the comms its first reset chose."""
-    return env.step_params
-
-
 def scenario_params(sc) -> np.ndarray:
     """A scenario's constants (``HighwayParam``), the comms stage OUTSIDE and the beacon
     channel's unset (each reset sets them: they depend on the network it made)."""

@@ -27,7 +27,7 @@ from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, HighwayParam, LearnerParam, Outcome, pack
-from .highway import (communicate, highway_params, leave, move_and_score, observe, start_highway,
+from .highway import (communicate, leave, move_and_score, observe, start_highway,
                       time_to_collision_s, uncovered)
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
 
@@ -131,7 +131,7 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
         traces = np.zeros((len(set(spec.trace_episodes)), sc.episode.max_steps, 4))
         pairs = rows * n_actions
         used = _train(world.f, world.i, world.sorted, table.data, table.count, np.zeros(n, np.int64),
-                      np.zeros(n, bool), highway_params(env), learner_params(spec, n_actions), plan_rows, starts,
+                      np.zeros(n, bool), env.step_params, learner_params(spec, n_actions), plan_rows, starts,
                       start_lanes, _key_bits(env), np.random.default_rng(learner_seed),
                       np.empty((1, 4 * sc.road.lanes), np.int64), outcomes, traces, new_keys(rows),
                       np.empty((rows, n_actions)), np.empty(pairs), np.empty(pairs, np.int64),

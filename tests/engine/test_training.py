@@ -93,7 +93,7 @@ def test_an_unknown_engine_is_refused():
 
 def test_packed_parameters_are_built_by_name_and_refuse_a_missing_one():
     env = parallel_env("paper-n5")
-    p = training.highway_params(env)
+    p = env.step_params
     assert p[HighwayParam.FINISH_M] == env.scenario.road.finish_m and p[HighwayParam.DT_S] == env.scenario.dt_s
     with pytest.raises(ValueError, match=r"missing \['finish_m'"):
         pack(HighwayParam, **{m.name.lower(): 0.0 for m in HighwayParam if m is not HighwayParam.FINISH_M})
