@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .stats import ALPHA, compare_independent, compare_paired
+from ..stats import ALPHA, compare_independent, compare_paired
 
 WINDOW = 10      # collision-free episodes in a row that count as "learnt to avoid collisions"
 EARLY = 20       # "at first": the first episodes

@@ -20,7 +20,7 @@ from .claims import WINDOW, learning_checks, paper_claims
 from .io import save_figure, write_atomic, write_csv, write_json
 from .report import fmt
 from .replicate import Results, check_size
-from .stats import ALPHA, MEDIUM, detectable_effect, power
+from ..stats import ALPHA, MEDIUM, detectable_effect, power
 from .store import Store
 from .sweep import run_cells
 from .train import kinematic_minimum_s

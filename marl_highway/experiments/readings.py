@@ -26,7 +26,7 @@ import scenarios
 from .. import __version__
 from .claims import convergence_episode
 from .replicate import RUN_OPTIONS, apply_variants, configurations
-from .stats import ALPHA, compare_paired
+from ..stats import ALPHA, compare_paired
 from .rows import EPISODE_COLUMNS, Episode
 from .train import RunSpec
 

@@ -23,7 +23,7 @@ from ..files import check_writable
 from ..learners import OPTION_CLASSES, Epsilon, options_for
 from ..learners.options import fields_of
 from .io import write_csv, write_json
-from .stats import MEDIUM, seeds_for
+from ..stats import MEDIUM, seeds_for
 from .rows import EPISODE_COLUMNS, TRACE_COLUMNS, Episode, Trace
 from .train import RunSpec, check_tabular, run
 

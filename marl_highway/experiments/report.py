@@ -9,7 +9,7 @@ from pathlib import Path
 import scenarios
 
 from .claims import LATE, WINDOW, learning_checks, paper_claims, per_seed
-from .stats import ALPHA, MEDIUM, detectable_effect, power
+from ..stats import ALPHA, MEDIUM, detectable_effect, power
 from .io import write_atomic
 from .train import kinematic_minimum_s
 

@@ -14,7 +14,7 @@ import numpy as np
 from .. import __version__
 from ..files import check_writable
 from .claims import convergence_episode
-from .stats import ALPHA, MEDIUM, compare_paired, detectable_effect, power, t_interval
+from ..stats import ALPHA, MEDIUM, compare_paired, detectable_effect, power, t_interval
 from .io import write_atomic, write_json
 from .store import Store, column_name
 from .sweep import Sweep, execute

@@ -13,7 +13,7 @@ import numpy as np
 import comms
 
 from ..files import save_figure
-from ..experiments.stats import t_interval
+from ..stats import t_interval
 from .paper import smooth
 
 LINESTYLES = ["-", "--", "-.", ":"]

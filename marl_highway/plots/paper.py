@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..files import save_figure
-from ..experiments.stats import t_half_width
+from ..stats import t_half_width
 
 SMOOTH = 5  # episodes in the moving average drawn
 COLOURS = {"qlearning-n5": "tab:blue", "sarsa-n5": "tab:orange", "sarsa-n10": "tab:red",

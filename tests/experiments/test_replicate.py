@@ -112,7 +112,7 @@ def test_learning_is_real(algorithm):
     """Over 12 seeds at n = 5 on the default reading: collisions fall (paired over seeds), most
     seeds converge, and the finishing episodes come near the kinematic minimum. The paper's
     comparative claims are not asserted."""
-    from marl_highway.experiments.stats import compare_paired
+    from marl_highway.stats import compare_paired
 
     episodes = [run(RunSpec("t", algorithm, seed=s))["episodes"] for s in range(12)]
     coll = np.array([[r.collision for r in ep] for ep in episodes])

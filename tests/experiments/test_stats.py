@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from marl_highway.experiments import stats as S
+from marl_highway import stats as S
 
 
 def test_t_interval_is_mean_plus_minus_t_quantile_standard_errors():
