@@ -36,14 +36,27 @@ WIDTH = SOURCE  # a record without its source; ``len(Record)`` with it
 SMALL_ROAD = 64  # vehicles
 
 
+def initial_capacity(n_vehicles: int) -> int:
+    """Entries per row of a new table: room for everyone at once on a small road; on a
+    larger one a few, grown as needed."""
+    return n_vehicles if n_vehicles <= SMALL_ROAD else 16
+
+
+def grown(records: np.ndarray) -> np.ndarray:
+    """``records`` (..., capacity, fields) with twice the capacity, the new entries empty."""
+    out = np.zeros((*records.shape[:-2], 2 * records.shape[-2], records.shape[-1]))
+    out[..., :records.shape[-2], :] = records
+    return out
+
+
 class NeighbourTable:
     def __init__(self, n_vehicles: int, capacity: int | None = None, with_sources: bool = False):
         self.n = n_vehicles
         self.count = np.zeros(n_vehicles, dtype=np.int64)
         self._cursor = np.zeros(n_vehicles, dtype=np.int64)  # where each row's last lookup matched
         self._all_read = np.ones(n_vehicles, dtype=bool)  # every row is kept up to date
-        if capacity is None:  # a small road's rows have room for everyone at once; others grow as needed
-            capacity = n_vehicles if n_vehicles <= SMALL_ROAD else 16
+        if capacity is None:
+            capacity = initial_capacity(n_vehicles)
         self.on_grow: Callable[[], None] | None = None  # told whenever ``data`` is replaced
         self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), len(Record) if with_sources else WIDTH))
 
@@ -84,9 +97,7 @@ class NeighbourTable:
 
     def grow(self) -> None:
         """Double every row's capacity (a receiver heard more senders than fit)."""
-        grown = np.zeros((self.n, 2 * self.capacity, self.data.shape[2]))
-        grown[:, :self.capacity] = self.data
-        self.data = grown
+        self.data = grown(self.data)
 
     def expire(self, now_s: float, max_age_s: float, gone: np.ndarray) -> None:
         """Drop entries older than ``max_age_s`` and entries from senders marked ``gone``."""

@@ -30,10 +30,10 @@ import numba
 import numpy as np
 
 from comms.flight import N_FIELDS, N_STATE
-from comms.table import WIDTH
+from comms.table import WIDTH, grown, initial_capacity
 
-from .engine.batch import (BAD_NONE, COMMS_FAILED, Clock, Flag, Out, Role, first_bad_action, reset_batch, step_batch,
-                           workspace)
+from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, first_bad_action, reset_batch,
+                           step_batch, workspace)
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
 from .engine.highway import uncovered
@@ -49,8 +49,9 @@ PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of 
 
 def compiled_for(kernel, args: tuple):
     """``kernel`` compiled for the types of ``args``, to be called without the dispatcher's
-    type checks (a quarter of a one-highway step): only with these very arrays, bound once
-    and changed in place, whose types therefore cannot change."""
+    type checks (a quarter of a one-highway step): only with arrays of these very types,
+    bound once and changed in place, or (the tables, when they grow) replaced by arrays
+    made alike."""
     return kernel.compile(tuple(numba.typeof(a) for a in args))
 
 
@@ -84,6 +85,8 @@ class BatchedEnv:
         self.single_action_space = env.action_space(self.agents[0])
         self.n_actions = env.n_actions
         self._p = env.step_params
+        if env.comms_path == "network":  # a large road the env delivers with threads: here straight, highway by highway
+            self._p[P.COMMS] = Comms.DIRECT
         self._placement = placement_params(self.scenario)
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)
@@ -117,15 +120,20 @@ class BatchedEnv:
         they would take more than half this machine's memory."""
         b, n, w = self.num_envs, len(self.agents), env.observation_kind.width
         one = World(self.scenario, np.zeros(n), np.zeros(n), np.zeros(n, np.int64), *fixed_rows(self.scenario)[3:])
-        links = n * (n - 1) if self._p[P.COMMS] == Comms.BEACONS else 0  # (at most, a step)
+        comms = self._p[P.COMMS]
+        links = n * (n - 1) if comms == Comms.BEACONS else 0  # (at most, a step)
+        # A row holds one entry per sender: through the air never more than n (the queue lands
+        # into rows that cannot grow); straight into the tables rows grow as the env's do.
+        capacity = {Comms.TRUTH: 1, Comms.BEACONS: n}.get(comms, initial_capacity(n))
         # A message is in the air for ceil(latency / dt) steps: room for as many steps' links, and one more.
         in_air_steps = int(np.ceil(self._p[P.LATENCY_S] / self._p[P.DT_S] - 1e-9)) + 2
         layout = {"f": (one.f.shape, float), "ints": (one.i.shape, np.int64), "sorted": (one.sorted.shape, float),
-                  "data": ((n, n, WIDTH), float), "road_order": ((n + 1,), np.int64),
+                  "data": ((n, capacity, WIDTH), float), "road_order": ((n + 1,), np.int64),
                   "flight": ((links * in_air_steps, N_FIELDS), float),
                   "queue": ((N_STATE + 3 * n if links else 0,), np.int64), "uniforms": ((links,), float),
                   "counts": ((2, n), np.int64), "flags": ((len(Flag), n), bool), "out": ((len(Out), n), float),
-                  "clock": ((len(Clock),), np.int64), "ended": ((), bool), "t_s": ((), float),
+                  "clock": ((len(Clock),), np.int64), "stage": ((), np.int64), "ended": ((), bool),
+                  "t_s": ((), float),
                   "obs": ((n, w), np.int64), "final_obs": ((n, w), np.int64)}
         need = b * sum(int(np.prod(shape)) * np.dtype(dtype).itemsize for shape, dtype in layout.values())
         limit = memory_limit_bytes()
@@ -154,10 +162,11 @@ class BatchedEnv:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
             raise ValueError(f"seed = {seed!r}: must be an integer in 0 .. 2^64 - 1, or None")
         self.seed = int(seed)
-        resets, self._calls = zip(*(self._bind(lo, hi) for lo, hi in self._chunks))
+        self._state["stage"][:] = Stage.TO_STEP
+        self._resets, self._calls = zip(*(self._bind(lo, hi) for lo, hi in self._chunks))
         self._whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)[1]
         self._kernel = compiled_for(step_batch, self._whole)
-        self._check(self._run(reset_batch, resets))
+        self._check(self._run(reset_batch, "_resets"))
         return self._obs, self._info
 
     def step(self, actions):
@@ -191,7 +200,7 @@ class BatchedEnv:
         s = {k: a[lo:hi] for k, a in self._state.items()}
         sc, n = self.scenario, len(self.agents)
         head = (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["flight"], s["queue"], s["uniforms"],
-                s["counts"], s["flags"], s["out"], s["clock"], s["ended"], s["t_s"], self.roles, self._p,
+                s["counts"], s["flags"], s["out"], s["clock"], s["stage"], s["ended"], s["t_s"], self.roles, self._p,
                 self._placement, self._egos, np.uint64(self.seed), lo)
         work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
         return (head + (s["obs"],) + work,
@@ -206,7 +215,7 @@ class BatchedEnv:
         taken by another process never makes the threads cost more than one thread would, for
         long, and a core that stays taken costs ever fewer trials. The split changes no result."""
         if self._pool is None:
-            return self._kernel(*self._whole)
+            return self._whole_batch()
         self._k += 1
         serial, pooled_times = self._times
         # The threads must win clearly (by PREFER_ONE): switching back and forth costs time of its own.
@@ -220,23 +229,42 @@ class BatchedEnv:
         start = time.perf_counter()
         if pooled:  # (checked first: a slice that found a bad action would leave the others stepped)
             bad = first_bad_action(self._state["flags"], self.roles, self._p, self._act)
-            bad = self._run(self._kernel, self._calls) if bad == BAD_NONE else bad
+            bad = self._run(self._kernel, "_calls") if bad == BAD_NONE else bad
         else:
-            bad = self._kernel(*self._whole)
+            bad = self._whole_batch()
         spent = time.perf_counter() - start
         if pooled == self._last:
             self._times[pooled].append(spent)
         self._last = pooled
         return bad
 
-    def _run(self, kernel, calls: list[tuple]) -> int:
-        """``kernel`` over the batch: one call, or a slice a thread, the first on this one
-        (each highway is independent, so the split changes no result). Returns the first
-        bad action's flat index in the whole batch, or BAD_NONE."""
-        if self._pool is None:
-            return kernel(*calls[0])
-        others = [self._pool.submit(kernel, *c) for c in calls[1:]]
-        results = [kernel(*calls[0])] + [f.result() for f in others]
+    def _whole_batch(self) -> int:
+        """The step of the whole batch in one call on this thread (again, where it stopped,
+        each time the tables had to grow)."""
+        while (code := self._kernel(*self._whole)) == GROW:
+            self._grow_tables()
+        return code
+
+    def _run(self, kernel, calls: str) -> int:
+        """``kernel`` over the batch with the arguments named ``calls`` (``_resets`` or
+        ``_calls``): one call, or a slice a thread, the first on this one (each highway is
+        independent, so the split changes no result); the slices that stopped for room go
+        on once the tables grew. Returns the first bad action's flat index in the whole
+        batch, BAD_NONE or COMMS_FAILED."""
+        pending = list(range(len(self._chunks)))
+        results = [BAD_NONE] * len(pending)
+        while pending:
+            args = getattr(self, calls)
+            if self._pool is None or len(pending) == 1:
+                done = [kernel(*args[i]) for i in pending]
+            else:
+                others = [self._pool.submit(kernel, *args[i]) for i in pending[1:]]
+                done = [kernel(*args[pending[0]])] + [f.result() for f in others]
+            for i, r in zip(pending, done):
+                results[i] = r
+            pending = [i for i, r in zip(pending, done) if r == GROW]
+            if pending:  # (only once no slice runs: growing replaces the tables of all)
+                self._grow_tables()
         n = len(self.agents)
         for (lo, _), r in zip(self._chunks, results):
             if r == COMMS_FAILED:
@@ -244,6 +272,25 @@ class BatchedEnv:
             if r != BAD_NONE:
                 return lo * n + r
         return BAD_NONE
+
+    def _grow_tables(self) -> None:
+        """Every highway's table rows with twice the room (a receiver heard more senders than
+        fit), and every bound call given the new ones. (The kernel stays compiled for them:
+        the same type, C-contiguous float64 of four dimensions.)"""
+        data = self._state["data"]
+        limit = memory_limit_bytes()
+        if limit is not None and 2 * data.nbytes > limit:
+            raise RuntimeError(f"batched_env: the neighbour tables would take {2 * data.nbytes / 2**30:.1f} GiB, "
+                               f"more than half this machine's memory; use fewer highways (num_envs = "
+                               f"{self.num_envs})")
+        self._state["data"] = data = grown(data)
+        where = 3  # the tables' place in every bound call (see _bind)
+
+        def rebound(args: tuple, lo: int, hi: int) -> tuple:
+            return args[:where] + (data[lo:hi],) + args[where + 1:]
+        self._resets = tuple(rebound(a, lo, hi) for a, (lo, hi) in zip(self._resets, self._chunks))
+        self._calls = tuple(rebound(a, lo, hi) for a, (lo, hi) in zip(self._calls, self._chunks))
+        self._whole = self._calls[0] if len(self._calls) == 1 else rebound(self._whole, 0, self.num_envs)
 
     def close(self) -> None:
         if self._pool is not None:

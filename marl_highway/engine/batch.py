@@ -6,7 +6,10 @@ the same call (its last observations kept in ``final_obs``), from the counter-ba
 stream of (seed, env, episode), and a lossy channel draws step t's losses from that of
 (seed, env, episode, t), so results do not depend on how the batch is split. A channel
 through the air keeps each highway's messages in a queue of its own, sized for the most
-a step can put in the air times the steps they fly (``BatchedEnv._allocate``).
+a step can put in the air times the steps they fly (``BatchedEnv._allocate``). A
+delivery straight into the tables that finds a row full stops the call (``GROW``), saying
+where each highway stands (``Stage``): the caller grows the tables and calls again, and
+the call goes on from there, as the env delivers again after growing its table.
 """
 
 from __future__ import annotations
@@ -16,14 +19,14 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from comms.flight import NEXT_UNIFORM, clear_queue, links_in_range
+from comms.flight import NEXT_UNIFORM, TABLE_FULL, clear_queue, links_in_range
 from comms.streams import stream_key, uniform
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
-from ..world.world import COLLISION, LANE, OFF_ROAD, X
+from ..world.world import COLLISION, IS_EGO, LANE, OFF_ROAD, X
 from .fields import Comms
 from .fields import HighwayParam as P
 from .highway import communicate, leave, move_and_score, observe, start_highway
@@ -61,6 +64,15 @@ class Clock(IntEnum):
 
     EPISODE = 0
     STEPS = 1
+
+
+class Stage(IntEnum):
+    """Where a highway stands within a call (B,): all at TO_STEP between calls."""
+
+    TO_STEP = 0
+    TO_DELIVER = 1  # its step's delivery found a table row full: deliver again
+    TO_FIRST_LOOK = 2  # so did its new episode's first delivery
+    STEPPED = 3
 
 
 class FloatWork(IntEnum):
@@ -102,6 +114,7 @@ class BoolWork(IntEnum):
 FLOAT_DELIVERY, INT_DELIVERY, BOOL_DELIVERY = len(FloatWork), len(IntWork), len(BoolWork)
 BAD_NONE = -1
 COMMS_FAILED = -2  # a delivery found no room (the batch's buffers are sized so that none can)
+GROW = -3  # a table row is full: grow the tables and call again (``Stage``)
 LOSSES = 0x4C4F  # the branch of an episode's stream that draws a channel's losses ("LO")
 # The kernels run without numba's reference counting (``_nrt=False``): atomic counts on
 # every array view took half their time. So they, and all they call, allocate nothing:
@@ -147,12 +160,10 @@ def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags
 
 
 @njit(cache=True)
-def start_episode(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, t_s,
-                  roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
-    """Place highway ``b``'s vehicles from its episode's stream, deliver, observe. Returns
-    the links delivered, or a ``comms.flight.Status``."""
+def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, env0, wf, wi,
+                  lanes_f):
+    """Highway ``b``'s vehicles placed from its episode's stream, its tables and queue emptied."""
     n = f.shape[2]
-    observing, deliveries = _views(wf, wi, wb, slots, n)
     u, x0, v0, lane0 = lanes_f[:2], wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
     traffic_x, traffic_v = lanes_f[2], lanes_f[3]
     key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
@@ -178,8 +189,19 @@ def start_episode(b, f, ints, sorted_, data, road_order, flight, queue, uniforms
     clock[b, Clock.STEPS] = 0
     if queue.shape[1]:  # (a channel through the air: its queue emptied, as a new network's)
         clear_queue(queue[b], n)
+
+
+@njit(cache=True)
+def first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock, roles, p, seed,
+               env0, obs, wf, wi, wb, slots, rows):
+    """Highway ``b``'s delivery at time 0 and its observers' first observations. Returns
+    the links delivered, or a ``comms.flight.Status`` (TABLE_FULL: nothing observed)."""
+    n = f.shape[2]
+    observing, deliveries = _views(wf, wi, wb, slots, n)
     links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, 0.0, clock, seed,
                     env0, wb[BoolWork.ON, :n], deliveries)
+    if links == TABLE_FULL:
+        return links
     who = wi[IntWork.WHO]
     m = _observers(roles, flags[b, Flag.ALIVE], who)
     observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], counts[b, 0], p, 0.0, rows, observing, obs[b])
@@ -211,22 +233,52 @@ def _observers(roles, alive, out):
     return k
 
 
+@njit(cache=True, inline="always")
+def _all_stepped(stages):
+    """The call is done: every highway to be stepped again by the next."""
+    for b in range(stages.size):
+        stages[b] = Stage.TO_STEP
+    return BAD_NONE
+
+
+@njit(cache=True, inline="always")
+def _looked(links, stages, b, p):
+    """What a call returns after highway ``b``'s delivery returned ``links``: BAD_NONE if it
+    goes on; GROW, with the highway's stage to resume at set beforehand by the caller, for a
+    full row of a table that grows; COMMS_FAILED for anything else."""
+    if links >= 0:
+        return BAD_NONE
+    if links == TABLE_FULL and int(p[P.COMMS]) == Comms.DIRECT:
+        return GROW
+    _all_stepped(stages)
+    return COMMS_FAILED
+
+
 @njit(**KERNEL)
-def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, ended, t_s,
-                roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
-    """Episode 0 of every highway. Returns BAD_NONE, or COMMS_FAILED."""
+def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
+                t_s, roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
+    """Episode 0 of every highway. Returns BAD_NONE, GROW (call again once the tables grew)
+    or COMMS_FAILED."""
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
     for b in range(f.shape[0]):
-        clock[b, Clock.EPISODE] = 0
-        ended[b] = False
-        flags[b, Flag.TERMINATED:] = False
-        if start_episode(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock,
-                         t_s, roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows) < 0:
-            return COMMS_FAILED
-        for k in range(f.shape[2]):
+        if stages[b] == Stage.STEPPED:
+            continue
+        if stages[b] == Stage.TO_STEP:
+            clock[b, Clock.EPISODE] = 0
+            ended[b] = False
+            flags[b, Flag.TERMINATED:] = False
+            place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, env0, wf,
+                          wi, lanes_f)
+        stages[b] = Stage.TO_FIRST_LOOK
+        code = _looked(first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock,
+                                  roles, p, seed, env0, obs, wf, wi, wb, slots, rows), stages, b, p)
+        if code != BAD_NONE:
+            return code
+        for k in range(f.shape[2]):  # (the start is kept in the workspace while a call waits for room)
             out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = x0[k], v0[k], lane0[k] + 1
             out[b, Out.REWARD, k] = 0.0
-    return BAD_NONE
+        stages[b] = Stage.STEPPED
+    return _all_stepped(stages)
 
 
 @njit(**KERNEL)
@@ -242,15 +294,21 @@ def first_bad_action(flags, roles, p, actions):
 
 
 @njit(**KERNEL)
-def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, ended, t_s,
-               roles, p, placement, egos, seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows):
+def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
+               t_s, roles, p, placement, egos, seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots,
+               rows):
     """One step of every highway. Returns BAD_NONE; b * N + k of the first action of an
-    alive agent outside 0 .. 3L - 1 (then nothing was stepped); or COMMS_FAILED.
+    alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once the
+    tables grew: the step goes on where it stopped); or COMMS_FAILED.
     ``focus`` >= 0: that agent's end ends the episode (a single-agent view)."""
     n_b, n = actions.shape
-    bad = first_bad_action(flags, roles, p, actions)
-    if bad != BAD_NONE:
-        return bad
+    resuming = False
+    for b in range(n_b):
+        resuming |= stages[b] != Stage.TO_STEP
+    if not resuming:  # (checked once: a call that goes on has stepped some highways, new episodes begun)
+        bad = first_bad_action(flags, roles, p, actions)
+        if bad != BAD_NONE:
+            return bad
     observing, deliveries = _views(wf, wi, wb, slots, n)
     act, scripted_act, lane_out = wi[IntWork.ACT, :n], wi[IntWork.SCRIPTED_ACT], wi[IntWork.LANE_OUT, :n]
     done, was_alive, on = wb[BoolWork.DONE, :n], wb[BoolWork.WAS_ALIVE], wb[BoolWork.ON, :n]
@@ -265,58 +323,75 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
     dt, max_steps, min_gap = p[P.DT_S], p[P.MAX_STEPS], p[P.MIN_GAP_M]
     p_change = p[P.P_SPEED_CHANGE]
     for b in range(n_b):
+        stage = stages[b]
+        if stage == Stage.STEPPED:
+            continue
         fb, ib, sb, alive = f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE]
-        for k in range(n):
-            was_alive[k] = alive[k]
-            done[k] = False
-        if p_change > 0:  # the scripted drivers' new wanted speeds (TargetSpeeds), from this step's draws
-            key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
-            base = n_uniforms + 2 * n * clock[b, Clock.STEPS]
-            for i in scripted:
-                if uniform(key, base + 2 * i) < p_change:
-                    out[b, Out.TARGET_MPS, i] = p[P.SPEED_MIN_MPS] + (p[P.SPEED_MAX_MPS] - p[P.SPEED_MIN_MPS]) * \
-                        uniform(key, base + 2 * i + 1)
-        _choose(scripted, out[b, Out.TARGET_MPS], fb, ib, dt, min_gap, scripted_act)
-        for k in range(n):
-            act[k] = actions[b, k]
-        for r in range(n_scripted):
-            act[scripted[r]] = scripted_act[r]
-        t_s[b] += dt
-        clock[b, Clock.STEPS] += 1
-        rew = out[b, Out.REWARD]
-        rew[:] = 0.0
-        egos_left, n_done = move_and_score(fb, ib, sb, alive, act, p, rew, done, v_out, lane_out)
-        for k in range(n):
-            flags[b, Flag.TERMINATED, k] = was_alive[k] and done[k]
-            flags[b, Flag.COLLIDED, k] = was_alive[k] and ib[COLLISION, k] != 0
-            if was_alive[k]:
-                out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = fb[X, k], v_out[k], lane_out[k] + 1
-        if n_done:  # the finishers' last look at the road, before they leave it
-            m = 0
+        if stage == Stage.TO_STEP:
             for k in range(n):
-                if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
-                    who[m] = k
-                    m += 1
+                was_alive[k] = alive[k]
+                done[k] = False
+            if p_change > 0:  # the scripted drivers' new wanted speeds (TargetSpeeds), from this step's draws
+                key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
+                base = n_uniforms + 2 * n * clock[b, Clock.STEPS]
+                for i in scripted:
+                    if uniform(key, base + 2 * i) < p_change:
+                        out[b, Out.TARGET_MPS, i] = p[P.SPEED_MIN_MPS] + \
+                            (p[P.SPEED_MAX_MPS] - p[P.SPEED_MIN_MPS]) * uniform(key, base + 2 * i + 1)
+            _choose(scripted, out[b, Out.TARGET_MPS], fb, ib, dt, min_gap, scripted_act)
+            for k in range(n):
+                act[k] = actions[b, k]
+            for r in range(n_scripted):
+                act[scripted[r]] = scripted_act[r]
+            t_s[b] += dt
+            clock[b, Clock.STEPS] += 1
+            rew = out[b, Out.REWARD]
+            rew[:] = 0.0
+            _, n_done = move_and_score(fb, ib, sb, alive, act, p, rew, done, v_out, lane_out)
+            for k in range(n):
+                flags[b, Flag.TERMINATED, k] = was_alive[k] and done[k]
+                flags[b, Flag.COLLIDED, k] = was_alive[k] and ib[COLLISION, k] != 0
+                if was_alive[k]:
+                    out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = fb[X, k], v_out[k], lane_out[k] + 1
+            if n_done:  # the finishers' last look at the road, before they leave it
+                m = 0
+                for k in range(n):
+                    if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
+                        who[m] = k
+                        m += 1
+                observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
+                leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
+        if stage != Stage.TO_FIRST_LOOK:
+            stages[b] = Stage.TO_DELIVER
+            code = _looked(deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p,
+                                   t_s[b], clock, seed, env0, on, deliveries), stages, b, p)
+            if code != BAD_NONE:
+                return code
+            m = _observers(roles, alive, who)
             observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
-            leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
-        if deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, t_s[b], clock, seed,
-                   env0, on, deliveries) < 0:
-            return COMMS_FAILED
-        m = _observers(roles, alive, who)
-        observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
-        focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
-        ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
-        over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
-        for k in range(n):
-            # The step that ends the episode truncates everyone in it, finishers too (as the env).
-            flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
-        ended[b] = over
-        if over:
+            egos_left = 0  # (those still alive now: move_and_score's count, kept while a call waits for room)
             for k in range(n):
-                for c in range(obs.shape[2]):
-                    final_obs[b, k, c] = obs[b, k, c]
-            clock[b, Clock.EPISODE] += 1
-            if start_episode(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock,
-                             t_s, roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows) < 0:
-                return COMMS_FAILED
-    return BAD_NONE
+                egos_left += alive[k] and ib[IS_EGO, k] != 0
+            focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
+            ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
+            over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
+            for k in range(n):
+                # The step that ends the episode truncates everyone in it, finishers too (as the env).
+                flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
+            ended[b] = over
+            if over:
+                for k in range(n):
+                    for c in range(obs.shape[2]):
+                        final_obs[b, k, c] = obs[b, k, c]
+                clock[b, Clock.EPISODE] += 1
+                place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, env0,
+                              wf, wi, lanes_f)
+                stage = Stage.TO_FIRST_LOOK
+        if stage == Stage.TO_FIRST_LOOK:
+            stages[b] = Stage.TO_FIRST_LOOK
+            code = _looked(first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags,
+                                      clock, roles, p, seed, env0, obs, wf, wi, wb, slots, rows), stages, b, p)
+            if code != BAD_NONE:
+                return code
+        stages[b] = Stage.STEPPED
+    return _all_stepped(stages)

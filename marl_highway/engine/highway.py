@@ -34,10 +34,11 @@ def uncovered(env) -> str | None:
         return "observations other than the paper's"
     if sc.comms.penetration < 1:
         return "comms.penetration below 1"
-    if env.comms_path == "network":
+    if env.comms_path == "network" and not env.network.every_step_direct:
         return (f"comms {sc.comms.model} as configured (it covers the truth, and every vehicle beaconing every "
-                "step with a constant reception probability and latency: no jitter, metrics, channel load or "
-                f"CPM, on roads of under {PARALLEL_MIN_VEHICLES:,} vehicles)")
+                "step, without jitter, metrics, channel load or CPM: on a deterministic channel without latency, "
+                f"and on roads of under {PARALLEL_MIN_VEHICLES:,} vehicles with any constant reception probability "
+                "and latency)")
     return None
 
 

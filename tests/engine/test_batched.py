@@ -3,13 +3,16 @@ or thread count; episodes reset inside it from counter-based streams."""
 
 import importlib
 
+import numba
 import numpy as np
 import pytest
 
 import marl_highway
 from comms.flight import DELIVERED, LINKS, SENT
 from marl_highway.batched import BatchedEnv
+from marl_highway.engine.batch import Stage
 from marl_highway.runner import ScriptedDriver
+from marl_highway.world.world import ACTION
 
 
 LOSSY = {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 0.1}
@@ -175,8 +178,10 @@ def test_the_batchs_channel_receives_each_link_with_its_probability():
     assert len(set(queue[:, DELIVERED].tolist())) > 32
 
 
-def _rollout(threads, steps=300, modes=None, **kw):
+def _rollout(threads, steps=300, modes=None, batches=None, **kw):
     batch = BatchedEnv("paper-n5", 7, threads=threads, scripted=[f"veh_{k}" for k in range(10)], **kw)
+    if batches is not None:
+        batches.append(batch)
     batch.reset(seed=5)
     rng = np.random.default_rng(0)
     trail = []
@@ -327,8 +332,6 @@ def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
     """The step calls its compiled kernel without the dispatcher's checks: every argument
     (the slices' too) keeps its type through steps, resets inside the call, new seeds and
     actions of another integer dtype."""
-    import numba
-
     batch = BatchedEnv("paper-n5", 3, threads=threads, scripted=["veh_0"])
     batch.reset(seed=1)
     compiled = tuple(numba.typeof(a) for a in batch._whole)
@@ -339,3 +342,72 @@ def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
     assert batch.episodes.sum() == 0 and compiled == tuple(numba.typeof(a) for a in batch._whole)
     for call in batch._calls:
         assert tuple(numba.typeof(a) for a in call) == compiled
+
+
+
+def _rows(batch):
+    """Every highway's table rows, entries in use only."""
+    data, count = batch._state["data"], batch._state["counts"][:, 0]
+    return [data[b, r, :count[b, r]].copy() for b in range(count.shape[0]) for r in range(count.shape[1])]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_it_stopped(monkeypatch, threads):
+    """Tables that start with room for one entry a row and grow by one stop the call at
+    every delivery that hears more senders than ever before: in the reset, in a step, or
+    in the first look of an episode begun inside one. The batch then steps as one whose
+    rows never fill (short episodes: more first looks; longer ones: more to hear in a step)."""
+    import marl_highway.batched as mb
+
+    real, stopped_at = mb.BatchedEnv._grow_tables, set()
+
+    def grow(self):  # (where the highways that stopped stand, and whether in a step: after episode 0 began)
+        st = self._state
+        stopped_at.update((Stage(s).name, bool(e or t)) for s, e, t in zip(st["stage"], st["clock"][:, 0], st["t_s"])
+                          if s in (Stage.TO_DELIVER, Stage.TO_FIRST_LOOK))
+        real(self)
+
+    def by_one(records):
+        out = np.zeros((*records.shape[:-2], records.shape[-2] + 1, records.shape[-1]))
+        out[..., :records.shape[-2], :] = records
+        return out
+    for max_steps in (25, 40):
+        kw = {"comms.range_m": 70.0, "comms.max_age_s": 2.0, "traffic.speed_change_hz": 0.2,
+              "episode.max_steps": max_steps}
+        roomy, tight = [], []
+        want, episodes = _rollout(threads, batches=roomy, **kw)
+        with monkeypatch.context() as m:
+            m.setattr(mb, "initial_capacity", lambda n: 1)
+            m.setattr(mb, "grown", by_one)
+            m.setattr(mb.BatchedEnv, "_grow_tables", grow)
+            got, episodes_got = _rollout(threads, batches=tight, **kw)
+        assert 1 < tight[0]._state["data"].shape[2] < roomy[0]._state["data"].shape[2] == 11
+        compiled = tuple(numba.typeof(a) for a in roomy[0]._whole)  # (the grown tables keep the compiled types)
+        for call in (tight[0]._whole, *tight[0]._calls):
+            assert tuple(numba.typeof(a) for a in call) == compiled
+            assert call[3].base is tight[0]._state["data"]  # and every call is handed them
+        assert (episodes == episodes_got).all()
+        for a, b in zip(want, got):
+            for x, y in zip(a, b):
+                np.testing.assert_array_equal(x, y)
+        for x, y in zip(_rows(roomy[0]), _rows(tight[0])):
+            np.testing.assert_array_equal(x, y)
+    assert stopped_at == {("TO_FIRST_LOOK", False), ("TO_DELIVER", True), ("TO_FIRST_LOOK", True)}
+
+
+def test_a_road_the_env_delivers_with_threads_steps_highway_by_highway_as_the_env_does():
+    """2,001 vehicles: the env delivers through its network's threaded call, the batch
+    straight into tables that start small and grow; every agent sees the same."""
+    from comms.window import PARALLEL_MIN_VEHICLES
+
+    kw = {"traffic.n_per_lane": PARALLEL_MIN_VEHICLES // 4, "episode.on_collision": "continue"}
+    batch, env, obs = _twins("scale-1k", scripted=[f"veh_{k}" for k in range(PARALLEL_MIN_VEHICLES)], **kw)
+    # The rows grew from 16 in the first delivery, to a small part of the road.
+    assert env.unwrapped.comms_path == "network" and 16 < batch._state["data"].shape[2] <= 128
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        np.testing.assert_array_equal(batch._obs[0], np.stack([obs[a] for a in batch.agents]))
+        batch.step(rng.integers(0, env.n_actions, (1, len(batch.agents))))
+        taken = batch._state["ints"][0, ACTION]  # (the ego's, and what the scripted drivers chose inside the call)
+        obs, *_ = env.step(dict(zip(batch.agents, taken.tolist())))
+    np.testing.assert_array_equal(batch._obs[0], np.stack([obs[a] for a in batch.agents]))
