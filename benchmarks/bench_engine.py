@@ -8,7 +8,7 @@ on two threads with comms off, in one endless episode as ``ParallelEnv.step`` (t
 API) is measured in the same run, and on the scenario as it is (episodes end and reset
 inside the call); ``vector_env`` learner
 steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env`` (on paper-n5-lossy
-too); one thread
+too); scale-10k through ``batched_env`` (B = 1) in vehicle-steps/s; one thread
 against two, with the other core idle and with it kept busy by another process; and the
 default replication (warm).
 """
@@ -25,7 +25,7 @@ import numpy as np
 import marl_highway
 from marl_highway.experiments.replicate import DEFAULT_SEEDS, configurations, run_all
 
-from bench_env import interleaved, parallel_stepper, show
+from bench_env import interleaved, parallel_stepper, show, timed
 
 OFF = {"comms.model": "ground_truth"}
 LOSSY = {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 0.1}  # (paper-n5-lossy)
@@ -55,6 +55,20 @@ def sync_stepper(b: int, scenario: str = "paper-n5"):
     pool = np.random.default_rng(0).integers(0, 6, (16, b))
     k = iter(range(10**12))
     return lambda: env.step(pool[next(k) % 16])
+
+
+def scale_stepper(scenario: str = "scale-10k"):
+    """One step of ``scenario`` through the array API, as the env's scale rows drive it: the
+    traffic scripted (inside the call), collisions continuing, everyone observing."""
+    names = marl_highway.parallel_env(scenario).possible_agents
+    env = marl_highway.batched_env(scenario, 1, scripted=[a for a in names if a.startswith("veh_")],
+                                   episode={"on_collision": "continue"})
+    env.reset(seed=0)
+    pool = np.random.default_rng(0).integers(0, 6, (16, 1, len(names)))
+    k = iter(range(10**12))
+    for _ in range(10):  # (by then the tables have grown to what the road needs: a one-off cost, not a step's)
+        env.step(pool[next(k) % 16])
+    return lambda: env.step(pool[next(k) % 16]), len(names)
 
 
 def _spin(stop) -> None:
@@ -93,6 +107,9 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
              (f"vector_env B = {big} against SyncVectorEnv x 8", v / sy, "x"),
              (f"vector_env B = {big} against SyncVectorEnv x 8, paper-n5-lossy",
               vec["vector_lossy"] * big / (vec["sync_lossy"] * 8), "x")]
+    step, n_scale = scale_stepper()
+    rows.append(("scale-10k through batched_env B = 1, world + comms + every observation, one thread",
+                 timed(step, s) * n_scale, "vehicle-steps/s"))
     for busy in (False, True):
         stop = multiprocessing.Event()
         spinner = multiprocessing.Process(target=_spin, args=(stop,)) if busy else None
