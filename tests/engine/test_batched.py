@@ -257,6 +257,15 @@ def test_a_batch_too_big_for_the_memory_is_refused_before_it_is_made(monkeypatch
         BatchedEnv("paper-n5-lossy", 1024)
     small = BatchedEnv("paper-n5", 8)  # (about 100 KiB)
     assert sum(a.nbytes for a in small._state.values()) < 2**20
+    # Rows that would grow past it: refused with the size, the batch's tables as they were.
+    road = {"traffic.n_per_lane": 40, "road.length_m": 5000.0, "road.finish_m": 5000.0}  # 81 vehicles: rows of 16
+    dense = BatchedEnv("paper-n5", 2, **road)
+    before = dense._state["data"]
+    monkeypatch.setattr(mb, "memory_limit_bytes", lambda: before.nbytes)
+    with pytest.raises(RuntimeError, match=r"the neighbour tables would take 0\.0 GiB, more than half this "
+                                           r"machine's memory; use fewer highways \(num_envs = 2\)"):
+        dense.reset(seed=0)
+    assert dense._state["data"] is before and before.shape == (2, 81, 16, 6)
 
 
 @pytest.mark.parametrize("scenario, agent", [("paper-n5", "ego_0"), ("multi-ego-3", "veh_3")])
