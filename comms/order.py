@@ -14,7 +14,7 @@ def _before(key, i, j):
     return key[i] < key[j] or (key[i] == key[j] and i < j)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def insertion_sort(order, m, key, max_moves):
     """``order[:m]`` by (key, index), by insertion: O(m + moves), for an order that is
     nearly sorted already (vehicles rarely pass one another in a step). Returns False,
@@ -75,7 +75,7 @@ def merge_sort(order, m, key, buffer):
             order[k] = src[k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sort_order(order, m, key, buffer, max_moves):
     """``order[:m]`` by (key, index): by insertion from where it is, or, past ``max_moves``,
     afresh by ``merge_sort``."""

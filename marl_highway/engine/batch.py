@@ -208,7 +208,7 @@ def first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, c
     return links
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, obs):
     """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L) (``rows``,
     ``buffers``: its scratch; handed on alone, not in the tuple with the delivery's, whose
@@ -222,7 +222,7 @@ def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, o
             obs[who[r], c] = rows[r, c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _observers(roles, alive, out):
     """The slots of the alive observers into the front of ``out``; their number."""
     k = 0

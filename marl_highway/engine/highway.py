@@ -95,7 +95,7 @@ def start_highway(f, ints, sorted_, alive, target_mps, count, cursor, gone, x0_m
     _sort(f, ints, sorted_)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def move_and_score(f, ints, sorted_, alive, action, p, reward_out, done_out, v_out, lane_out):
     """One physical step of the alive vehicles under ``action`` (Table I, one per vehicle;
     checked by the caller), then eq. (6) into ``reward_out``, who is done into
@@ -124,7 +124,7 @@ def move_and_score(f, ints, sorted_, alive, action, p, reward_out, done_out, v_o
     return egos_left, n_done
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leave(f, ints, sorted_, alive, gone, done_out):
     """The alive vehicles that are done leave the road (``World.remove``) and fall silent
     (``Network.forget``)."""

@@ -108,7 +108,7 @@ def _round(x):
     return math.copysign(math.floor(abs(x) + 0.5), x)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _encode_paper(dx, v, inv_v_max, own_v, n_d, n_v, x_max, signed, out):
     k = dx.shape[1]
     for r in range(dx.shape[0]):

@@ -64,7 +64,7 @@ def _fill(sorted_, r, lane, front, rear, own_x, dx, v, inv):
         inv[r, s] = sorted_inv[p]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _road_slots(sorted_, order, observers, row_of, dx, v, inv):
     """``_truth_slots`` of ``observers`` (rows in their order) in one walk along the road:
     O(N L) however many observe, rather than a search per observer and lane. Walking
@@ -112,7 +112,7 @@ def table_slots(world: World, table, now_s: float, observers: np.ndarray, sensor
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, v, inv):
     """On entry the slots hold the ground truth (or anything, with no sensors: range 0);
     keep what the sensors see, then let the table's entries for vehicles beyond sensor

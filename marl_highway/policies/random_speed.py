@@ -54,7 +54,7 @@ def _stop_point(x, v, a_mps2, dt, v_max, sign):
     return x + displacement_m(v, v_next, dt) + stopping_distance_m(v_next, a_mps2, dt)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _choose(vehicles, target, f, ints, dt, min_gap, out):
     x, v, length, accel, v_max = f[X], f[V], f[LENGTH], f[ACCEL], f[V_MAX]
     lane, leader = ints[LANE], ints[LEADER]

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def collided(order, u_prev, u, length_m, hit):
     """Mark in ``hit`` the vehicles that collided in this step.
 

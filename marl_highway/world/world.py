@@ -176,7 +176,7 @@ def fixed_rows(scenario: Scenario) -> tuple[np.ndarray, ...]:
     return rows
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_world(f, i, sorted_, action, dt):
     """The whole physical step in one compiled call: move, sort, detect collisions."""
     _advance(f, i, action, dt)
@@ -184,7 +184,7 @@ def step_world(f, i, sorted_, action, dt):
     collided(i[ORDER], f[U_PREV], f[U], f[LENGTH], i[COLLISION])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _advance(f, i, action, dt):
     """One step of every vehicle on the road under its Table I action (x before it kept
     in X_PREV)."""
@@ -205,7 +205,7 @@ def _advance(f, i, action, dt):
         x[k] += displacement_m(v_prev, v[k], dt)  # eq. (2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sort(f, i, sorted_):
     """Road coordinates (with the lane after the step and the previous x), the sort of
     u, the sorted copies, and each vehicle's leader."""
