@@ -234,23 +234,26 @@ def _observers(roles, alive, out):
 
 
 @njit(cache=True, inline="always")
-def _all_stepped(stages):
-    """The call is done: every highway to be stepped again by the next."""
+def _resuming(stages):
+    """Whether this call goes on where the last stopped (``GROW``): then it skips the
+    highways stepped already and resumes the one that stopped at its stage."""
     for b in range(stages.size):
-        stages[b] = Stage.TO_STEP
-    return BAD_NONE
+        if stages[b] != Stage.TO_STEP:
+            return True
+    return False
 
 
 @njit(cache=True, inline="always")
-def _looked(links, stages, b, p):
-    """What a call returns after highway ``b``'s delivery returned ``links``: BAD_NONE if it
-    goes on; GROW, with the highway's stage to resume at set beforehand by the caller, for a
-    full row of a table that grows; COMMS_FAILED for anything else."""
-    if links >= 0:
-        return BAD_NONE
+def _stopped(links, stages, b, stage, p):
+    """What a call returns once highway ``b``'s delivery returned ``links`` < 0: GROW for a
+    full row of a table that grows, the highways before ``b`` marked stepped and ``b`` to
+    resume at ``stage``; COMMS_FAILED for anything else, the stages cleared."""
     if links == TABLE_FULL and int(p[P.COMMS]) == Comms.DIRECT:
+        for done in range(b):
+            stages[done] = Stage.STEPPED
+        stages[b] = stage
         return GROW
-    _all_stepped(stages)
+    stages[:] = Stage.TO_STEP
     return COMMS_FAILED
 
 
@@ -260,25 +263,27 @@ def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, cou
     """Episode 0 of every highway. Returns BAD_NONE, GROW (call again once the tables grew)
     or COMMS_FAILED."""
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
+    resuming = _resuming(stages)
     for b in range(f.shape[0]):
-        if stages[b] == Stage.STEPPED:
+        stage = stages[b] if resuming else Stage.TO_STEP
+        if stage == Stage.STEPPED:
             continue
-        if stages[b] == Stage.TO_STEP:
+        if stage == Stage.TO_STEP:
             clock[b, Clock.EPISODE] = 0
             ended[b] = False
             flags[b, Flag.TERMINATED:] = False
             place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, env0, wf,
                           wi, lanes_f)
-        stages[b] = Stage.TO_FIRST_LOOK
-        code = _looked(first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock,
-                                  roles, p, seed, env0, obs, wf, wi, wb, slots, rows), stages, b, p)
-        if code != BAD_NONE:
-            return code
+        links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock, roles,
+                           p, seed, env0, obs, wf, wi, wb, slots, rows)
+        if links < 0:
+            return _stopped(links, stages, b, Stage.TO_FIRST_LOOK, p)
         for k in range(f.shape[2]):  # (the start is kept in the workspace while a call waits for room)
             out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = x0[k], v0[k], lane0[k] + 1
             out[b, Out.REWARD, k] = 0.0
-        stages[b] = Stage.STEPPED
-    return _all_stepped(stages)
+    if resuming:
+        stages[:] = Stage.TO_STEP
+    return BAD_NONE
 
 
 @njit(**KERNEL)
@@ -302,9 +307,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
     tables grew: the step goes on where it stopped); or COMMS_FAILED.
     ``focus`` >= 0: that agent's end ends the episode (a single-agent view)."""
     n_b, n = actions.shape
-    resuming = False
-    for b in range(n_b):
-        resuming |= stages[b] != Stage.TO_STEP
+    resuming = _resuming(stages)
     if not resuming:  # (checked once: a call that goes on has stepped some highways, new episodes begun)
         bad = first_bad_action(flags, roles, p, actions)
         if bad != BAD_NONE:
@@ -323,7 +326,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
     dt, max_steps, min_gap = p[P.DT_S], p[P.MAX_STEPS], p[P.MIN_GAP_M]
     p_change = p[P.P_SPEED_CHANGE]
     for b in range(n_b):
-        stage = stages[b]
+        stage = stages[b] if resuming else Stage.TO_STEP
         if stage == Stage.STEPPED:
             continue
         fb, ib, sb, alive = f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE]
@@ -347,7 +350,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
             clock[b, Clock.STEPS] += 1
             rew = out[b, Out.REWARD]
             rew[:] = 0.0
-            _, n_done = move_and_score(fb, ib, sb, alive, act, p, rew, done, v_out, lane_out)
+            egos_left, n_done = move_and_score(fb, ib, sb, alive, act, p, rew, done, v_out, lane_out)
             for k in range(n):
                 flags[b, Flag.TERMINATED, k] = was_alive[k] and done[k]
                 flags[b, Flag.COLLIDED, k] = was_alive[k] and ib[COLLISION, k] != 0
@@ -361,17 +364,17 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                         m += 1
                 observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
                 leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
-        if stage != Stage.TO_FIRST_LOOK:
-            stages[b] = Stage.TO_DELIVER
-            code = _looked(deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p,
-                                   t_s[b], clock, seed, env0, on, deliveries), stages, b, p)
-            if code != BAD_NONE:
-                return code
-            m = _observers(roles, alive, who)
-            observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
-            egos_left = 0  # (those still alive now: move_and_score's count, kept while a call waits for room)
+        else:  # (resumed: move_and_score's count is those still alive)
+            egos_left = 0
             for k in range(n):
                 egos_left += alive[k] and ib[IS_EGO, k] != 0
+        if stage != Stage.TO_FIRST_LOOK:
+            links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, t_s[b],
+                            clock, seed, env0, on, deliveries)
+            if links < 0:
+                return _stopped(links, stages, b, Stage.TO_DELIVER, p)
+            m = _observers(roles, alive, who)
+            observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
             focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
             ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
             over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
@@ -388,10 +391,10 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                               wf, wi, lanes_f)
                 stage = Stage.TO_FIRST_LOOK
         if stage == Stage.TO_FIRST_LOOK:
-            stages[b] = Stage.TO_FIRST_LOOK
-            code = _looked(first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags,
-                                      clock, roles, p, seed, env0, obs, wf, wi, wb, slots, rows), stages, b, p)
-            if code != BAD_NONE:
-                return code
-        stages[b] = Stage.STEPPED
-    return _all_stepped(stages)
+            links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock,
+                               roles, p, seed, env0, obs, wf, wi, wb, slots, rows)
+            if links < 0:
+                return _stopped(links, stages, b, Stage.TO_FIRST_LOOK, p)
+    if resuming:
+        stages[:] = Stage.TO_STEP
+    return BAD_NONE
