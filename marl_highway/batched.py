@@ -277,17 +277,16 @@ class BatchedEnv:
         """Every highway's table rows with twice the room (a receiver heard more senders than
         fit), and every bound call given the new ones. (The kernel stays compiled for them:
         the same type, C-contiguous float64 of four dimensions.)"""
-        data = self._state["data"]
+        old = self._state["data"]
         limit = memory_limit_bytes()
-        if limit is not None and 2 * data.nbytes > limit:
-            raise RuntimeError(f"batched_env: the neighbour tables would take {2 * data.nbytes / 2**30:.1f} GiB, "
+        if limit is not None and 2 * old.nbytes > limit:
+            raise RuntimeError(f"batched_env: the neighbour tables would take {2 * old.nbytes / 2**30:.1f} GiB, "
                                f"more than half this machine's memory; use fewer highways (num_envs = "
                                f"{self.num_envs})")
-        self._state["data"] = data = grown(data)
-        where = 3  # the tables' place in every bound call (see _bind)
+        data = self._state["data"] = grown(old)
 
-        def rebound(args: tuple, lo: int, hi: int) -> tuple:
-            return args[:where] + (data[lo:hi],) + args[where + 1:]
+        def rebound(args: tuple, lo: int, hi: int) -> tuple:  # (the old tables' slice, wherever _bind put it)
+            return tuple(data[lo:hi] if isinstance(a, np.ndarray) and a.base is old else a for a in args)
         self._resets = tuple(rebound(a, lo, hi) for a, (lo, hi) in zip(self._resets, self._chunks))
         self._calls = tuple(rebound(a, lo, hi) for a, (lo, hi) in zip(self._calls, self._chunks))
         self._whole = self._calls[0] if len(self._calls) == 1 else rebound(self._whole, 0, self.num_envs)

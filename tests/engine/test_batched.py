@@ -394,7 +394,8 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
         compiled = tuple(numba.typeof(a) for a in roomy[0]._whole)  # (the grown tables keep the compiled types)
         for call in (tight[0]._whole, *tight[0]._calls):
             assert tuple(numba.typeof(a) for a in call) == compiled
-            assert call[3].base is tight[0]._state["data"]  # and every call is handed them
+            tables = [a for a in call if isinstance(a, np.ndarray) and a.base is tight[0]._state["data"]]
+            assert len(tables) == 1  # and every call is handed them
         assert (episodes == episodes_got).all()
         for a, b in zip(want, got):
             for x, y in zip(a, b):
