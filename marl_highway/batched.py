@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numba
@@ -34,6 +33,7 @@ from comms.table import WIDTH, grown, initial_capacity
 
 from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, first_bad_action, reset_batch,
                            step_batch, workspace)
+from .engine.crew import Crew, Job
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
 from .engine.highway import uncovered
@@ -45,6 +45,9 @@ MAX_SEED = 2**64 - 1
 TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 8  # every 128 steps, 4 of the mode (threads or one) that has been slower
 SELDOM_EVERY = 8192  # a trial that changed nothing comes half as often, down to once in this many steps
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
+# Slices a step is cut into, per thread: a thread that comes late (its core taken) leaves
+# the others its slices, and a slice under way is all a step can wait for.
+SLICES_PER_THREAD = 8
 
 
 def compiled_for(kernel, args: tuple):
@@ -91,13 +94,13 @@ class BatchedEnv:
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)
         self._threads = int(min(threads, self.num_envs))
-        # The calling thread steps a slice itself: one thread to wake per other slice, not one per slice.
-        self._pool = ThreadPoolExecutor(self._threads - 1) if self._threads > 1 else None
-        # The last step times on one thread and on the pool (see _step).
+        # The calling thread is one of the crew: it claims slices as the others do.
+        slices = min(self.num_envs, SLICES_PER_THREAD * self._threads)
+        self._crew = Crew(self._threads - 1, np.linspace(0, self.num_envs, slices + 1).astype(np.int64)) \
+            if self._threads > 1 else None
+        # The last step times on one thread and on the crew (see _step).
         self._times, self._k, self._last = (deque(maxlen=SAMPLES), deque(maxlen=SAMPLES)), 0, None
         self._every, self._ahead = TUNE_EVERY, None  # steps between trials; who led when the last began
-        bounds = np.linspace(0, self.num_envs, self._threads + 1).astype(int)
-        self._chunks = [(0, self.num_envs)] if self._pool is None else list(zip(bounds[:-1], bounds[1:]))
         self._act = np.zeros((self.num_envs, n), np.int64)
         st = self._state
         out, flags = st["out"], st["flags"]
@@ -163,10 +166,11 @@ class BatchedEnv:
             raise ValueError(f"seed = {seed!r}: must be an integer in 0 .. 2^64 - 1, or None")
         self.seed = int(seed)
         self._state["stage"][:] = Stage.TO_STEP
-        self._resets, self._calls = zip(*(self._bind(lo, hi) for lo, hi in self._chunks))
-        self._whole = self._calls[0] if len(self._calls) == 1 else self._bind(0, self.num_envs)[1]
-        self._kernel = compiled_for(step_batch, self._whole)
-        self._check(self._run(reset_batch, "_resets"))
+        self._args = [self._bind() for _ in range(self._threads)]  # (a workspace for each thread)
+        self._kernel = compiled_for(step_batch, self._whole(Job.STEP))
+        if self._crew is not None:
+            self._crew.bind(self._args)
+        self._check(self._run(Job.RESET))
         return self._obs, self._info
 
     def step(self, actions):
@@ -194,17 +198,20 @@ class BatchedEnv:
             raise RuntimeError("batched_env: a delivery found no room in the batch's buffers")
         return code
 
-    def _bind(self, lo: int, hi: int) -> tuple[tuple, tuple]:
-        """The compiled reset's and step's arguments for highways lo .. hi - 1 (views, and a
-        workspace of their own: bound once)."""
-        s = {k: a[lo:hi] for k, a in self._state.items()}
-        sc, n = self.scenario, len(self.agents)
+    def _bind(self) -> tuple[tuple, tuple]:
+        """The compiled reset's and step's arguments but the highways' bounds (the batch's
+        arrays, and a workspace of their own: bound once)."""
+        s, sc, n = self._state, self.scenario, len(self.agents)
         head = (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["flight"], s["queue"], s["uniforms"],
                 s["counts"], s["flags"], s["out"], s["clock"], s["stage"], s["ended"], s["t_s"], self.roles, self._p,
-                self._placement, self._egos, np.uint64(self.seed), lo)
+                self._placement, self._egos, np.uint64(self.seed))
         work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
         return (head + (s["obs"],) + work,
-                head + (self._act[lo:hi], self.focus, s["obs"], s["final_obs"]) + work)
+                head + (self._act, self.focus, s["obs"], s["final_obs"]) + work)
+
+    def _whole(self, job: Job) -> tuple:
+        """The arguments of a call over the whole batch, on this thread."""
+        return self._args[0][job == Job.STEP] + (0, self.num_envs)
 
     def _step(self) -> int:
         """One step of the batch, on the threads or on this one, whichever has been faster.
@@ -214,7 +221,7 @@ class BatchedEnv:
         same mode ahead makes the next come twice as late (up to ``SELDOM_EVERY``). So a core
         taken by another process never makes the threads cost more than one thread would, for
         long, and a core that stays taken costs ever fewer trials. The split changes no result."""
-        if self._pool is None:
+        if self._crew is None:
             return self._whole_batch()
         self._k += 1
         serial, pooled_times = self._times
@@ -228,8 +235,8 @@ class BatchedEnv:
         pooled = (not best) if phase < TRIAL else best
         start = time.perf_counter()
         if pooled:  # (checked first: a slice that found a bad action would leave the others stepped)
-            bad = first_bad_action(self._state["flags"], self.roles, self._p, self._act)
-            bad = self._run(self._kernel, "_calls") if bad == BAD_NONE else bad
+            bad = first_bad_action(self._state["flags"], self.roles, self._p, self._act, 0, self.num_envs)
+            bad = self._run(Job.STEP) if bad == BAD_NONE else bad
         else:
             bad = self._whole_batch()
         spent = time.perf_counter() - start
@@ -241,37 +248,27 @@ class BatchedEnv:
     def _whole_batch(self) -> int:
         """The step of the whole batch in one call on this thread (again, where it stopped,
         each time the tables had to grow)."""
-        while (code := self._kernel(*self._whole)) == GROW:
+        while (code := self._kernel(*self._whole(Job.STEP))) == GROW:
             self._grow_tables()
         return code
 
-    def _run(self, kernel, calls: str) -> int:
-        """``kernel`` over the batch with the arguments named ``calls`` (``_resets`` or
-        ``_calls``): one call, or a slice a thread, the first on this one (each highway is
-        independent, so the split changes no result); the slices that stopped for room go
-        on once the tables grew. Returns the first bad action's flat index in the whole
-        batch, BAD_NONE or COMMS_FAILED."""
-        pending = list(range(len(self._chunks)))
-        results = [BAD_NONE] * len(pending)
-        while pending:
-            args = getattr(self, calls)
-            if self._pool is None or len(pending) == 1:
-                done = [kernel(*args[i]) for i in pending]
-            else:
-                others = [self._pool.submit(kernel, *args[i]) for i in pending[1:]]
-                done = [kernel(*args[pending[0]])] + [f.result() for f in others]
-            for i, r in zip(pending, done):
-                results[i] = r
-            pending = [i for i, r in zip(pending, done) if r == GROW]
-            if pending:  # (only once no slice runs: growing replaces the tables of all)
-                self._grow_tables()
-        n = len(self.agents)
-        for (lo, _), r in zip(self._chunks, results):
-            if r == COMMS_FAILED:
-                return r
-            if r != BAD_NONE:
-                return lo * n + r
-        return BAD_NONE
+    def _run(self, job: Job) -> int:
+        """The reset or the step of the batch: its slices shared by the crew and this thread,
+        or one call (each highway is independent, so the split changes no result); the slices
+        that stopped for room go on, here, once the tables grew. Returns the first bad
+        action's flat index, BAD_NONE or COMMS_FAILED."""
+        kernel = self._kernel if job == Job.STEP else reset_batch
+        if self._crew is None:
+            bounds, results = np.array([0, self.num_envs]), [kernel(*self._whole(job))]
+        else:
+            bounds, results = self._crew.bounds, self._crew.run(job).tolist()
+        while pending := [c for c, r in enumerate(results) if r == GROW]:
+            self._grow_tables()  # (only once no slice runs: growing replaces the tables of all)
+            for c in pending:
+                results[c] = kernel(*self._args[0][job == Job.STEP], bounds[c], bounds[c + 1])
+        if COMMS_FAILED in results:
+            return COMMS_FAILED
+        return next((r for r in results if r != BAD_NONE), BAD_NONE)
 
     def _grow_tables(self) -> None:
         """Every highway's table rows with twice the room (a receiver heard more senders than
@@ -285,13 +282,13 @@ class BatchedEnv:
                                f"{self.num_envs})")
         data = self._state["data"] = grown(old)
 
-        def rebound(args: tuple, lo: int, hi: int) -> tuple:  # (the old tables' slice, wherever _bind put it)
-            return tuple(data[lo:hi] if isinstance(a, np.ndarray) and a.base is old else a for a in args)
-        self._resets = tuple(rebound(a, lo, hi) for a, (lo, hi) in zip(self._resets, self._chunks))
-        self._calls = tuple(rebound(a, lo, hi) for a, (lo, hi) in zip(self._calls, self._chunks))
-        self._whole = self._calls[0] if len(self._calls) == 1 else rebound(self._whole, 0, self.num_envs)
+        def rebound(args: tuple) -> tuple:  # (the old tables, wherever _bind put them)
+            return tuple(data if a is old else a for a in args)
+        self._args = [(rebound(resets), rebound(steps)) for resets, steps in self._args]
+        if self._crew is not None:
+            self._crew.bind(self._args)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
+        if self._crew is not None:
+            self._crew.close()
+            self._crew = None

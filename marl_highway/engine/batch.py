@@ -142,8 +142,8 @@ def _views(wf, wi, wb, slots, n):
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``deliveries`` along)
-def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, now_s, clock, seed, env0,
-            on, deliveries):
+def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, now_s, clock, seed, on,
+            deliveries):
     """Highway ``b``'s delivery at ``now_s`` (``highway.communicate``), a channel's losses
     drawn first: one uniform per link, from the stream of (seed, env, episode) and the step."""
     fb, ib, gone = f[b], ints[b], flags[b, Flag.GONE]
@@ -151,7 +151,7 @@ def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags
         for k in range(on.size):
             on[k] = ib[LANE, k] != OFF_ROAD and not gone[k]
         links = links_in_range(queue[b], fb[X], on, p[P.RANGE_M])
-        key = stream_key(stream_key(seed, env0 + b, clock[b, Clock.EPISODE]), LOSSES, clock[b, Clock.STEPS])
+        key = stream_key(stream_key(seed, b, clock[b, Clock.EPISODE]), LOSSES, clock[b, Clock.STEPS])
         for c in range(links):
             uniforms[b, c] = uniform(key, c)
         queue[b, NEXT_UNIFORM] = 0
@@ -160,13 +160,12 @@ def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags
 
 
 @njit(cache=True)
-def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, env0, wf, wi,
-                  lanes_f):
+def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, wf, wi, lanes_f):
     """Highway ``b``'s vehicles placed from its episode's stream, its tables and queue emptied."""
     n = f.shape[2]
     u, x0, v0, lane0 = lanes_f[:2], wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
     traffic_x, traffic_v = lanes_f[2], lanes_f[3]
-    key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
+    key = stream_key(seed, b, clock[b, Clock.EPISODE])
     lanes, n_per_lane = traffic_x.shape
     c = 0
     for r in range(2):
@@ -193,13 +192,13 @@ def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, pl
 
 @njit(cache=True)
 def first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock, roles, p, seed,
-               env0, obs, wf, wi, wb, slots, rows):
+               obs, wf, wi, wb, slots, rows):
     """Highway ``b``'s delivery at time 0 and its observers' first observations. Returns
     the links delivered, or a ``comms.flight.Status`` (TABLE_FULL: nothing observed)."""
     n = f.shape[2]
     observing, deliveries = _views(wf, wi, wb, slots, n)
     links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, 0.0, clock, seed,
-                    env0, wb[BoolWork.ON, :n], deliveries)
+                    wb[BoolWork.ON, :n], deliveries)
     if links == TABLE_FULL:
         return links
     who = wi[IntWork.WHO]
@@ -234,37 +233,38 @@ def _observers(roles, alive, out):
 
 
 @njit(cache=True, inline="always")
-def _resuming(stages):
+def _resuming(stages, lo, hi):
     """Whether this call goes on where the last stopped (``GROW``): then it skips the
     highways stepped already and resumes the one that stopped at its stage."""
-    for b in range(stages.size):
+    for b in range(lo, hi):
         if stages[b] != Stage.TO_STEP:
             return True
     return False
 
 
 @njit(cache=True, inline="always")
-def _stopped(links, stages, b, stage, p):
-    """What a call returns once highway ``b``'s delivery returned ``links`` < 0: GROW for a
-    full row of a table that grows, the highways before ``b`` marked stepped and ``b`` to
-    resume at ``stage``; COMMS_FAILED for anything else, the stages cleared."""
+def _stopped(links, stages, lo, hi, b, stage, p):
+    """What a call over highways lo .. hi - 1 returns once highway ``b``'s delivery returned
+    ``links`` < 0: GROW for a full row of a table that grows, the highways before ``b``
+    marked stepped and ``b`` to resume at ``stage``; COMMS_FAILED for anything else, the
+    stages cleared."""
     if links == TABLE_FULL and int(p[P.COMMS]) == Comms.DIRECT:
-        for done in range(b):
+        for done in range(lo, b):
             stages[done] = Stage.STEPPED
         stages[b] = stage
         return GROW
-    stages[:] = Stage.TO_STEP
+    stages[lo:hi] = Stage.TO_STEP
     return COMMS_FAILED
 
 
 @njit(**KERNEL)
 def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
-                t_s, roles, p, placement, egos, seed, env0, obs, wf, wi, wb, lanes_f, slots, rows):
-    """Episode 0 of every highway. Returns BAD_NONE, GROW (call again once the tables grew)
-    or COMMS_FAILED."""
+                t_s, roles, p, placement, egos, seed, obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
+    """Episode 0 of highways lo .. hi - 1. Returns BAD_NONE, GROW (call again once the
+    tables grew) or COMMS_FAILED."""
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
-    resuming = _resuming(stages)
-    for b in range(f.shape[0]):
+    resuming = _resuming(stages, lo, hi)
+    for b in range(lo, hi):
         stage = stages[b] if resuming else Stage.TO_STEP
         if stage == Stage.STEPPED:
             continue
@@ -272,26 +272,27 @@ def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, cou
             clock[b, Clock.EPISODE] = 0
             ended[b] = False
             flags[b, Flag.TERMINATED:] = False
-            place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, env0, wf,
-                          wi, lanes_f)
+            place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, wf, wi,
+                          lanes_f)
         links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock, roles,
-                           p, seed, env0, obs, wf, wi, wb, slots, rows)
+                           p, seed, obs, wf, wi, wb, slots, rows)
         if links < 0:
-            return _stopped(links, stages, b, Stage.TO_FIRST_LOOK, p)
+            return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
         for k in range(f.shape[2]):  # (the start is kept in the workspace while a call waits for room)
             out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = x0[k], v0[k], lane0[k] + 1
             out[b, Out.REWARD, k] = 0.0
     if resuming:
-        stages[:] = Stage.TO_STEP
+        stages[lo:hi] = Stage.TO_STEP
     return BAD_NONE
 
 
 @njit(**KERNEL)
-def first_bad_action(flags, roles, p, actions):
-    """b * N + k of the first action of an alive agent outside 0 .. 3L - 1, or BAD_NONE."""
-    n_b, n = actions.shape
+def first_bad_action(flags, roles, p, actions, lo, hi):
+    """b * N + k of the first action of an alive agent of highways lo .. hi - 1 outside
+    0 .. 3L - 1, or BAD_NONE."""
+    n = actions.shape[1]
     n_actions = 3 * int(p[P.LANES])
-    for b in range(n_b):
+    for b in range(lo, hi):
         for k in range(n):
             if flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k] and not 0 <= actions[b, k] < n_actions:
                 return b * n + k
@@ -300,16 +301,16 @@ def first_bad_action(flags, roles, p, actions):
 
 @njit(**KERNEL)
 def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
-               t_s, roles, p, placement, egos, seed, env0, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots,
-               rows):
-    """One step of every highway. Returns BAD_NONE; b * N + k of the first action of an
-    alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once the
-    tables grew: the step goes on where it stopped); or COMMS_FAILED.
+               t_s, roles, p, placement, egos, seed, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows,
+               lo, hi):
+    """One step of highways lo .. hi - 1. Returns BAD_NONE; b * N + k of the first action
+    of an alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once
+    the tables grew: the step goes on where it stopped); or COMMS_FAILED.
     ``focus`` >= 0: that agent's end ends the episode (a single-agent view)."""
-    n_b, n = actions.shape
-    resuming = _resuming(stages)
+    n = actions.shape[1]
+    resuming = _resuming(stages, lo, hi)
     if not resuming:  # (checked once: a call that goes on has stepped some highways, new episodes begun)
-        bad = first_bad_action(flags, roles, p, actions)
+        bad = first_bad_action(flags, roles, p, actions, lo, hi)
         if bad != BAD_NONE:
             return bad
     observing, deliveries = _views(wf, wi, wb, slots, n)
@@ -325,7 +326,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
     n_uniforms = lanes_f[:2].size  # an episode's first draws place it; the steps' come after
     dt, max_steps, min_gap = p[P.DT_S], p[P.MAX_STEPS], p[P.MIN_GAP_M]
     p_change = p[P.P_SPEED_CHANGE]
-    for b in range(n_b):
+    for b in range(lo, hi):
         stage = stages[b] if resuming else Stage.TO_STEP
         if stage == Stage.STEPPED:
             continue
@@ -335,7 +336,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                 was_alive[k] = alive[k]
                 done[k] = False
             if p_change > 0:  # the scripted drivers' new wanted speeds (TargetSpeeds), from this step's draws
-                key = stream_key(seed, env0 + b, clock[b, Clock.EPISODE])
+                key = stream_key(seed, b, clock[b, Clock.EPISODE])
                 base = n_uniforms + 2 * n * clock[b, Clock.STEPS]
                 for i in scripted:
                     if uniform(key, base + 2 * i) < p_change:
@@ -370,9 +371,9 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                 egos_left += alive[k] and ib[IS_EGO, k] != 0
         if stage != Stage.TO_FIRST_LOOK:
             links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, t_s[b],
-                            clock, seed, env0, on, deliveries)
+                            clock, seed, on, deliveries)
             if links < 0:
-                return _stopped(links, stages, b, Stage.TO_DELIVER, p)
+                return _stopped(links, stages, lo, hi, b, Stage.TO_DELIVER, p)
             m = _observers(roles, alive, who)
             observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
             focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
@@ -387,14 +388,14 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                     for c in range(obs.shape[2]):
                         final_obs[b, k, c] = obs[b, k, c]
                 clock[b, Clock.EPISODE] += 1
-                place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, env0,
-                              wf, wi, lanes_f)
+                place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, wf,
+                              wi, lanes_f)
                 stage = Stage.TO_FIRST_LOOK
         if stage == Stage.TO_FIRST_LOOK:
             links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock,
-                               roles, p, seed, env0, obs, wf, wi, wb, slots, rows)
+                               roles, p, seed, obs, wf, wi, wb, slots, rows)
             if links < 0:
-                return _stopped(links, stages, b, Stage.TO_FIRST_LOOK, p)
+                return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
     if resuming:
-        stages[:] = Stage.TO_STEP
+        stages[lo:hi] = Stage.TO_STEP
     return BAD_NONE

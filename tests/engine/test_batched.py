@@ -193,11 +193,12 @@ def _rollout(threads, steps=300, modes=None, batches=None, **kw):
     return trail, batch.episodes.copy()
 
 
+@pytest.mark.parametrize("threads", [2, 3])
 @pytest.mark.parametrize("overrides", [{}, LOSSY])
-def test_results_do_not_depend_on_the_thread_count(overrides):
+def test_results_do_not_depend_on_the_thread_count(overrides, threads):
     one, ep1 = _rollout(1, **{"traffic.speed_change_hz": 0.2}, **overrides)
     modes = set()
-    two, ep2 = _rollout(2, modes=modes, **{"traffic.speed_change_hz": 0.2}, **overrides)
+    two, ep2 = _rollout(threads, modes=modes, **{"traffic.speed_change_hz": 0.2}, **overrides)
     assert (ep1 == ep2).all() and ep1.sum() >= 3  # several episodes reset inside the call
     assert modes == {True, False}  # the two-thread batch took both ways, timing each, with the same bits
     for a, b in zip(one, two):
@@ -313,10 +314,12 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
 
     import marl_highway.batched as mb
 
-    clock = [0.0]
-    compiled_for = mb.compiled_for
+    from marl_highway.engine.crew import Crew
 
-    def ticking(kernel, args):  # every slice costs one tick: the two threads' step two, one thread's one
+    clock = [0.0]
+    compiled_for, crew_run = mb.compiled_for, Crew.run
+
+    def ticking(kernel, args):  # one thread's step costs one tick, the crew's two
         step = compiled_for(kernel, args)
 
         def tick(*a):
@@ -324,7 +327,12 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
             return step(*a)
         return tick
 
+    def slow_crew(self, job):
+        clock[0] += 2.0
+        return crew_run(self, job)
+
     monkeypatch.setattr(mb, "compiled_for", ticking)
+    monkeypatch.setattr(Crew, "run", slow_crew)
     monkeypatch.setattr(mb, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
     batch = BatchedEnv("paper-n5", 2, threads=2)
     batch.reset(seed=0)
@@ -339,18 +347,22 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
 @pytest.mark.parametrize("threads", [1, 2])
 def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
     """The step calls its compiled kernel without the dispatcher's checks: every argument
-    (the slices' too) keeps its type through steps, resets inside the call, new seeds and
-    actions of another integer dtype."""
+    (every thread's too, with a slice's bounds) keeps its type through steps, resets inside
+    the call, new seeds and actions of another integer dtype."""
+    from marl_highway.engine.crew import Job
+
     batch = BatchedEnv("paper-n5", 3, threads=threads, scripted=["veh_0"])
     batch.reset(seed=1)
-    compiled = tuple(numba.typeof(a) for a in batch._whole)
+    compiled = tuple(numba.typeof(a) for a in batch._whole(Job.STEP))
     rng = np.random.default_rng(0)
     for step in range(400):
         batch.step(rng.integers(0, 6, (3, 11)).astype(np.int32 if step % 2 else np.int64))
     batch.reset(seed=2**64 - 1)
-    assert batch.episodes.sum() == 0 and compiled == tuple(numba.typeof(a) for a in batch._whole)
-    for call in batch._calls:
-        assert tuple(numba.typeof(a) for a in call) == compiled
+    assert batch.episodes.sum() == 0 and compiled == tuple(numba.typeof(a) for a in batch._whole(Job.STEP))
+    bounds = batch._crew.bounds if batch._crew else np.array([0, 3])
+    assert len(batch._args) == threads
+    for _, steps in batch._args:
+        assert tuple(numba.typeof(a) for a in steps + (bounds[0], bounds[1])) == compiled
 
 
 
@@ -367,6 +379,7 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
     in the first look of an episode begun inside one. The batch then steps as one whose
     rows never fill (short episodes: more first looks; longer ones: more to hear in a step)."""
     import marl_highway.batched as mb
+    from marl_highway.engine.crew import Job
 
     real, stopped_at = mb.BatchedEnv._grow_tables, set()
 
@@ -391,11 +404,12 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
             m.setattr(mb.BatchedEnv, "_grow_tables", grow)
             got, episodes_got = _rollout(threads, batches=tight, **kw)
         assert 1 < tight[0]._state["data"].shape[2] < roomy[0]._state["data"].shape[2] == 11
-        compiled = tuple(numba.typeof(a) for a in roomy[0]._whole)  # (the grown tables keep the compiled types)
-        for call in (tight[0]._whole, *tight[0]._calls):
-            assert tuple(numba.typeof(a) for a in call) == compiled
-            tables = [a for a in call if isinstance(a, np.ndarray) and a.base is tight[0]._state["data"]]
-            assert len(tables) == 1  # and every call is handed them
+        # The grown tables keep the compiled types, and every thread's calls are handed them.
+        compiled = tuple(numba.typeof(a) for a in roomy[0]._whole(Job.STEP))
+        for resets, steps in tight[0]._args:
+            assert tuple(numba.typeof(a) for a in steps + (0, 1)) == compiled
+            for call in (resets, steps):
+                assert sum(a is tight[0]._state["data"] for a in call) == 1
         assert (episodes == episodes_got).all()
         for a, b in zip(want, got):
             for x, y in zip(a, b):

@@ -1,0 +1,242 @@
+"""Threads that share a batch step's slices within microseconds, and never wait for each other.
+
+Waking a sleeping thread (a pool's future, a lock, the GIL) costs an operating-system
+wake-up, tens of microseconds: a tenth of a batch step's share. So each crew thread waits
+for the next job spinning in compiled code, for a bounded while (``SPINS``), and only
+then sleeps on a condition. A job is the batch's K slices; every thread, the caller's
+too, claims the next unclaimed slice (one compare-and-swap) and steps it without the GIL,
+until none is left. A thread that is slow to come, asleep or on a core another process
+holds, only leaves its slices to the others: a step never waits for a thread that has not
+started, only for slices under way.
+
+Words are int64 and packed so that one atomic load says everything: the job posted is
+``number << 2 | job``, the next slice ``number << 16 | slice``; a thread that still holds
+an earlier number claims nothing of a later job.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import threading
+import weakref
+from enum import IntEnum
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from .batch import reset_batch, step_batch
+
+
+class Word(IntEnum):
+    """The crew's signal words (int64)."""
+
+    POSTED = 0  # number << 2 | Job of the last job posted
+    NEXT = 1  # number << 16 | the next slice to claim
+    FINISHED = 2  # slices of the current job finished
+    LEFT = 3  # threads that took the current LEAVE
+    WORDS = 4
+
+
+class Job(IntEnum):
+    RESET = 0
+    STEP = 1
+    LEAVE = 2  # back to Python: to take new arguments (the tables grew), or to end
+
+
+SLICE_BITS = 16
+MAX_SLICES = 1 << SLICE_BITS
+SPINS = 1 << 15  # waits of a few dozen nanoseconds each (``_relax``): about a millisecond idle, then asleep
+# ``pause`` tells an x86 core that the loop spins (it frees the core's shared resources); elsewhere a plain loop.
+_PAUSE = "llvm.x86.sse2.pause" if platform.machine().lower() in ("x86_64", "amd64", "i686", "x86") else ""
+
+
+def _pointer(context, builder, sig, args):
+    ary = context.make_array(sig.args[0])(context, builder, args[0])
+    return cgutils.get_item_pointer(context, builder, sig.args[0], ary, [args[1]])
+
+
+@intrinsic
+def _load(typingctx, words, k):
+    """words[k], read from memory each time (an atomic acquire load: no loop keeps it in a register)."""
+    def codegen(context, builder, sig, args):
+        return builder.load_atomic(_pointer(context, builder, sig, args), "acquire", 8)
+    return types.int64(words, k), codegen
+
+
+@intrinsic
+def _store(typingctx, words, k, value):
+    """words[k] = value, after every store before it (an atomic release store)."""
+    def codegen(context, builder, sig, args):
+        builder.store_atomic(args[2], _pointer(context, builder, sig, args), "release", 8)
+        return context.get_dummy_value()
+    return types.void(words, k, value), codegen
+
+
+@intrinsic
+def _add(typingctx, words, k, value):
+    """words[k] += value, atomically."""
+    def codegen(context, builder, sig, args):
+        builder.atomic_rmw("add", _pointer(context, builder, sig, args), args[2], "acq_rel")
+        return context.get_dummy_value()
+    return types.void(words, k, value), codegen
+
+
+@intrinsic
+def _swap(typingctx, words, k, expected, value):
+    """words[k] = value if it holds ``expected``, atomically; whether it did."""
+    def codegen(context, builder, sig, args):
+        pair = builder.cmpxchg(_pointer(context, builder, sig, args), args[2], args[3], "acq_rel", "acquire")
+        return builder.extract_value(pair, 1)
+    return types.boolean(words, k, expected, value), codegen
+
+
+@intrinsic
+def _relax(typingctx):
+    def codegen(context, builder, sig, args):
+        if _PAUSE:
+            builder.call(cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []), _PAUSE),
+                         [])
+        return context.get_dummy_value()
+    return types.void(), codegen
+
+
+@njit(cache=True, nogil=True)
+def post(words, number, job):
+    """Post job ``number``: its counters first, then the job, which the threads wait on."""
+    words[Word.FINISHED] = 0
+    words[Word.LEFT] = 0
+    _store(words, Word.NEXT, number << SLICE_BITS)
+    _store(words, Word.POSTED, number << 2 | job)
+
+
+@njit(cache=True, nogil=True)
+def reached(words, k, target, spins):
+    """Whether words[k] reached ``target``, waiting for it at most ``spins`` times."""
+    for _ in range(spins):
+        if _load(words, k) >= target:
+            return True
+        _relax()
+    return _load(words, k) >= target
+
+
+# The kernels run without numba's reference counting (as ``engine.batch``'s), so passing
+# their many arrays along costs no atomic counts.
+@njit(cache=True, nogil=True, _nrt=False)
+def drain(words, results, bounds, claimed, me, number, job, resets, steps):
+    """Claim slices of job ``number`` and step them, their codes into ``results``, until
+    none is left: slice c is highways bounds[c] .. bounds[c + 1] - 1, stepped by
+    ``reset_batch`` or ``step_batch`` on this thread's arguments ``resets``, ``steps`` (the
+    whole batch's arrays, and a workspace of its own). Counts them in claimed[me]."""
+    n_slices = bounds.size - 1
+    while True:
+        seen = _load(words, Word.NEXT)
+        c = seen & (MAX_SLICES - 1)
+        if seen >> SLICE_BITS != number or c >= n_slices:
+            return
+        if not _swap(words, Word.NEXT, seen, seen + 1):
+            continue
+        if job == Job.STEP:
+            results[c] = step_batch(*steps, bounds[c], bounds[c + 1])
+        else:
+            results[c] = reset_batch(*resets, bounds[c], bounds[c + 1])
+        claimed[me] += 1
+        _add(words, Word.FINISHED, 1)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def serve(words, results, bounds, claimed, me, number, spins, resets, steps):
+    """A crew thread's loop: every job posted after ``number`` drained, until none comes for
+    ``spins`` waits or a LEAVE (counted in LEFT). Returns the last job's number."""
+    while True:
+        waited = 0
+        while _load(words, Word.POSTED) >> 2 == number:
+            waited += 1
+            if waited > spins:
+                return number
+            _relax()
+        posted = _load(words, Word.POSTED)
+        number, job = posted >> 2, posted & 3
+        if job == Job.LEAVE:
+            _add(words, Word.LEFT, 1)
+            return number
+        drain(words, results, bounds, claimed, me, number, job, resets, steps)
+
+
+class Crew:
+    """``size`` threads that, with the caller, share the slices of each job: ``run(job)``
+    returns each slice's code. ``claimed``: the slices each has stepped, the caller's first."""
+
+    def __init__(self, size: int, bounds: np.ndarray):
+        self.closing, self._threads = False, []  # (first: ``__del__`` runs even if this refuses)
+        if not 1 <= bounds.size - 1 < MAX_SLICES:
+            raise ValueError(f"slices = {bounds.size - 1}: 1 .. {MAX_SLICES - 1} allowed")
+        self.size, self.bounds = size, np.ascontiguousarray(bounds, np.int64)
+        self.words = np.zeros(Word.WORDS, np.int64)
+        self.results = np.zeros(bounds.size - 1, np.int64)
+        self.claimed = np.zeros(size + 1, np.int64)
+        self.args: list[tuple[tuple, tuple]] = []
+        self.wake = threading.Condition()
+        self._number = 0
+
+    def bind(self, args: list[tuple[tuple, tuple]]) -> None:
+        """Each thread's arguments of ``reset_batch`` and ``step_batch`` but the bounds, from
+        the next job on: this thread's first, then one per crew thread."""
+        if len(args) != self.size + 1:
+            raise ValueError(f"args: {len(args)} pairs; this crew takes {self.size + 1}")
+        self.args = list(args)
+        if not self._threads:
+            me = weakref.proxy(self)
+            self._threads = [threading.Thread(target=_work, args=(me, self.words, i + 1), daemon=True,
+                                              name=f"marl_highway-crew-{i}") for i in range(self.size)]
+            for t in self._threads:
+                t.start()
+            return
+        self._post(Job.LEAVE)  # (the threads leave what they hold, and take these on their way back)
+        self._until(Word.LEFT, self.size)
+
+    def run(self, job: Job) -> np.ndarray:
+        resets, steps = self.args[0]
+        self._post(job)
+        drain(self.words, self.results, self.bounds, self.claimed, 0, self._number, int(job), resets, steps)
+        self._until(Word.FINISHED, self.results.size)
+        return self.results
+
+    def _post(self, job: Job) -> None:
+        self._number += 1
+        post(self.words, self._number, int(job))
+        with self.wake:  # (a thread may be asleep: the lock orders its look at POSTED and this post)
+            self.wake.notify_all()
+
+    def _until(self, word: Word, target: int) -> None:
+        while not reached(self.words, int(word), target, SPINS):  # (a slice under way on a busy core)
+            os.sched_yield()
+
+    def close(self) -> None:
+        if self.closing:
+            return
+        self.closing = True
+        if self._threads:
+            self._post(Job.LEAVE)
+            for t in self._threads:
+                t.join(timeout=5.0)
+
+    def __del__(self) -> None:
+        self.close()
+
+
+def _work(crew: Crew, words: np.ndarray, i: int) -> None:
+    """Crew thread i: serves jobs spinning, and sleeps once none has come for a while."""
+    number = 0
+    try:
+        while not crew.closing:
+            resets, steps = crew.args[i]
+            number = serve(words, crew.results, crew.bounds, crew.claimed, i, number, SPINS, resets, steps)
+            with crew.wake:
+                while words[Word.POSTED] >> 2 == number and not crew.closing:
+                    crew.wake.wait()
+    except ReferenceError:  # the crew was collected: nobody posts again
+        return

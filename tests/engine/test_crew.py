@@ -1,0 +1,101 @@
+"""The batch's crew of threads: every slice stepped once, whoever claims it; a thread that
+does not come leaves its slices to the caller; threads end with the batch."""
+
+import gc
+import time
+
+import numpy as np
+import pytest
+
+import marl_highway.engine.crew as crew_module
+from marl_highway.batched import BatchedEnv
+from marl_highway.engine.crew import Crew, Job
+
+
+def _twins(b, threads, **kw):
+    """A batch on ``threads`` threads and one on this thread alone, reset alike."""
+    many, one = (BatchedEnv("paper-n5", b, threads=t, **kw) for t in (threads, 1))
+    many.reset(seed=4)
+    one.reset(seed=4)
+    return many, one
+
+
+def _same_state(a, b):
+    for k in a._state:
+        np.testing.assert_array_equal(a._state[k], b._state[k], err_msg=k)
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_every_slice_of_every_job_is_stepped_once_whoever_claims_it(threads):
+    many, one = _twins(13, threads, **{"episode.max_steps": 30})
+    crew, slices = many._crew, many._crew.bounds.size - 1
+    assert slices == 13  # (fewer highways than slices per thread asks for: one a slice)
+    rng = np.random.default_rng(1)
+    before = crew.claimed.sum()
+    for _ in range(200):
+        a = rng.integers(0, 6, (13, 11))
+        many._act[:] = a
+        assert (crew.run(Job.STEP) == -1).all()
+        one.step(a)
+    assert crew.claimed.sum() - before == 200 * slices
+    _same_state(many, one)
+
+
+def test_a_thread_that_does_not_come_leaves_its_slices_to_the_caller(monkeypatch):
+    """The crew thread asleep and kept from waking (its condition's lock held): the caller
+    claims and steps every slice, and the job ends."""
+    monkeypatch.setattr(crew_module, "SPINS", 1)  # (a thread sleeps as soon as a job is done)
+    many, one = _twins(6, 2)
+    crew = many._crew
+    time.sleep(0.2)  # (past the thread's last spin: asleep, or on its way to the lock)
+    with crew.wake:
+        before = crew.claimed.copy()
+        for _ in range(5):
+            many._act[:] = 0
+            assert (crew.run(Job.STEP) == -1).all()
+            one.step(np.zeros((6, 11), int))
+        assert crew.claimed[1] == before[1] and crew.claimed[0] == before[0] + 5 * 6
+    _same_state(many, one)
+    many.step(np.zeros((6, 11), int))  # (the thread, let go, serves again)
+    one.step(np.zeros((6, 11), int))
+    _same_state(many, one)
+
+
+def test_a_thread_asleep_is_woken_by_the_next_job(monkeypatch):
+    monkeypatch.setattr(crew_module, "SPINS", 1)
+    many, one = _twins(64, 2, **{"episode.max_steps": 20})
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        time.sleep(0.002)
+        a = rng.integers(0, 6, (64, 11))
+        many._act[:] = a
+        assert (many._crew.run(Job.STEP) == -1).all()
+        one.step(a)
+    _same_state(many, one)
+
+
+def test_the_threads_end_with_close_and_with_the_batch():
+    batch = BatchedEnv("paper-n5", 4, threads=3)
+    batch.reset(seed=0)
+    threads = batch._crew._threads
+    assert len(threads) == 2 and all(t.is_alive() for t in threads)
+    batch.close()
+    assert not any(t.is_alive() for t in threads)
+
+    batch = BatchedEnv("paper-n5", 4, threads=2)
+    batch.reset(seed=0)
+    batch.step(np.zeros((4, 11), int))
+    threads = batch._crew._threads
+    del batch
+    gc.collect()
+    deadline = time.monotonic() + 10
+    while any(t.is_alive() for t in threads) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not any(t.is_alive() for t in threads)
+
+
+def test_a_crew_refuses_slices_it_cannot_number():
+    with pytest.raises(ValueError, match="slices = 0"):
+        Crew(1, np.array([0]))
+    with pytest.raises(ValueError, match="slices = 65536"):
+        Crew(1, np.arange(65537))
