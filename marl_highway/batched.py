@@ -31,8 +31,8 @@ import numpy as np
 from comms.flight import N_FIELDS, N_STATE
 from comms.table import WIDTH, grown, initial_capacity
 
-from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, first_bad_action, reset_batch,
-                           step_batch, workspace)
+from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, reset_batch, step_batch,
+                           take_actions, workspace)
 from .engine.crew import Crew, Job
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
@@ -176,9 +176,10 @@ class BatchedEnv:
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        self._act[:] = self._actions(actions)
-        bad = self._check(self._step())
-        if bad != BAD_NONE:
+        bad = take_actions(self._act, self._actions(actions), self._state["flags"], self.roles, self._p)
+        if bad == BAD_NONE:
+            self._check(self._step())
+        else:  # (nothing stepped)
             b, k = divmod(bad, len(self.agents))
             raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
                              f"are integers 0 .. {self.n_actions - 1} (Table I)")
@@ -234,16 +235,12 @@ class BatchedEnv:
             self._every = min(2 * self._every, SELDOM_EVERY) if best == self._ahead else TUNE_EVERY
         pooled = (not best) if phase < TRIAL else best
         start = time.perf_counter()
-        if pooled:  # (checked first: a slice that found a bad action would leave the others stepped)
-            bad = first_bad_action(self._state["flags"], self.roles, self._p, self._act, 0, self.num_envs)
-            bad = self._run(Job.STEP) if bad == BAD_NONE else bad
-        else:
-            bad = self._whole_batch()
+        code = self._run(Job.STEP) if pooled else self._whole_batch()
         spent = time.perf_counter() - start
         if pooled == self._last:
             self._times[pooled].append(spent)
         self._last = pooled
-        return bad
+        return code
 
     def _whole_batch(self) -> int:
         """The step of the whole batch in one call on this thread (again, where it stopped,
@@ -255,8 +252,8 @@ class BatchedEnv:
     def _run(self, job: Job) -> int:
         """The reset or the step of the batch: its slices shared by the crew and this thread,
         or one call (each highway is independent, so the split changes no result); the slices
-        that stopped for room go on, here, once the tables grew. Returns the first bad
-        action's flat index, BAD_NONE or COMMS_FAILED."""
+        that stopped for room go on, here, once the tables grew. Returns BAD_NONE or
+        COMMS_FAILED."""
         kernel = self._kernel if job == Job.STEP else reset_batch
         if self._crew is None:
             bounds, results = np.array([0, self.num_envs]), [kernel(*self._whole(job))]
@@ -266,9 +263,7 @@ class BatchedEnv:
             self._grow_tables()  # (only once no slice runs: growing replaces the tables of all)
             for c in pending:
                 results[c] = kernel(*self._args[0][job == Job.STEP], bounds[c], bounds[c + 1])
-        if COMMS_FAILED in results:
-            return COMMS_FAILED
-        return next((r for r in results if r != BAD_NONE), BAD_NONE)
+        return COMMS_FAILED if COMMS_FAILED in results else BAD_NONE
 
     def _grow_tables(self) -> None:
         """Every highway's table rows with twice the room (a receiver heard more senders than

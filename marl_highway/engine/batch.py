@@ -286,33 +286,32 @@ def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, cou
     return BAD_NONE
 
 
-@njit(**KERNEL)
-def first_bad_action(flags, roles, p, actions, lo, hi):
-    """b * N + k of the first action of an alive agent of highways lo .. hi - 1 outside
-    0 .. 3L - 1, or BAD_NONE."""
-    n = actions.shape[1]
+@njit(cache=True, nogil=True)
+def take_actions(actions, given, flags, roles, p):
+    """``given`` (B, N) copied into ``actions``, checked in the same pass: b * N + k of the
+    first action of an alive agent that is not scripted outside 0 .. 3L - 1, or BAD_NONE.
+    The step is called only with actions found good."""
+    n_b, n = actions.shape
     n_actions = 3 * int(p[P.LANES])
-    for b in range(lo, hi):
+    bad = BAD_NONE
+    for b in range(n_b):
         for k in range(n):
-            if flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k] and not 0 <= actions[b, k] < n_actions:
-                return b * n + k
-    return BAD_NONE
+            a = actions[b, k] = given[b, k]
+            if bad == BAD_NONE and not 0 <= a < n_actions and flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k]:
+                bad = b * n + k
+    return bad
 
 
 @njit(**KERNEL)
 def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
                t_s, roles, p, placement, egos, seed, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows,
                lo, hi):
-    """One step of highways lo .. hi - 1. Returns BAD_NONE; b * N + k of the first action
-    of an alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once
-    the tables grew: the step goes on where it stopped); or COMMS_FAILED.
-    ``focus`` >= 0: that agent's end ends the episode (a single-agent view)."""
+    """One step of highways lo .. hi - 1 under ``actions`` (``take_actions`` checked them).
+    Returns BAD_NONE; GROW (call again once the tables grew: the step goes on where it
+    stopped); or COMMS_FAILED. ``focus`` >= 0: that agent's end ends the episode (a
+    single-agent view)."""
     n = actions.shape[1]
     resuming = _resuming(stages, lo, hi)
-    if not resuming:  # (checked once: a call that goes on has stepped some highways, new episodes begun)
-        bad = first_bad_action(flags, roles, p, actions, lo, hi)
-        if bad != BAD_NONE:
-            return bad
     observing, deliveries = _views(wf, wi, wb, slots, n)
     act, scripted_act, lane_out = wi[IntWork.ACT, :n], wi[IntWork.SCRIPTED_ACT], wi[IntWork.LANE_OUT, :n]
     done, was_alive, on = wb[BoolWork.DONE, :n], wb[BoolWork.WAS_ALIVE], wb[BoolWork.ON, :n]

@@ -292,21 +292,27 @@ def test_vector_env_is_the_single_agent_view_of_the_batch(scenario, agent):
         vec.step(np.zeros(3, int))
 
 
-def test_a_bad_action_steps_no_highway_on_either_way_of_stepping():
-    batch = BatchedEnv("paper-n5", 4, threads=2)
+def test_a_bad_action_steps_no_highway_whichever_way_the_steps_go():
+    """Actions are checked before any highway steps, on the threads or on this one; those of
+    scripted agents and of agents that have left the road are ignored."""
+    batch = BatchedEnv("paper-n5", 4, threads=2, scripted=["veh_9"])
     batch.reset(seed=1)
-    batch.step(np.zeros((4, 11), int))
-    bad = np.zeros((4, 11), int)
-    bad[3, 0] = 9  # in the last slice: the first (this thread's) must not have stepped either
     modes = set()
-    for _ in range(40):
+    rng = np.random.default_rng(0)
+    for step in range(60):
+        bad = rng.integers(0, 6, (4, 11))
+        bad[3 if step % 2 else 0, 0] = 9 if step % 3 else -1
         before = {k: a.copy() for k, a in batch._state.items()}
-        with pytest.raises(ValueError, match=r"actions\[3, 0\]"):
+        with pytest.raises(ValueError, match=rf"actions\[{3 if step % 2 else 0}, 0\] \(agent 'ego_0'\) = "):
             batch.step(bad)
-        modes.add(batch._last)
         for k, a in batch._state.items():
             np.testing.assert_array_equal(a, before[k], err_msg=k)
-    assert modes == {True, False}
+        good = rng.integers(0, 6, (4, 11))
+        good[:, 10] = 99  # veh_9: scripted
+        good[~batch.alive] = -5
+        batch.step(good)
+        modes.add(batch._last)
+    assert modes == {True, False}  # (the good steps went both ways)
 
 
 def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
