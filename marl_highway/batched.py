@@ -167,19 +167,23 @@ class BatchedEnv:
         self.seed = int(seed)
         self._state["stage"][:] = Stage.TO_STEP
         self._args = [self._bind() for _ in range(self._threads)]  # (a workspace for each thread)
-        self._kernel = compiled_for(step_batch, self._whole(Job.STEP))
-        if self._crew is not None:
-            self._crew.bind(self._args)
+        self._bound()
+        self._kernel = compiled_for(step_batch, self._whole_step)
         self._check(self._run(Job.RESET))
         return self._obs, self._info
 
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        bad = take_actions(self._act, self._actions(actions), self._state["flags"], self.roles, self._p)
-        if bad == BAD_NONE:
-            self._check(self._step())
-        else:  # (nothing stepped)
+        given = self._actions(actions)
+        if self._crew is None:  # (the kernel checks them: one thread steps the whole batch)
+            self._act[:] = given
+            bad = self._check(self._whole_batch())
+        else:  # (checked before any slice steps)
+            bad = take_actions(self._act, given, self._state["flags"], self.roles, self._p)
+            if bad == BAD_NONE:
+                self._check(self._step())
+        if bad != BAD_NONE:  # (nothing stepped)
             b, k = divmod(bad, len(self.agents))
             raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
                              f"are integers 0 .. {self.n_actions - 1} (Table I)")
@@ -208,11 +212,17 @@ class BatchedEnv:
                 self._placement, self._egos, np.uint64(self.seed))
         work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
         return (head + (s["obs"],) + work,
-                head + (self._act, self.focus, s["obs"], s["final_obs"]) + work)
+                head + (self._act, self._crew is not None, self.focus, s["obs"], s["final_obs"]) + work)
 
     def _whole(self, job: Job) -> tuple:
         """The arguments of a call over the whole batch, on this thread."""
         return self._args[0][job == Job.STEP] + (0, self.num_envs)
+
+    def _bound(self) -> None:
+        """The calls' arguments changed: the whole step's, kept, and the crew's."""
+        self._whole_step = self._whole(Job.STEP)
+        if self._crew is not None:
+            self._crew.bind(self._args)
 
     def _step(self) -> int:
         """One step of the batch, on the threads or on this one, whichever has been faster.
@@ -222,8 +232,6 @@ class BatchedEnv:
         same mode ahead makes the next come twice as late (up to ``SELDOM_EVERY``). So a core
         taken by another process never makes the threads cost more than one thread would, for
         long, and a core that stays taken costs ever fewer trials. The split changes no result."""
-        if self._crew is None:
-            return self._whole_batch()
         self._k += 1
         serial, pooled_times = self._times
         # The threads must win clearly (by PREFER_ONE): switching back and forth costs time of its own.
@@ -245,7 +253,7 @@ class BatchedEnv:
     def _whole_batch(self) -> int:
         """The step of the whole batch in one call on this thread (again, where it stopped,
         each time the tables had to grow)."""
-        while (code := self._kernel(*self._whole(Job.STEP))) == GROW:
+        while (code := self._kernel(*self._whole_step)) == GROW:
             self._grow_tables()
         return code
 
@@ -280,8 +288,7 @@ class BatchedEnv:
         def rebound(args: tuple) -> tuple:  # (the old tables, wherever _bind put them)
             return tuple(data if a is old else a for a in args)
         self._args = [(rebound(resets), rebound(steps)) for resets, steps in self._args]
-        if self._crew is not None:
-            self._crew.bind(self._args)
+        self._bound()
 
     def close(self) -> None:
         if self._crew is not None:

@@ -286,32 +286,44 @@ def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, cou
     return BAD_NONE
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
+def first_bad_action(flags, roles, p, actions, lo, hi):
+    """b * N + k of the first action of highways lo .. hi - 1 outside 0 .. 3L - 1 of an alive
+    agent that is not scripted (the others' actions are ignored), or BAD_NONE."""
+    n, n_actions = actions.shape[1], 3 * int(p[P.LANES])
+    for b in range(lo, hi):
+        for k in range(n):
+            if not 0 <= actions[b, k] < n_actions and flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k]:
+                return b * n + k
+    return BAD_NONE
+
+
+@njit(**KERNEL)
 def take_actions(actions, given, flags, roles, p):
-    """``given`` (B, N) copied into ``actions``, checked in the same pass: b * N + k of the
-    first action of an alive agent that is not scripted outside 0 .. 3L - 1, or BAD_NONE.
-    The step is called only with actions found good."""
+    """``given`` (B, N) copied into ``actions``, and their ``first_bad_action`` (for a step
+    whose slices go to threads: checked before any slice steps)."""
     n_b, n = actions.shape
-    n_actions = 3 * int(p[P.LANES])
-    bad = BAD_NONE
     for b in range(n_b):
         for k in range(n):
-            a = actions[b, k] = given[b, k]
-            if bad == BAD_NONE and not 0 <= a < n_actions and flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k]:
-                bad = b * n + k
-    return bad
+            actions[b, k] = given[b, k]
+    return first_bad_action(flags, roles, p, actions, 0, n_b)
 
 
 @njit(**KERNEL)
 def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
-               t_s, roles, p, placement, egos, seed, actions, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows,
-               lo, hi):
-    """One step of highways lo .. hi - 1 under ``actions`` (``take_actions`` checked them).
-    Returns BAD_NONE; GROW (call again once the tables grew: the step goes on where it
-    stopped); or COMMS_FAILED. ``focus`` >= 0: that agent's end ends the episode (a
-    single-agent view)."""
+               t_s, roles, p, placement, egos, seed, actions, checked, focus, obs, final_obs, wf, wi, wb, lanes_f,
+               slots, rows, lo, hi):
+    """One step of highways lo .. hi - 1 under ``actions`` (unless ``checked``, by
+    ``take_actions``, checked first). Returns BAD_NONE; b * N + k of the first action of an
+    alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once the
+    tables grew: the step goes on where it stopped); or COMMS_FAILED. ``focus`` >= 0: that
+    agent's end ends the episode (a single-agent view)."""
     n = actions.shape[1]
     resuming = _resuming(stages, lo, hi)
+    if not (checked or resuming):  # (a call that goes on has stepped some highways already)
+        bad = first_bad_action(flags, roles, p, actions, lo, hi)
+        if bad != BAD_NONE:
+            return bad
     observing, deliveries = _views(wf, wi, wb, slots, n)
     act, scripted_act, lane_out = wi[IntWork.ACT, :n], wi[IntWork.SCRIPTED_ACT], wi[IntWork.LANE_OUT, :n]
     done, was_alive, on = wb[BoolWork.DONE, :n], wb[BoolWork.WAS_ALIVE], wb[BoolWork.ON, :n]
