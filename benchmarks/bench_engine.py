@@ -6,7 +6,8 @@ Prints, on paper-n5 (random actions for every agent): agent-steps/s of ``batched
 each batch size with comms off, the ideal channel and the lossy one (paper-n5-lossy's), and
 on two threads with comms off, in one endless episode as ``ParallelEnv.step`` (the dict
 API) is measured in the same run, and on the scenario as it is (episodes end and reset
-inside the call); ``vector_env`` learner
+inside the call); the most the ideal channel could reach with these tables (comms off plus
+only writing each link's entry and reading it once); ``vector_env`` learner
 steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env`` (on paper-n5-lossy
 too); scale-10k through ``batched_env`` (B = 1) in vehicle-steps/s; one thread
 against two, with the other core idle and with it kept busy by another process; and the
@@ -21,9 +22,12 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from numba import njit
 
 import marl_highway
+from comms.table import A, LANE, SENDER, T_SENT, V, X
 from marl_highway.experiments.replicate import DEFAULT_SEEDS, configurations, run_all
+from marl_highway.world import world as w
 
 from bench_env import interleaved, parallel_stepper, show, timed
 
@@ -39,6 +43,38 @@ def batched_stepper(b: int, threads: int = 1, **overrides):
     pool = np.random.default_rng(0).integers(0, 6, (16, b, len(env.agents)))
     k = iter(range(10**12))
     return lambda: env.step(pool[next(k) % 16])
+
+
+@njit(nogil=True)
+def _write_every_link(data, f, ints, now_s):
+    """The least a delivery straight into the tables and an observation through them do:
+    every receiver's row rewritten with every other vehicle's record as ``comms.table``
+    lays it out, then each record read once (its x, v, lane and time); nothing decided,
+    expired or encoded."""
+    n_b, n = data.shape[:2]
+    seen = 0.0
+    for b in range(n_b):
+        for r in range(n):
+            e = 0
+            for j in range(n):
+                if j != r:
+                    rec = data[b, r, e]
+                    rec[SENDER], rec[X], rec[V], rec[LANE] = j, f[b, w.X, j], f[b, w.V, j], ints[b, w.LANE, j]
+                    rec[A], rec[T_SENT] = f[b, w.A, j], now_s
+                    e += 1
+        for r in range(n):
+            for e in range(n - 1):
+                seen += data[b, r, e, X] + data[b, r, e, V] * data[b, r, e, T_SENT] + data[b, r, e, LANE]
+    return seen
+
+
+def table_floor_stepper(b: int):
+    """``_write_every_link`` on a copy of the arrays of a batch of the ideal channel."""
+    env = marl_highway.batched_env("paper-n5", b, **ENDLESS)
+    env.reset(seed=0)
+    st = env._state
+    data, f, ints = st["data"].copy(), st["f"], st["ints"]
+    return lambda: _write_every_link(data, f, ints, 1.0)
 
 
 def vector_stepper(b: int, scenario: str = "paper-n5"):
@@ -85,7 +121,8 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
                         **{f"ideal{b}": batched_stepper(b, **ENDLESS) for b in sizes},
                         **{f"lossy{b}": batched_stepper(b, **LOSSY, **ENDLESS) for b in sizes},
                         **{f"reset{b}": batched_stepper(b, **OFF) for b in sizes},
-                        "two": batched_stepper(big, threads=2, **OFF, **ENDLESS)}, s)
+                        "two": batched_stepper(big, threads=2, **OFF, **ENDLESS),
+                        "table_floor": table_floor_stepper(big)}, s)
     dict_rate = rate["dict"] * n
     rows = [("ParallelEnv.step, comms off", dict_rate, "agent-steps/s")]
     for b in sizes:
@@ -98,6 +135,10 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
                  (f"batched_env B = {b}, comms off, episodes ending and resetting", reset, "agent-steps/s")]
     rows.append((f"batched_env B = {big}, comms off, 2 threads, both cores free", rate["two"] * big * n,
                  "agent-steps/s"))
+    # The ideal channel's ceiling with these tables: comms off plus each link's entry written and read, nothing else.
+    off_s, writes_s = 1 / rate[f"off{big}"], 1 / rate["table_floor"]
+    rows.append((f"batched_env B = {big}, the most the ideal channel can reach against comms off (each link's "
+                 "table entry written and read once, nothing else)", off_s / (off_s + writes_s), "%"))
     vec = interleaved({"vector": vector_stepper(big), "sync": sync_stepper(8),
                        "vector_lossy": vector_stepper(big, "paper-n5-lossy"),
                        "sync_lossy": sync_stepper(8, "paper-n5-lossy")}, s)
