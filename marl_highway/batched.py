@@ -175,14 +175,7 @@ class BatchedEnv:
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        given = self._actions(actions)
-        if self._crew is None:  # (the kernel checks them: one thread steps the whole batch)
-            self._act[:] = given
-            bad = self._check(self._whole_batch())
-        else:  # (checked before any slice steps)
-            bad = take_actions(self._act, given, self._state["flags"], self.roles, self._p)
-            if bad == BAD_NONE:
-                self._check(self._step())
+        bad = self._check(self._step(self._actions(actions)))
         if bad != BAD_NONE:  # (nothing stepped)
             b, k = divmod(bad, len(self.agents))
             raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
@@ -203,35 +196,41 @@ class BatchedEnv:
             raise RuntimeError("batched_env: a delivery found no room in the batch's buffers")
         return code
 
-    def _bind(self) -> tuple[tuple, tuple]:
+    def _bind(self) -> tuple[tuple, tuple, tuple]:
         """The compiled reset's and step's arguments but the highways' bounds (the batch's
-        arrays, and a workspace of their own: bound once)."""
+        arrays, and a workspace of their own: bound once): the reset's, the step's of actions
+        checked before, and the step's that checks them itself (one call of the whole batch)."""
         s, sc, n = self._state, self.scenario, len(self.agents)
         head = (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["flight"], s["queue"], s["uniforms"],
                 s["counts"], s["flags"], s["out"], s["clock"], s["stage"], s["ended"], s["t_s"], self.roles, self._p,
                 self._placement, self._egos, np.uint64(self.seed))
         work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
-        return (head + (s["obs"],) + work,
-                head + (self._act, self._crew is not None, self.focus, s["obs"], s["final_obs"]) + work)
-
-    def _whole(self, job: Job) -> tuple:
-        """The arguments of a call over the whole batch, on this thread."""
-        return self._args[0][job == Job.STEP] + (0, self.num_envs)
+        def step(checked: bool) -> tuple:
+            return head + (self._act, checked, self.focus, s["obs"], s["final_obs"]) + work
+        return head + (s["obs"],) + work, step(True), step(False)
 
     def _bound(self) -> None:
-        """The calls' arguments changed: the whole step's, kept, and the crew's."""
-        self._whole_step = self._whole(Job.STEP)
+        """The calls' arguments changed: those of the whole batch on this thread, kept, and
+        the crew's."""
+        resets, _, steps = self._args[0]
+        self._whole_reset, self._whole_step = resets + (0, self.num_envs), steps + (0, self.num_envs)
         if self._crew is not None:
-            self._crew.bind(self._args)
+            self._crew.bind([(resets, steps) for resets, steps, _ in self._args])
 
-    def _step(self) -> int:
+    def _step(self, given: np.ndarray) -> int:
         """One step of the batch, on the threads or on this one, whichever has been faster.
         Each mode keeps its last ``SAMPLES`` step times and is judged by their minimum (a busy
         machine only ever adds time); every ``TUNE_EVERY`` steps the slower one runs ``TRIAL``
         steps again, its first not counted (it wakes the threads), and a trial that leaves the
         same mode ahead makes the next come twice as late (up to ``SELDOM_EVERY``). So a core
         taken by another process never makes the threads cost more than one thread would, for
-        long, and a core that stays taken costs ever fewer trials. The split changes no result."""
+        long, and a core that stays taken costs ever fewer trials. The split changes no result.
+        On one thread the kernel checks ``given``, the actions, itself; for the threads they are
+        checked before any slice steps. Returns BAD_NONE, the first bad action's flat index
+        (nothing stepped) or COMMS_FAILED."""
+        if self._crew is None:
+            self._act[:] = given
+            return self._whole_batch()
         self._k += 1
         serial, pooled_times = self._times
         # The threads must win clearly (by PREFER_ONE): switching back and forth costs time of its own.
@@ -243,9 +242,16 @@ class BatchedEnv:
             self._every = min(2 * self._every, SELDOM_EVERY) if best == self._ahead else TUNE_EVERY
         pooled = (not best) if phase < TRIAL else best
         start = time.perf_counter()
-        code = self._run(Job.STEP) if pooled else self._whole_batch()
+        if pooled:
+            code = take_actions(self._act, given, self._state["flags"], self.roles, self._p)
+            code = self._run(Job.STEP) if code == BAD_NONE else code
+        else:  # (as a batch of one thread: the same work, when the threads lose)
+            if self._last:
+                self._crew.rest()
+            self._act[:] = given
+            code = self._whole_batch()
         spent = time.perf_counter() - start
-        if pooled == self._last:
+        if pooled == self._last and code == BAD_NONE:  # (a step refused stepped nothing: not timed)
             self._times[pooled].append(spent)
         self._last = pooled
         return code
@@ -264,13 +270,14 @@ class BatchedEnv:
         COMMS_FAILED."""
         kernel = self._kernel if job == Job.STEP else reset_batch
         if self._crew is None:
-            bounds, results = np.array([0, self.num_envs]), [kernel(*self._whole(job))]
+            whole = self._whole_step if job == Job.STEP else self._whole_reset
+            bounds, results = np.array([0, self.num_envs]), [kernel(*whole)]
         else:
             bounds, results = self._crew.bounds, self._crew.run(job).tolist()
         while pending := [c for c, r in enumerate(results) if r == GROW]:
             self._grow_tables()  # (only once no slice runs: growing replaces the tables of all)
             for c in pending:
-                results[c] = kernel(*self._args[0][job == Job.STEP], bounds[c], bounds[c + 1])
+                results[c] = kernel(*self._args[0][job == Job.STEP], bounds[c], bounds[c + 1])  # (checked)
         return COMMS_FAILED if COMMS_FAILED in results else BAD_NONE
 
     def _grow_tables(self) -> None:
@@ -287,7 +294,7 @@ class BatchedEnv:
 
         def rebound(args: tuple) -> tuple:  # (the old tables, wherever _bind put them)
             return tuple(data if a is old else a for a in args)
-        self._args = [(rebound(resets), rebound(steps)) for resets, steps in self._args]
+        self._args = [tuple(rebound(a) for a in args) for args in self._args]
         self._bound()
 
     def close(self) -> None:

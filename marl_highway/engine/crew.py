@@ -198,6 +198,11 @@ class Crew:
         self._post(Job.LEAVE)  # (the threads leave what they hold, and take these on their way back)
         self._until(Word.LEFT, self.size)
 
+    def rest(self) -> None:
+        """Send the threads to sleep now, rather than after their spin (the caller steps
+        alone for a while: their spinning would only take a core from someone)."""
+        self._post(Job.LEAVE)
+
     def run(self, job: Job) -> np.ndarray:
         resets, steps = self.args[0]
         self._post(job)

@@ -303,10 +303,12 @@ def test_a_bad_action_steps_no_highway_whichever_way_the_steps_go():
         bad = rng.integers(0, 6, (4, 11))
         bad[3 if step % 2 else 0, 0] = 9 if step % 3 else -1
         before = {k: a.copy() for k, a in batch._state.items()}
+        times = [list(t) for t in batch._times]
         with pytest.raises(ValueError, match=rf"actions\[{3 if step % 2 else 0}, 0\] \(agent 'ego_0'\) = "):
             batch.step(bad)
         for k, a in batch._state.items():
             np.testing.assert_array_equal(a, before[k], err_msg=k)
+        assert [list(t) for t in batch._times] == times  # (a step refused is not timed: it ran nothing)
         good = rng.integers(0, 6, (4, 11))
         good[:, 10] = 99  # veh_9: scripted
         good[~batch.alive] = -5
@@ -355,20 +357,20 @@ def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
     """The step calls its compiled kernel without the dispatcher's checks: every argument
     (every thread's too, with a slice's bounds) keeps its type through steps, resets inside
     the call, new seeds and actions of another integer dtype."""
-    from marl_highway.engine.crew import Job
 
     batch = BatchedEnv("paper-n5", 3, threads=threads, scripted=["veh_0"])
     batch.reset(seed=1)
-    compiled = tuple(numba.typeof(a) for a in batch._whole(Job.STEP))
+    compiled = tuple(numba.typeof(a) for a in batch._whole_step)
     rng = np.random.default_rng(0)
     for step in range(400):
         batch.step(rng.integers(0, 6, (3, 11)).astype(np.int32 if step % 2 else np.int64))
     batch.reset(seed=2**64 - 1)
-    assert batch.episodes.sum() == 0 and compiled == tuple(numba.typeof(a) for a in batch._whole(Job.STEP))
+    assert batch.episodes.sum() == 0 and compiled == tuple(numba.typeof(a) for a in batch._whole_step)
     bounds = batch._crew.bounds if batch._crew else np.array([0, 3])
     assert len(batch._args) == threads
-    for _, steps in batch._args:
-        assert tuple(numba.typeof(a) for a in steps + (bounds[0], bounds[1])) == compiled
+    for _, steps, serial in batch._args:
+        for call in (steps, serial):
+            assert tuple(numba.typeof(a) for a in call + (bounds[0], bounds[1])) == compiled
 
 
 
@@ -385,7 +387,6 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
     in the first look of an episode begun inside one. The batch then steps as one whose
     rows never fill (short episodes: more first looks; longer ones: more to hear in a step)."""
     import marl_highway.batched as mb
-    from marl_highway.engine.crew import Job
 
     real, stopped_at = mb.BatchedEnv._grow_tables, set()
 
@@ -411,10 +412,10 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
             got, episodes_got = _rollout(threads, batches=tight, **kw)
         assert 1 < tight[0]._state["data"].shape[2] < roomy[0]._state["data"].shape[2] == 11
         # The grown tables keep the compiled types, and every thread's calls are handed them.
-        compiled = tuple(numba.typeof(a) for a in roomy[0]._whole(Job.STEP))
-        for resets, steps in tight[0]._args:
+        compiled = tuple(numba.typeof(a) for a in roomy[0]._whole_step)
+        for resets, steps, serial in tight[0]._args:
             assert tuple(numba.typeof(a) for a in steps + (0, 1)) == compiled
-            for call in (resets, steps):
+            for call in (resets, steps, serial):
                 assert sum(a is tight[0]._state["data"] for a in call) == 1
         assert (episodes == episodes_got).all()
         for a, b in zip(want, got):
