@@ -4,7 +4,8 @@ Numba checks a cached function against its own file only. A compiled function th
 one from another file (the env's step calls ``comms.flight``) keeps running the old callee
 after that file changed, as after a ``git pull`` into an editable install. So each package
 stamps its caches with the size and time of every source file they may depend on, and
-drops them all when that stamp no longer matches.
+drops them all when that stamp no longer matches: in the ``__pycache__`` folders beside
+the sources, or where ``NUMBA_CACHE_DIR`` puts them.
 """
 
 from __future__ import annotations
@@ -24,9 +25,24 @@ def _fingerprint(source_dirs: list[Path]) -> str:
     return h.hexdigest()
 
 
+def _cache_dirs(package_dir: Path) -> list[Path]:
+    """Where numba keeps the caches of ``package_dir``'s sources, the package's own first:
+    ``__pycache__`` beside each folder of sources, or its folder under ``NUMBA_CACHE_DIR``
+    (named by numba's own rule)."""
+    from numba.core import config
+    from numba.core.caching import UserProvidedCacheLocator
+
+    if config.CACHE_DIR:
+        folders = sorted({p.parent for p in package_dir.rglob("*.py")} - {package_dir})
+        return [Path(config.CACHE_DIR) / UserProvidedCacheLocator.get_suitable_cache_subpath(str(d / "_.py"))
+                for d in [package_dir, *folders]]
+    return [package_dir / "__pycache__", *sorted(set(package_dir.rglob("__pycache__")) - {package_dir / "__pycache__"})]
+
+
 def drop_stale(package_dir: Path, source_dirs: list[Path]) -> None:
     """Delete ``package_dir``'s numba cache files if any of ``source_dirs``' sources changed."""
-    stamp = package_dir / "__pycache__" / STAMP
+    dirs = _cache_dirs(package_dir)
+    stamp = dirs[0] / STAMP
     now = _fingerprint(source_dirs)
     try:
         if stamp.read_text() == now:
@@ -34,10 +50,11 @@ def drop_stale(package_dir: Path, source_dirs: list[Path]) -> None:
     except OSError:
         pass
     try:
-        for pattern in ("*.nbi", "*.nbc"):
-            for cached in package_dir.rglob(f"__pycache__/{pattern}"):
-                cached.unlink(missing_ok=True)
-        stamp.parent.mkdir(exist_ok=True)
+        for d in dirs:
+            for pattern in ("*.nbi", "*.nbc"):
+                for cached in d.glob(pattern):
+                    cached.unlink(missing_ok=True)
+        stamp.parent.mkdir(parents=True, exist_ok=True)
         stamp.write_text(now)
     except OSError:  # a read-only install: numba caches elsewhere, and upgrades replace every file
         pass
