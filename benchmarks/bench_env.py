@@ -7,8 +7,9 @@ Prints ParallelEnv steps/s and AEC turns/s on paper-n5 (actions pre-drawn, conve
 dicts), highway-env's highway-fast-v0 (2 lanes, 10 vehicles, one simulation sub-step
 per step) and the ratio; paper-n5 with comms off, ideal and lossy; then, on the
 scale-100 / scale-1k / scale-10k scenarios, vehicle-steps/s of the world alone
-(physics, sort, collisions, scripted traffic), with the communication layer, and
-through the PettingZoo dict API, with the links per step.
+(physics, sort, collisions, scripted traffic), with the communication layer (which from
+2,000 vehicles delivers on numba's threads; scale-10k on one thread too), and through the
+PettingZoo dict API, with the links per step.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import numba
 import numpy as np
 
 import marl_highway
@@ -186,6 +188,14 @@ def measure(seconds: float) -> list[tuple[str, float, str]]:
                  (f"{name}: world + comms", comms, "vehicle-steps/s"),
                  (f"{name}: through ParallelEnv.step", env_rate, "vehicle-steps/s"),
                  (f"{name}: links per step", links, "links")]
+    # The env delivers a road of 2,000 vehicles or more on numba's threads (both cores): the same on one.
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        rows.append(("scale-10k: world + comms, one thread", scale_vehicle_steps_per_s("scale-10k", s)[1],
+                     "vehicle-steps/s"))
+    finally:
+        numba.set_num_threads(threads)
     load = interleaved({"bernoulli": world_comms_stepper("scale-10k", LOSSY),
                         "load": world_comms_stepper("scale-10k", LOAD),
                         "both": world_comms_stepper("scale-10k", {**LOSSY, **LOAD})}, s)

@@ -37,6 +37,7 @@ TARGETS = {
     "per-vehicle cost at 10k against at 100, world": ("<=", 2.0),
     "per-vehicle cost at 10k against at 100, world + comms": ("<=", 2.0),
     "scale-10k: world + comms": (">=", 1_000_000),
+    "scale-10k: world + comms, one thread": (">=", 3_000_000),
     "scale-10k: world + comms, with channel load and hidden terminals": (">=", 1_000_000),
     "scale-10k: world + comms, Bernoulli 10 % loss with channel load and hidden terminals": (">=", 1_000_000),
     "batched_env B = 1024, comms off, one thread": (">=", 15_000_000),
