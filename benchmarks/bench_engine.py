@@ -9,7 +9,7 @@ API) is measured in the same run, and on the scenario as it is (episodes end and
 inside the call); the most the ideal channel could reach with these tables (comms off plus
 only writing each link's entry and reading it once); ``vector_env`` learner
 steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env`` (on paper-n5-lossy
-too); scale-10k through ``batched_env`` (B = 1) in vehicle-steps/s; one thread
+too), and on two threads; scale-10k through ``batched_env`` (B = 1) in vehicle-steps/s; one thread
 against two, with the other core idle and with it kept busy by another process; and the
 default replication (warm).
 """
@@ -77,8 +77,8 @@ def table_floor_stepper(b: int):
     return lambda: _write_every_link(data, f, ints, 1.0)
 
 
-def vector_stepper(b: int, scenario: str = "paper-n5"):
-    env = marl_highway.vector_env(scenario, b)
+def vector_stepper(b: int, scenario: str = "paper-n5", threads: int = 1):
+    env = marl_highway.vector_env(scenario, b, threads=threads)
     env.reset(seed=0)
     pool = np.random.default_rng(0).integers(0, 6, (16, b))
     k = iter(range(10**12))
@@ -139,11 +139,13 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
     off_s, writes_s = 1 / rate[f"off{big}"], 1 / rate["table_floor"]
     rows.append((f"batched_env B = {big}, the most the ideal channel can reach against comms off (each link's "
                  "table entry written and read once, nothing else)", off_s / (off_s + writes_s), "%"))
-    vec = interleaved({"vector": vector_stepper(big), "sync": sync_stepper(8),
+    vec = interleaved({"vector": vector_stepper(big), "vector2": vector_stepper(big, threads=2),
+                       "sync": sync_stepper(8),
                        "vector_lossy": vector_stepper(big, "paper-n5-lossy"),
                        "sync_lossy": sync_stepper(8, "paper-n5-lossy")}, s)
     v, sy = vec["vector"] * big, vec["sync"] * 8
     rows += [(f"vector_env B = {big}", v, "learner steps/s"),
+             (f"vector_env B = {big}, 2 threads, both cores free", vec["vector2"] * big, "learner steps/s"),
              ("SyncVectorEnv x 8 of single_agent_env", sy, "learner steps/s"),
              (f"vector_env B = {big} against SyncVectorEnv x 8", v / sy, "x"),
              (f"vector_env B = {big} against SyncVectorEnv x 8, paper-n5-lossy",
