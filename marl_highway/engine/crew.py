@@ -37,8 +37,7 @@ class Word(IntEnum):
     POSTED = 0  # number << 2 | Job of the last job posted
     NEXT = 1  # number << 16 | the next slice to claim
     FINISHED = 2  # slices of the current job finished
-    LEFT = 3  # threads that took the current LEAVE
-    WORDS = 4
+    LEFT = 3  # then one word a thread: the number of the last LEAVE it took
 
 
 class Job(IntEnum):
@@ -106,9 +105,8 @@ def _relax(typingctx):
 
 @njit(cache=True, nogil=True)
 def post(words, number, job):
-    """Post job ``number``: its counters first, then the job, which the threads wait on."""
+    """Post job ``number``: its counter first, then the job, which the threads wait on."""
     words[Word.FINISHED] = 0
-    words[Word.LEFT] = 0
     _store(words, Word.NEXT, number << SLICE_BITS)
     _store(words, Word.POSTED, number << 2 | job)
 
@@ -149,8 +147,9 @@ def drain(words, results, bounds, claimed, me, number, job, resets, steps):
 
 @njit(cache=True, nogil=True, _nrt=False)
 def serve(words, results, bounds, claimed, me, number, spins, resets, steps):
-    """A crew thread's loop: every job posted after ``number`` drained, until none comes for
-    ``spins`` waits or a LEAVE (counted in LEFT). Returns the last job's number."""
+    """Crew thread ``me``'s loop: every job posted after ``number`` drained, until none comes
+    for ``spins`` waits or a LEAVE (its number stored in the thread's LEFT word). Returns the
+    last job's number."""
     while True:
         waited = 0
         while _load(words, Word.POSTED) >> 2 == number:
@@ -161,7 +160,7 @@ def serve(words, results, bounds, claimed, me, number, spins, resets, steps):
         posted = _load(words, Word.POSTED)
         number, job = posted >> 2, posted & 3
         if job == Job.LEAVE:
-            _add(words, Word.LEFT, 1)
+            _store(words, Word.LEFT + me - 1, number)
             return number
         drain(words, results, bounds, claimed, me, number, job, resets, steps)
 
@@ -175,7 +174,7 @@ class Crew:
         if not 1 <= bounds.size - 1 < MAX_SLICES:
             raise ValueError(f"slices = {bounds.size - 1}: 1 .. {MAX_SLICES - 1} allowed")
         self.size, self.bounds = size, np.ascontiguousarray(bounds, np.int64)
-        self.words = np.zeros(Word.WORDS, np.int64)
+        self.words = np.zeros(Word.LEFT + size, np.int64)
         self.results = np.zeros(bounds.size - 1, np.int64)
         self.claimed = np.zeros(size + 1, np.int64)
         self.args: list[tuple[tuple, tuple]] = []
@@ -196,7 +195,8 @@ class Crew:
                 t.start()
             return
         self._post(Job.LEAVE)  # (the threads leave what they hold, and take these on their way back)
-        self._until(Word.LEFT, self.size)
+        for i in range(self.size):  # (each its own word: a LEAVE taken late, of rest(), counts for nothing)
+            self._until(Word.LEFT + i, self._number)
 
     def rest(self) -> None:
         """Send the threads to sleep now, rather than after their spin (the caller steps
@@ -216,7 +216,7 @@ class Crew:
         with self.wake:  # (a thread may be asleep: the lock orders its look at POSTED and this post)
             self.wake.notify_all()
 
-    def _until(self, word: Word, target: int) -> None:
+    def _until(self, word: int, target: int) -> None:
         while not reached(self.words, int(word), target, SPINS):  # (a slice under way on a busy core)
             os.sched_yield()
 

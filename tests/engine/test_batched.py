@@ -380,7 +380,7 @@ def _rows(batch):
     return [data[b, r, :count[b, r]].copy() for b in range(count.shape[0]) for r in range(count.shape[1])]
 
 
-@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("threads", [1, 2, 3])
 def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_it_stopped(monkeypatch, threads):
     """Tables that start with room for one entry a row and grow by one stop the call at
     every delivery that hears more senders than ever before: in the reset, in a step, or
