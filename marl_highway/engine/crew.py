@@ -180,6 +180,7 @@ class Crew:
         self.args: list[tuple[tuple, tuple]] = []
         self.wake = threading.Condition()
         self._number = 0
+        _CREWS.add(self)
 
     def bind(self, args: list[tuple[tuple, tuple]]) -> None:
         """Each thread's arguments of ``reset_batch`` and ``step_batch`` but the bounds, from
@@ -188,11 +189,7 @@ class Crew:
             raise ValueError(f"args: {len(args)} pairs; this crew takes {self.size + 1}")
         self.args = list(args)
         if not self._threads:
-            me = weakref.proxy(self)
-            self._threads = [threading.Thread(target=_work, args=(me, self.words, i + 1), daemon=True,
-                                              name=f"marl_highway-crew-{i}") for i in range(self.size)]
-            for t in self._threads:
-                t.start()
+            self._start()
             return
         self._post(Job.LEAVE)  # (the threads leave what they hold, and take these on their way back)
         for i in range(self.size):  # (each its own word: a LEAVE taken late, of rest(), counts for nothing)
@@ -204,11 +201,21 @@ class Crew:
         self._post(Job.LEAVE)
 
     def run(self, job: Job) -> np.ndarray:
+        if not self._threads:  # (a process forked from the one that started them)
+            self._start()
         resets, steps = self.args[0]
         self._post(job)
         drain(self.words, self.results, self.bounds, self.claimed, 0, self._number, int(job), resets, steps)
         self._until(Word.FINISHED, self.results.size)
         return self.results
+
+    def _start(self) -> None:
+        """The threads, waiting for the job after the last posted."""
+        me = weakref.proxy(self)
+        self._threads = [threading.Thread(target=_work, args=(me, self.words, i + 1, self._number), daemon=True,
+                                          name=f"marl_highway-crew-{i}") for i in range(self.size)]
+        for t in self._threads:
+            t.start()
 
     def _post(self, job: Job) -> None:
         self._number += 1
@@ -233,9 +240,9 @@ class Crew:
         self.close()
 
 
-def _work(crew: Crew, words: np.ndarray, i: int) -> None:
-    """Crew thread i: serves jobs spinning, and sleeps once none has come for a while."""
-    number = 0
+def _work(crew: Crew, words: np.ndarray, i: int, number: int) -> None:
+    """Crew thread i: serves the jobs posted after ``number``, spinning, and sleeps once none
+    has come for a while."""
     try:
         while not crew.closing:
             resets, steps = crew.args[i]
@@ -245,3 +252,17 @@ def _work(crew: Crew, words: np.ndarray, i: int) -> None:
                     crew.wake.wait()
     except ReferenceError:  # the crew was collected: nobody posts again
         return
+
+
+_CREWS: weakref.WeakSet[Crew] = weakref.WeakSet()
+
+
+def _forked() -> None:
+    """In a forked child the parent's threads are gone: each crew starts threads of its own
+    with its next job, and a new condition (the old one's lock may have been held)."""
+    for crew in list(_CREWS):
+        crew._threads, crew.wake = [], threading.Condition()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forked)

@@ -2,6 +2,7 @@
 does not come leaves its slices to the caller; threads end with the batch."""
 
 import gc
+import os
 import time
 
 import numpy as np
@@ -99,3 +100,36 @@ def test_a_crew_refuses_slices_it_cannot_number():
         Crew(1, np.array([0]))
     with pytest.raises(ValueError, match="slices = 65536"):
         Crew(1, np.arange(65537))
+
+
+def _rollout(batch, seed):
+    batch.reset(seed=seed)
+    rng, seen = np.random.default_rng(seed), []
+    for _ in range(30):
+        seen.append(batch.step(rng.integers(0, 6, batch._act.shape))[0].sum())
+    batch.reset(seed=seed)  # (a bind: the threads leave and come back)
+    return seen
+
+
+def _child(batch, out):
+    out.send(_rollout(batch, 7))
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="a forked process: POSIX only")
+def test_a_batch_forked_into_a_child_steps_there_on_threads_of_its_own():
+    """The parent's crew threads are not in a forked child: it starts its own (it would
+    wait for the parent's forever otherwise), and steps as the parent does."""
+    import multiprocessing
+
+    batch = BatchedEnv("paper-n5", 16, threads=2)
+    _rollout(batch, 1)
+    ctx = multiprocessing.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child, args=(batch, send))
+    child.start()
+    child.join(60)
+    if child.exitcode is None:  # (stuck: not left behind)
+        child.kill()
+        child.join()
+    assert child.exitcode == 0
+    assert recv.recv() == _rollout(batch, 7)
