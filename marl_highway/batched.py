@@ -31,8 +31,8 @@ import numpy as np
 from comms.flight import N_FIELDS, N_STATE
 from comms.table import WIDTH, grown, initial_capacity
 
-from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, reset_batch, step_batch,
-                           take_actions, workspace)
+from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, first_bad_action, reset_batch,
+                           step_batch, workspace)
 from .engine.crew import Crew, Job
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
@@ -228,8 +228,8 @@ class BatchedEnv:
         On one thread the kernel checks ``given``, the actions, itself; for the threads they are
         checked before any slice steps. Returns BAD_NONE, the first bad action's flat index
         (nothing stepped) or COMMS_FAILED."""
+        self._act[:] = given
         if self._crew is None:
-            self._act[:] = given
             return self._whole_batch()
         self._k += 1
         serial, pooled_times = self._times
@@ -242,13 +242,12 @@ class BatchedEnv:
             self._every = min(2 * self._every, SELDOM_EVERY) if best == self._ahead else TUNE_EVERY
         pooled = (not best) if phase < TRIAL else best
         start = time.perf_counter()
-        if pooled:
-            code = take_actions(self._act, given, self._state["flags"], self.roles, self._p)
+        if pooled:  # (all checked before any slice steps)
+            code = first_bad_action(self._state["flags"], self.roles, self._p, self._act, 0, self.num_envs)
             code = self._run(Job.STEP) if code == BAD_NONE else code
         else:  # (as a batch of one thread: the same work, when the threads lose)
             if self._last:
                 self._crew.rest()
-            self._act[:] = given
             code = self._whole_batch()
         spent = time.perf_counter() - start
         if pooled == self._last and code == BAD_NONE:  # (a step refused stepped nothing: not timed)
@@ -277,7 +276,8 @@ class BatchedEnv:
         while pending := [c for c, r in enumerate(results) if r == GROW]:
             self._grow_tables()  # (only once no slice runs: growing replaces the tables of all)
             for c in pending:
-                results[c] = kernel(*self._args[0][job == Job.STEP], bounds[c], bounds[c + 1])  # (checked)
+                resets, checked_steps, _ = self._args[0]
+                results[c] = kernel(*(checked_steps if job == Job.STEP else resets), bounds[c], bounds[c + 1])
         return COMMS_FAILED if COMMS_FAILED in results else BAD_NONE
 
     def _grow_tables(self) -> None:

@@ -299,22 +299,11 @@ def first_bad_action(flags, roles, p, actions, lo, hi):
 
 
 @njit(**KERNEL)
-def take_actions(actions, given, flags, roles, p):
-    """``given`` (B, N) copied into ``actions``, and their ``first_bad_action`` (for a step
-    whose slices go to threads: checked before any slice steps)."""
-    n_b, n = actions.shape
-    for b in range(n_b):
-        for k in range(n):
-            actions[b, k] = given[b, k]
-    return first_bad_action(flags, roles, p, actions, 0, n_b)
-
-
-@njit(**KERNEL)
 def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
                t_s, roles, p, placement, egos, seed, actions, checked, focus, obs, final_obs, wf, wi, wb, lanes_f,
                slots, rows, lo, hi):
     """One step of highways lo .. hi - 1 under ``actions`` (unless ``checked``, by
-    ``take_actions``, checked first). Returns BAD_NONE; b * N + k of the first action of an
+    ``first_bad_action``, checked first). Returns BAD_NONE; b * N + k of the first action of an
     alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once the
     tables grew: the step goes on where it stopped); or COMMS_FAILED. ``focus`` >= 0: that
     agent's end ends the episode (a single-agent view)."""
