@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import marl_highway
 import scenarios
-from marl_highway.observations.slots import _road_slots, _truth_slots
+from marl_highway.observations.slots import COUNT_MAX_VEHICLES, _road_slots, _search, _truth_slots
 from marl_highway.world import World
 
 # paper-n5: N_D = 10, N_V = 5, x_max = 100 m, traffic v_max 25 m/s, ego v_max 30 m/s
@@ -97,11 +97,12 @@ def test_the_normalised_kinematic_observation_is_the_raw_one_over_its_bounds():
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.integers(1, 40), st.integers(1, 3), st.integers(0, 2**32 - 1))
+@given(st.integers(1, 2 * COUNT_MAX_VEHICLES), st.integers(1, 3), st.integers(0, 2**32 - 1))
 def test_the_walk_along_the_road_finds_the_searches_slots(n, lanes, seed):
     """``_road_slots`` (one walk, every observer) against ``_truth_slots`` (a search per
-    observer and lane), to the bit: ties of position within and across lanes, vehicles
-    off the road, any subset of observers in any order."""
+    observer and lane: counted on short roads, binary on longer ones), to the bit: ties of
+    position within and across lanes, vehicles off the road, any subset of observers in
+    any order."""
     rng = np.random.default_rng(seed)
     sc = scenarios.load("paper-n5").with_overrides(**{"road.lanes": lanes})
     x = rng.integers(0, 8, n).astype(float) * 5.0  # few positions: many ties
@@ -115,3 +116,16 @@ def test_the_walk_along_the_road_finds_the_searches_slots(n, lanes, seed):
     _road_slots(w.sorted, w.order, observers, np.empty(n, np.int64), *got)
     for a, b in zip(got, want):
         np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2 * COUNT_MAX_VEHICLES), st.integers(0, 2**32 - 1))
+def test_a_search_finds_what_numpys_finds(n, seed):
+    """``_search`` (counted up to COUNT_MAX_VEHICLES, binary beyond) gives
+    ``np.searchsorted``'s index for keys below, among (ties too), between and above the
+    road coordinates, with vehicles off the road (-inf) and the sentinel (+inf)."""
+    rng = np.random.default_rng(seed)
+    u = np.sort(np.where(rng.random(n) < 0.1, -np.inf, rng.integers(0, 6, n) * 1e9 + rng.integers(0, 10, n)))
+    sorted_u = np.append(u, np.inf)
+    for key in [-np.inf, -1.0, *u[np.isfinite(u)], *(u[np.isfinite(u)] + 0.5), 6e9, np.inf]:
+        assert _search(sorted_u, key) == np.searchsorted(sorted_u, key), key

@@ -3,11 +3,11 @@
 Waking a sleeping thread (a pool's future, a lock, the GIL) costs an operating-system
 wake-up, tens of microseconds: a fifth of a thread's share of a step of 1,024 highways
 (measured: 60-80 us against 400). So each crew thread waits for the next job spinning in
-compiled code, for a bounded while (``SPINS``), and only then sleeps on a condition. A job is the batch's K slices; every thread, the caller's
-too, claims the next unclaimed slice (one compare-and-swap) and steps it without the GIL,
-until none is left. A thread that is slow to come, asleep or on a core another process
-holds, only leaves its slices to the others: a step never waits for a thread that has not
-started, only for slices under way.
+compiled code, for a bounded while (``SPINS``), and only then sleeps on a condition. A job
+is the batch's K slices; every thread, the caller's too, claims the next unclaimed slice
+(one compare-and-swap) and steps it without the GIL, until none is left. A thread that is
+slow to come, asleep or on a core another process holds, only leaves its slices to the
+others: a step never waits for a thread that has not started, only for slices under way.
 
 Words are int64 and packed so that one atomic load says everything: the job posted is
 ``number << 2 | job``, the next slice ``number << 16 | slice``; a thread that still holds

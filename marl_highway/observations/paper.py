@@ -14,7 +14,7 @@ from gymnasium import spaces
 from numba import njit
 
 from .base import ObservationKind, register
-from .slots import Slots, _road_slots, _table_slots, _truth_slots
+from .slots import COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots
 from ..world.world import LANE, ORDER, V, X
 
 
@@ -79,7 +79,8 @@ def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_r
         i = observers[r]
         own_x[r], own_v[r], own_lane[r] = f[X, i], f[V, i], ints[LANE, i]
     if truth or sensor_range > 0:  # (without sensors the table fills every slot)
-        if 4 * m >= ints.shape[1] and row_of.size >= ints.shape[1]:  # most of the road: one walk along it
+        n = ints.shape[1]
+        if 4 * m >= n and n > COUNT_MAX_VEHICLES and row_of.size >= n:  # most of a long road: one walk along it
             _road_slots(sorted_, ints[ORDER], observers, row_of, dx, vs, inv)
         else:
             _truth_slots(sorted_, own_x, own_lane, dx, vs, inv)

@@ -33,7 +33,26 @@ def truth_slots(world: World, observers: np.ndarray) -> Slots:
     return s
 
 
-@njit(cache=True)
+# Up to this many vehicles a search counts the keys below its own (measured on paper-n5 with
+# 5 to 40 vehicles a lane, everyone observing: 5-13 % faster steps to 41 vehicles, even at 81).
+COUNT_MAX_VEHICLES = 64
+
+
+@njit(cache=True, inline="always")
+def _search(sorted_u, key):
+    """``np.searchsorted(sorted_u, key)``: the index of the first road coordinate >= key.
+    On a short road it is counted, without a branch: the searches of every observer and
+    lane then overlap in the CPU, where a binary search's guesses mispredict and a walk's
+    steps wait on one another."""
+    if sorted_u.size > COUNT_MAX_VEHICLES + 1:  # (+ 1: the sentinel)
+        return np.searchsorted(sorted_u, key)
+    left = 0
+    for j in range(sorted_u.size):
+        left += sorted_u[j] < key
+    return left
+
+
+@njit(cache=True, inline="always")
 def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
     """Slot vehicles are the sorted neighbours of the observer's x shifted into each lane.
 
@@ -46,7 +65,7 @@ def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
     sorted_u = sorted_[S_U]
     for r in range(obs_x.size):
         for lane in range(dx.shape[1] // 2):
-            left = np.searchsorted(sorted_u, lane * LANE_STRIDE_M + obs_x[r])
+            left = _search(sorted_u, lane * LANE_STRIDE_M + obs_x[r])
             front = left + 1 if obs_lane[r] == lane else left
             _fill(sorted_, r, lane, front, left - 1, obs_x[r], dx, v, inv)
 
@@ -67,7 +86,7 @@ def _fill(sorted_, r, lane, front, rear, own_x, dx, v, inv):
 @njit(cache=True, inline="always")
 def _road_slots(sorted_, order, observers, row_of, dx, v, inv):
     """``_truth_slots`` of ``observers`` (rows in their order) in one walk along the road:
-    O(N L) however many observe, rather than a search per observer and lane. Walking
+    O(N L) however many observe, rather than a binary search per observer and lane. Walking
     the road order, the observer's key in each lane only grows (but where a lane's
     block begins, when it restarts), so the index a search would find is reached by
     stepping on from the last: the same index, so the same slots to the bit. ``order``:
