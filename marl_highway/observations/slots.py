@@ -73,14 +73,18 @@ def _truth_slots(sorted_, obs_x, obs_lane, dx, v, inv):
 @njit(cache=True, inline="always")
 def _fill(sorted_, r, lane, front, rear, own_x, dx, v, inv):
     """Row r's two slots of ``lane`` from the sorted neighbours at ``front`` and ``rear``."""
-    sorted_x, sorted_lane, sorted_v, sorted_inv = sorted_[S_X], sorted_[S_LANE], sorted_[S_V], sorted_[S_INV_V_MAX]
-    for s, p, empty in ((2 * lane, front, np.inf), (2 * lane + 1, rear, -np.inf)):
-        if sorted_lane[p] == lane:
-            dx[r, s] = sorted_x[p] - own_x
-        else:
-            dx[r, s] = empty
-        v[r, s] = sorted_v[p]
-        inv[r, s] = sorted_inv[p]
+    _slot(sorted_, r, 2 * lane, lane, front, own_x, np.inf, dx, v, inv)
+    _slot(sorted_, r, 2 * lane + 1, lane, rear, own_x, -np.inf, dx, v, inv)
+
+
+@njit(cache=True, inline="always")
+def _slot(sorted_, r, s, lane, p, own_x, empty, dx, v, inv):
+    """Slot s of row r from the sorted neighbour at p: ``empty`` if it is in another lane
+    (chosen, not branched on: whether a slot is empty is as good as random)."""
+    offset = sorted_[S_X, p] - own_x
+    dx[r, s] = offset if sorted_[S_LANE, p] == lane else empty
+    v[r, s] = sorted_[S_V, p]
+    inv[r, s] = sorted_[S_INV_V_MAX, p]
 
 
 @njit(cache=True, inline="always")
