@@ -111,17 +111,19 @@ def _round(x):
 
 @njit(cache=True, inline="always")
 def _encode_paper(dx, v, inv_v_max, own_v, n_d, n_v, x_max, signed, out):
+    # Both codes of a slot are worked out and the empty ones chosen over them, not branched
+    # to: whether a slot is beyond x_max is as good as random. (An empty slot's dx is
+    # +-inf, so its D is n_d either way; its V is worked out from a finite stand-in.)
     k = dx.shape[1]
     for r in range(dx.shape[0]):
         for s in range(k):
             dist = abs(dx[r, s])  # eq. (1): dx = |x_i - x_e|
-            if dist > x_max:  # beyond the detection distance x_max, or no vehicle: empty
-                out[r, s] = n_d
-                out[r, k + s] = n_v if signed else 0
-                continue
-            out[r, s] = min(_round(dist * n_d / x_max), n_d)  # eq. (4)
+            empty = dist > x_max  # beyond the detection distance x_max, or no vehicle
+            d_code = min(_round(dist * n_d / x_max), n_d)  # eq. (4)
             scaled = (v[r, s] - own_v[r]) * n_v * inv_v_max[r, s]  # eq. (5), before round
             if signed:
-                out[r, k + s] = min(max(_round(scaled), -n_v), n_v) + n_v
+                v_code = min(max(_round(scaled), -n_v), n_v) + n_v
             else:
-                out[r, k + s] = min(_round(abs(scaled)), n_v)  # eq. (1): dv = |v_i - v_e|
+                v_code = min(_round(abs(scaled)), n_v)  # eq. (1): dv = |v_i - v_e|
+            out[r, s] = n_d if empty else int(d_code)
+            out[r, k + s] = (n_v if signed else 0) if empty else int(v_code)
