@@ -33,9 +33,11 @@ def truth_slots(world: World, observers: np.ndarray) -> Slots:
     return s
 
 
-# Up to this many vehicles a search counts the keys below its own (measured on paper-n5 with
-# 5 to 40 vehicles a lane, everyone observing: 5-13 % faster steps to 41 vehicles, even at 81).
-COUNT_MAX_VEHICLES = 64
+# Up to this many vehicles a search counts the keys below its own: as far as it was not
+# slower than the walk (the batch on paper-n5, everyone observing, 11 to 41 vehicles) with
+# lanes kept (even or faster to 31 vehicles, 7 % slower at 41) nor changed at random
+# (16 % faster at 21 and 31, 7 % at 41).
+COUNT_MAX_VEHICLES = 32
 
 
 @njit(cache=True, inline="always")
