@@ -83,6 +83,44 @@ def sort_order(order, m, key, buffer, max_moves):
         merge_sort(order, m, key, buffer)
 
 
+COUNT_MAX = 64  # sort_all counts places up to this many keys
+
+
+@njit(cache=True, inline="always")
+def count_places(order, key):
+    """``order`` as the permutation that sorts ``key`` by (key, index), each index's place
+    counted: the indices that go before it. O(n^2) comparisons, but over the keys in
+    memory order and without a branch on them, which the CPU does several at a time.
+    Keys must not be NaN (road coordinates never are)."""
+    n = key.size
+    for i in range(n):
+        ki = key[i]
+        place = 0
+        for j in range(n):
+            place += (key[j] < ki) | ((key[j] == ki) & (j < i))
+        order[place] = i
+
+
+@njit(cache=True, inline="always")
+def sort_all(order, key, buffer, max_moves):
+    """``order``, a permutation of every index of ``key`` (the last one), by (key, index).
+    First the neighbours out of order are counted (no branch): none, and it is sorted
+    already; one, and insertion (``sort_order``) takes a few moves; more, as when
+    vehicles change lanes at random, and an insertion would mispredict its every move:
+    up to ``COUNT_MAX`` keys the places are counted (``count_places``)."""
+    n = key.size
+    descents = 0
+    for k in range(n - 1):
+        a, b = order[k], order[k + 1]
+        descents += (key[b] < key[a]) | ((key[b] == key[a]) & (b < a))
+    if descents == 0:
+        return
+    if descents > 1 and n <= COUNT_MAX:
+        count_places(order, key)
+    else:
+        sort_order(order, n, key, buffer, max_moves)
+
+
 @njit(cache=True)
 def road_order(order, kept, on, key, buffer):
     """The vehicles ``on`` by (key, index) into the front of ``order``; their number. From

@@ -7,7 +7,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from comms.order import sort_order
+from comms.order import sort_all
 from scenarios import Scenario
 
 from .collisions import collided
@@ -217,9 +217,9 @@ def _sort(f, i, sorted_):
         else:
             f[U, k] = lane[k] * LANE_STRIDE_M + f[X, k]
             f[U_PREV, k] = lane[k] * LANE_STRIDE_M + f[X_PREV, k]
-    # From last step's order: a few moves, as vehicles rarely pass one another in a step
-    # (the leaders' row, rewritten below, lends its memory to a fresh sort).
-    sort_order(order, n, f[U], leader, 8 * n)
+    # From last step's order, which a step changes little but for lane changes (the
+    # leaders' row, rewritten below, lends its memory to a fresh sort).
+    sort_all(order, f[U], leader, 8 * n)
     for k in range(n):
         j = order[k]
         sorted_[S_U, k], sorted_[S_X, k], sorted_[S_LANE, k] = f[U, j], f[X, j], lane[j]
