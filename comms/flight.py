@@ -136,7 +136,7 @@ def _window(x, order, m, k, left, right, range_m):
     return left, right
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def links_in_range(state, x, on, range_m):
     """The links the next ``beacon_step`` of these vehicles makes: pairs of vehicles ``on``
     within ``range_m`` of each other, counted both ways (the road order sorted into
@@ -149,7 +149,7 @@ def links_in_range(state, x, on, range_m):
     return links
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def beacon_step(flight, state, uniforms, x, v, lane, a, on, range_m, p_receive, draws, latency, now,
                 max_age, gone, data, count, cursor, readers):
     """Every vehicle ``on`` beacons; each other vehicle on within ``range_m`` receives it

@@ -121,7 +121,7 @@ def sort_all(order, key, buffer, max_moves):
         sort_order(order, n, key, buffer, max_moves)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def road_order(order, kept, on, key, buffer):
     """The vehicles ``on`` by (key, index) into the front of ``order``; their number. From
     the first ``kept`` of ``order`` (the last call's order, which a step changes little),

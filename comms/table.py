@@ -167,7 +167,7 @@ def _deliver(data, count, cursor, receiver, sender, source, x, v, lane, a, t_sen
     return receiver.size
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _expire(data, count, cursor, now, max_age, gone):
     for r in range(count.size):
         _expire_row(data, count, cursor, r, now, max_age, gone)

@@ -105,7 +105,7 @@ def sense(scratch, n, sense_range_m, airtime_per_step, cbr):
         cbr[order[k]] = min((upto[k] - before[k] - on_air[k]) * airtime_per_step, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _decide_row(k, order, lo, hi, on_air, first_link, upto, before, u_channel, p_receive, hidden_key, survival, ok,
                 n_vehicles):
     """Which of receiver k's links are received, into ``ok``; returns how many. With
@@ -210,7 +210,7 @@ write = njit(cache=True, inline="always")(_write)
 write_parallel = njit(cache=True, parallel=True)(_renamed(_write, "_write_parallel"))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers,
                           scratch):
     """The deterministic channel without latency in one call: every sender's current state
