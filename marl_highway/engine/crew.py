@@ -1,8 +1,8 @@
 """Threads that share a batch step's slices within microseconds, and wait only for slices under way.
 
 Waking a sleeping thread (a pool's future, a lock, the GIL) costs an operating-system
-wake-up, tens of microseconds: a fifth of a thread's share of a step of 1,024 highways
-(measured: 60-80 us against 400). So each crew thread waits for the next job spinning in
+wake-up, tens of microseconds: a quarter of a thread's share of a step of 1,024 highways
+with comms off (measured: 60-80 us against 280). So each crew thread waits for the next job spinning in
 compiled code, for a bounded while (``SPINS``), and only then sleeps on a condition. A job
 is the batch's K slices; every thread, the caller's too, claims the next unclaimed slice
 (one compare-and-swap) and steps it without the GIL, until none is left. A thread that is
