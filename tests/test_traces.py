@@ -206,6 +206,11 @@ def test_bad_fcd_traffic_is_refused_with_the_file_named(tmp_path):
                                       'lane="e_1"/></timestep></fcd-export>')
     with pytest.raises(ValueError, match="1 vehicles in its first timestep, fewer than the scenario's 10"):
         marl_highway.parallel_env("paper-n5", traffic={"policy": "fcd", "fcd_file": str(tmp_path / "few.xml")})
+    (tmp_path / "nan.xml").write_text('<fcd-export><timestep time="0.00"><vehicle id="a" x="nan" speed="20" '
+                                      'lane="e_1"/></timestep></fcd-export>')
+    with pytest.raises(ValueError, match=r"nan.xml.*vehicle 'a' at time 0.00: position nan and speed 20.0 must be "
+                                         "finite numbers"):
+        marl_highway.parallel_env("paper-n5", traffic={"policy": "fcd", "fcd_file": str(tmp_path / "nan.xml")})
 
 
 def test_gymnasiums_record_video_films_the_single_agent_view(tmp_path):

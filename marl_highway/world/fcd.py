@@ -9,6 +9,7 @@ those of type ``ego`` (the learners of a trace that marl-highway exported).
 from __future__ import annotations
 
 import functools
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,8 +49,11 @@ def read_fcd(path: str) -> FcdTraffic:
                 for v in el.iter("vehicle"):
                     if v.get("type") == "ego":  # (marl-highway's own egos: the learners drive those)
                         continue
-                    pos = v.get("pos", v.get("x"))
-                    cars[v.get("id")] = (float(pos), float(v.get("speed", "0")), _lane_index(v.get("lane")))
+                    pos, speed = float(v.get("pos", v.get("x"))), float(v.get("speed", "0"))
+                    if not (math.isfinite(pos) and math.isfinite(speed)):  # (float() takes "nan" and "inf")
+                        raise ValueError(f"vehicle {v.get('id')!r} at time {el.get('time')}: position {pos!r} "
+                                         f"and speed {speed!r} must be finite numbers")
+                    cars[v.get("id")] = (pos, speed, _lane_index(v.get("lane")))
                 steps.append((float(el.get("time")), cars))
                 el.clear()
     except FileNotFoundError:
