@@ -15,6 +15,13 @@ def _before(key, i, j):
 
 
 @njit(cache=True, inline="always")
+def _before_flag(key, i, j):
+    """``_before`` with both tests made, without a branch: for loops that sum it (in an
+    insertion sort the short cut is faster)."""
+    return (key[i] < key[j]) | ((key[i] == key[j]) & (i < j))
+
+
+@njit(cache=True, inline="always")
 def insertion_sort(order, m, key, max_moves):
     """``order[:m]`` by (key, index), by insertion: O(m + moves), for an order that is
     nearly sorted already (vehicles rarely pass one another in a step). Returns False,
@@ -94,10 +101,9 @@ def count_places(order, key):
     Keys must not be NaN (road coordinates never are)."""
     n = key.size
     for i in range(n):
-        ki = key[i]
         place = 0
         for j in range(n):
-            place += (key[j] < ki) | ((key[j] == ki) & (j < i))
+            place += _before_flag(key, j, i)
         order[place] = i
 
 
@@ -111,8 +117,7 @@ def sort_all(order, key, buffer, max_moves):
     n = key.size
     descents = 0
     for k in range(n - 1):
-        a, b = order[k], order[k + 1]
-        descents += (key[b] < key[a]) | ((key[b] == key[a]) & (b < a))
+        descents += _before_flag(key, order[k + 1], order[k])
     if descents == 0:
         return
     if descents > 1 and n <= COUNT_MAX:
