@@ -45,3 +45,45 @@ def uniforms_of(key, counters, out):
 def uniform(key, counter):
     """The ``counter``-th uniform in [0, 1) of stream ``key``."""
     return np.float64(_mix(key + np.uint64(counter) * _GOLDEN) >> _S11) * _TO_UNIT
+
+
+# numpy's default bit generator, PCG64 (O'Neill 2014: a 128-bit LCG, output XSL-RR), stepped
+# in compiled code: a stream that Python seeded (a ``Generator`` of a SeedSequence) goes on
+# there, giving the doubles its ``random()`` would, in the same order.
+_PCG_MULT_HI, _PCG_MULT_LO = np.uint64(0x2360ED051FC65DA4), np.uint64(0x4385DF649FCCF645)
+_LOW32, _S32, _S58, _S63 = np.uint64(0xFFFFFFFF), np.uint64(32), np.uint64(58), np.uint64(63)
+_ONE = np.uint64(1)
+PCG_STATE_HI, PCG_STATE_LO, PCG_INC_HI, PCG_INC_LO = range(4)  # a stream's words (uint64)
+
+
+def pcg64_words(generator: np.random.Generator) -> np.ndarray:
+    """The state of a PCG64 ``generator`` as 4 uint64 words (``PCG_*``), for ``pcg64_random``."""
+    st = generator.bit_generator.state
+    if st["bit_generator"] != "PCG64":
+        raise ValueError(f"generator: bit generator {st['bit_generator']}; only PCG64 (numpy's default) steps here")
+    s, inc, low = st["state"]["state"], st["state"]["inc"], 2**64 - 1
+    return np.array([s >> 64, s & low, inc >> 64, inc & low], dtype=np.uint64)
+
+
+@njit(cache=True, inline="always")
+def _mul_hi(a, b):
+    """The high 64 bits of the 128-bit product a * b."""
+    a_lo, a_hi, b_lo, b_hi = a & _LOW32, a >> _S32, b & _LOW32, b >> _S32
+    lo_lo, hi_lo, lo_hi = a_lo * b_lo, a_hi * b_lo, a_lo * b_hi
+    cross = (lo_lo >> _S32) + (hi_lo & _LOW32) + lo_hi
+    return (hi_lo >> _S32) + (cross >> _S32) + a_hi * b_hi
+
+
+@njit(cache=True, inline="always")
+def pcg64_random(words):
+    """The next double in [0, 1) of the stream ``words`` (advanced in place): state =
+    state * mult + inc mod 2^128, then the top 53 bits of rotr(hi ^ lo, hi >> 58)."""
+    s_hi, s_lo = words[PCG_STATE_HI], words[PCG_STATE_LO]
+    hi = _mul_hi(s_lo, _PCG_MULT_LO) + s_lo * _PCG_MULT_HI + s_hi * _PCG_MULT_LO
+    lo = s_lo * _PCG_MULT_LO
+    new_lo = lo + words[PCG_INC_LO]
+    hi += words[PCG_INC_HI] + (_ONE if new_lo < lo else np.uint64(0))
+    words[PCG_STATE_HI], words[PCG_STATE_LO] = hi, new_lo
+    x, rot = hi ^ new_lo, hi >> _S58
+    out = (x >> rot) | (x << ((np.uint64(64) - rot) & _S63))
+    return np.float64(out >> _S11) * _TO_UNIT

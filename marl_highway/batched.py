@@ -71,7 +71,7 @@ class BatchedEnv:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads:
             raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
         env = HighwayEnv(scenario, **overrides)  # the scenario, names and spaces, and its comms choice
-        why = uncovered(env)
+        why = uncovered(env) or ("comms.penetration below 1" if env.scenario.comms.penetration < 1 else None)
         if why:
             raise ValueError(f"scenario {env.scenario.name!r}: the batched engine does not cover {why}; "
                              "use parallel_env")

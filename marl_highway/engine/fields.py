@@ -81,7 +81,8 @@ class Outcome(IntEnum):
     MEAN_SPEED_MPS = 7
     MIN_TTC_S = 8
     SHARE_TTC_BELOW = 9
-    LINKS = 10
+    LINKS = 10  # sent, all the episode's steps
+    RECEIVED = 11  # of those, received
 
 
 def pack(enum: type[IntEnum], **values: float) -> np.ndarray:

@@ -32,8 +32,6 @@ def uncovered(env) -> str | None:
         return "traffic other than random speeds"
     if not env.observation_kind.in_step:
         return "observations other than the paper's"
-    if sc.comms.penetration < 1:
-        return "comms.penetration below 1"
     if env.comms_path == "network" and not env.network.every_step_direct:
         return (f"comms {sc.comms.model} as configured (it covers the truth, and every vehicle beaconing every "
                 "step, without jitter, metrics, channel load or CPM: on a deterministic channel without latency, "

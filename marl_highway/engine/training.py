@@ -3,30 +3,37 @@
 ``run`` gives what ``experiments.train.run`` gets through the PettingZoo env, bit for
 bit, wherever ``unsupported(spec)`` finds nothing in the way: one learning ego
 among scripted random-speed traffic with fixed target speeds, paper observations of the
-truth or of the direct channel, and the learners of the paper. Initial states are placed
-by the env's own placement from its own stream, and exploration draws from the learner's
-Generator, so the two paths draw the same numbers in the same order.
+truth, of the direct channel or of beacons through the air (a constant reception
+probability, a fixed latency), any share of vehicles with V2X, and the learners of the
+paper. Initial states are placed by the env's own placement from its own stream, who has
+V2X is drawn as the env draws it, a lossy channel draws from each episode's network
+stream (``env._stream``, stepped on in compiled code: ``comms.streams.pcg64_random``),
+and exploration from the learner's Generator, so the two paths draw the same numbers in
+the same order.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from enum import IntEnum
+from functools import partial
 
 import numpy as np
 from gymnasium.utils import seeding
 from numba import njit
 
+from comms.flight import N_FIELDS, NEXT_UNIFORM, clear_queue, new_state
+from comms.streams import pcg64_random, pcg64_words
 from comms.table import NeighbourTable
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
-from ..env import HighwayEnv
+from ..env import EQUIPMENT, HighwayEnv, _stream
 from ..learners import Epsilon
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
-from .fields import Algorithm, HighwayParam, LearnerParam, Outcome, pack
+from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
 from .highway import (communicate, leave, move_and_score, observe, start_highway,
                       time_to_collision_s, uncovered)
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
@@ -36,7 +43,8 @@ COMPILED_OPTIONS = {"alpha", "discount", "epsilon", "q_init", "planning_steps"} 
 EGO = 0  # ego_0: the first vehicle
 TTC_THRESHOLD_S = 3.0
 TRAIN, EVAL = 0, 1
-PLAN_PHASE, PLAN_START, PLAN_TRACE = range(3)  # columns of a run's plan of episodes
+PLAN_PHASE, PLAN_START, PLAN_TRACE, PLAN_NETWORK = range(4)  # columns of a run's plan of episodes
+COMMS_FAILED = -2  # a beacon step found no room (the run's buffers are sized so that none can)
 TRACE_X, TRACE_V, TRACE_A, TRACE_LANE = range(4)
 
 
@@ -55,8 +63,6 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
     if sc.traffic.speed_change_hz != 0:
         return "traffic other than random speeds held fixed"
     why = uncovered(env)
-    if why is None and env.comms_path == "beacons":
-        return f"comms {sc.comms.model} through the air (the compiled run keeps no queue of messages)"
     if why is None and _key_bits(env) * 4 * sc.road.lanes > 63:
         return "observations too fine to pack in 64 bits"
     return why
@@ -86,29 +92,51 @@ def _starts(env: HighwayEnv, rng: np.random.Generator, count: int) -> np.ndarray
     return out
 
 
-def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int) -> tuple[np.ndarray, np.ndarray, list]:
-    """The run's episodes in order: (phase, start, trace slot) rows, the starts, and
-    (phase, number) of each row. The starts follow ``train.run``'s seeding: fixed traffic
-    resets every episode with the traffic seed; redrawn traffic seeds the first training
-    and the first evaluation episode and continues their streams."""
+def _networks(env: HighwayEnv, seed: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The networks of ``count`` episodes of an env reset with ``seed`` and then without
+    one (``HighwayEnv.reset``'s): their streams as PCG64 words (count, 4) uint64, and who
+    has V2X (count, N)."""
+    seq = seeding.np_random(seed)[0].bit_generator.seed_seq
+    words = [pcg64_words(_stream(seq, 2 * k)) for k in range(count)]
+    equipped = [env._draw_equipped(partial(_stream, seq, 2 * k, EQUIPMENT)) for k in range(count)]
+    n = env.scenario.n_vehicles
+    return np.array(words, np.uint64).reshape(count, 4), np.array(equipped, bool).reshape(count, n)
+
+
+def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int) -> tuple[np.ndarray, ...]:
+    """The run's episodes in order: (phase, start, trace slot, network) rows, the starts,
+    the networks' streams and who has V2X in them (none unless a channel draws, or not all
+    have it: ``_networks``), and (phase, number) of each row. All follow ``train.run``'s
+    seeding: fixed traffic resets every episode with the traffic seed (evaluations too);
+    redrawn traffic seeds the first training and the first evaluation episode and
+    continues their streams."""
     fixed = spec.traffic == "fixed"
     n_eval = spec.episodes // spec.eval_every if spec.eval_every else 0
+    draws = env.comms_stage == Comms.BEACONS and env.step_params[HighwayParam.DRAWS] != 0
+    networks = int(draws or (env.scenario.comms.model != "ground_truth" and env.scenario.comms.penetration < 1))
     if fixed:
         starts = _starts(env, seeding.np_random(traffic_seed)[0], 1)
+        words, equipped = _networks(env, traffic_seed, networks)
         train_start, eval_start = np.zeros(spec.episodes, np.int64), np.zeros(n_eval, np.int64)
     else:
         starts = np.concatenate([_starts(env, seeding.np_random(traffic_seed)[0], spec.episodes),
                                  _starts(env, seeding.np_random(eval_seed)[0], n_eval)])
+        (w0, e0), (w1, e1) = _networks(env, traffic_seed, spec.episodes * networks), _networks(env, eval_seed,
+                                                                                                n_eval * networks)
+        words, equipped = np.concatenate([w0, w1]), np.concatenate([e0, e1])
         train_start, eval_start = np.arange(spec.episodes), spec.episodes + np.arange(n_eval)
+    if not draws:
+        words = words[:0]
     rows, labels = [], []
     traced = {e: k for k, e in enumerate(sorted(set(spec.trace_episodes)))}
-    for episode in range(spec.episodes):
-        rows.append((TRAIN, train_start[episode], traced.get(episode, -1)))
+    for episode in range(spec.episodes):  # (an episode's network stream is numbered as its start)
+        rows.append((TRAIN, train_start[episode], traced.get(episode, -1), train_start[episode] * networks))
         labels.append(("train", episode + 1))
         if spec.eval_every and (episode + 1) % spec.eval_every == 0:
-            rows.append((EVAL, eval_start[(episode + 1) // spec.eval_every - 1], -1))
+            start = eval_start[(episode + 1) // spec.eval_every - 1]
+            rows.append((EVAL, start, -1, start * networks))
             labels.append(("eval", episode + 1))
-    return np.array(rows, np.int64), starts, labels
+    return np.array(rows, np.int64), starts, words, equipped, labels
 
 
 def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_seed: int,
@@ -119,24 +147,26 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
     why = unsupported(spec, env)
     if why:
         raise ValueError(f"run {spec.label!r}: the compiled engine does not cover {why}")
-    plan_rows, starts, labels = plan_episodes(spec, env, traffic_seed, eval_seed)
-    sc, n_actions = env.scenario, env.n_actions
+    plan_rows, starts, streams, equipped, labels = plan_episodes(spec, env, traffic_seed, eval_seed)
+    sc, n_actions, p = env.scenario, env.n_actions, env.step_params
     start_lanes = starts[:, 2].astype(np.int64)
     rows = _rows_needed[0]
     while True:  # (the same run from the start with a bigger table, if it needed one: the same bits)
         world = World(sc, *starts[0, :2], start_lanes[0], *_fixed(env))
-        table = NeighbourTable(world.n)
         n = world.n
+        table = NeighbourTable(n, capacity=n)  # (a row holds one entry per sender: it never fills)
         outcomes = np.zeros((len(plan_rows), len(Outcome)))
         traces = np.zeros((len(set(spec.trace_episodes)), sc.episode.max_steps, 4))
         pairs = rows * n_actions
         used = _train(world.f, world.i, world.sorted, table.data, table.count, np.zeros(n, np.int64),
-                      np.zeros(n, bool), env.step_params, learner_params(spec, n_actions), plan_rows, starts,
-                      start_lanes, _key_bits(env), np.random.default_rng(learner_seed),
+                      np.zeros(n, bool), p, learner_params(spec, n_actions), plan_rows, starts,
+                      start_lanes, streams, equipped, _key_bits(env), np.random.default_rng(learner_seed),
                       np.empty((1, 4 * sc.road.lanes), np.int64), outcomes, traces, new_keys(rows),
                       np.empty((rows, n_actions)), np.empty(pairs), np.empty(pairs, np.int64),
-                      np.full(pairs, -1, np.int8), np.empty(pairs, np.int64), np.zeros(2, np.int64),
-                      *workspace(n, 4 * sc.road.lanes))
+                      np.full(pairs, -1, np.int8), np.empty(pairs, np.int64), np.zeros(3, np.int64),
+                      *workspace(n, 4 * sc.road.lanes), *air(n, p))
+        if used == COMMS_FAILED:
+            raise RuntimeError(f"run {spec.label!r}: a beacon step found no room in the run's buffers")
         if used != NEED_ROOM:
             return outcomes, traces, labels
         rows *= 2
@@ -191,18 +221,67 @@ def workspace(n: int, width: int) -> tuple[np.ndarray, ...]:
             np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_), np.zeros((3, 1, width // 2)))
 
 
+def air(n: int, p: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Beacons through the air (``Comms.BEACONS``): the queue (room for a step's n (n - 1)
+    links and the ego's messages of every step they fly, as ``BatchedEnv`` sizes it), its
+    state, the uniforms (room for two steps' draws: topped up before a step has fewer than
+    one's left) and the episode's network stream; empty otherwise."""
+    if p[HighwayParam.COMMS] != Comms.BEACONS:
+        return np.zeros((0, N_FIELDS)), np.zeros(0, np.int64), np.zeros(0), np.zeros(4, np.uint64)
+    links = n * (n - 1)
+    in_air_steps = int(np.ceil(p[HighwayParam.LATENCY_S] / p[HighwayParam.DT_S] - 1e-9)) + 2
+    return np.zeros((links * in_air_steps, N_FIELDS)), new_state(n), np.zeros(2 * links), np.zeros(4, np.uint64)
+
+
+@njit(cache=True, inline="always")
+def _top_up(uniforms, state, words, need):
+    """At least ``need`` uniforms left from ``state[NEXT_UNIFORM]`` on: those left moved to
+    the front, the rest drawn on from the stream ``words`` (the draws as one stream)."""
+    u = state[NEXT_UNIFORM]
+    if u + need <= uniforms.size:
+        return
+    left = uniforms.size - u
+    for k in range(left):
+        uniforms[k] = uniforms[u + k]
+    for k in range(left, uniforms.size):
+        uniforms[k] = pcg64_random(words)
+    state[NEXT_UNIFORM] = 0
+
+
+@njit(cache=True, inline="always")
+def _beacon(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons, words, received):
+    """``communicate``, with the uniforms of a lossy channel topped up first. Returns the
+    links (or a ``comms.flight.Status``), and adds to ``received[0]`` the receptions of
+    every link, the ego's or not (the env's network writes every table: its delivery ratio
+    counts them all)."""
+    flight, state, uniforms = beacons
+    draws = int(p[HighwayParam.COMMS]) == Comms.BEACONS and p[HighwayParam.DRAWS] != 0
+    u = 0
+    if draws:
+        _top_up(uniforms, state, words, count.size * (count.size - 1))
+        u = state[NEXT_UNIFORM]
+    links = communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons)
+    if draws and links > 0:
+        for k in range(u, state[NEXT_UNIFORM]):
+            received[0] += uniforms[k] < p[HighwayParam.RECEIVE]
+    elif links > 0:
+        received[0] += links
+    return links
+
+
 # Without numba's reference counting (atomic counts on every array view cost the run a
 # third of its time): the run allocates nothing, its table comes sized, and a run that
 # meets more states than fit returns NEED_ROOM, to be run again with more (the same bits).
 @njit(cache=True, nogil=True, _nrt=False)
-def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, start_lanes, bits, gen, obs,
-           outcomes, traces, keys, q, model_r, model_next, model_done, seen, counters, wf, wi, wb, slots):
+def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, start_lanes, streams, equipped, bits,
+           gen, obs, outcomes, traces, keys, q, model_r, model_next, model_done, seen, counters, wf, wi, wb, slots,
+           flight, queue, uniforms, words):
     """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step.
-    Returns the rows of ``q`` used, or NEED_ROOM."""
+    Returns the rows of ``q`` used, NEED_ROOM or COMMS_FAILED."""
     n = f.shape[1]
     dyna = int(lp[LearnerParam.ALGORITHM]) == Algorithm.DYNA_Q
     cap = q.shape[0]
-    n_rows, n_seen = counters[0:1], counters[1:2]
+    n_rows, n_seen, received = counters[0:1], counters[1:2], counters[2:3]  # (received: the episode's receptions)
     episode = steps = 0  # the learner's counters: epsilon's t
     alive, target = wb[BoolWork.ALIVE, :n], wf[FloatWork.TARGET, :n]
     actions, scripted_act = wi[IntWork.ACTIONS, :n], wi[IntWork.SCRIPTED_ACT, :n - 1]
@@ -216,7 +295,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                             slots, 1)  # (one observer: the ego)
     deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
     on, readers = wb[BoolWork.ON, :n], wb[BoolWork.READERS, :n]
-    no_beacons = (wf[:0], wi[0, :0], wf[0, :0])  # (the run covers no channel through the air)
+    beacons, through_air = (flight, queue, uniforms), int(p[HighwayParam.COMMS]) == Comms.BEACONS
     for k in range(n):
         readers[k] = k == EGO  # only the ego reads its table: the others' are not written
     dt, min_gap = p[HighwayParam.DT_S], p[HighwayParam.MIN_GAP_M]
@@ -225,7 +304,19 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         greedy, trace = plan_rows[row, PLAN_PHASE] == EVAL, plan_rows[row, PLAN_TRACE]
         s = plan_rows[row, PLAN_START]
         start_highway(f, ints, sorted_, alive, target, count, cursor, gone, starts[s, 0], starts[s, 1], start_lanes[s])
-        links = communicate(f, ints, data, count, cursor, gone, readers, p, 0.0, on, deliveries, no_beacons)
+        received[0] = 0
+        if equipped.shape[0]:  # the vehicles without V2X: silent and deaf, as if forgotten
+            for k in range(n):
+                gone[k] = not equipped[plan_rows[row, PLAN_NETWORK], k]
+        if through_air:  # a new episode's network: an empty queue, and its own stream
+            clear_queue(queue, n)
+            queue[NEXT_UNIFORM] = uniforms.size
+            if streams.shape[0]:
+                for w in range(4):
+                    words[w] = streams[plan_rows[row, PLAN_NETWORK], w]
+        links = _beacon(f, ints, data, count, cursor, gone, readers, p, 0.0, on, deliveries, beacons, words, received)
+        if links < 0:
+            return COMMS_FAILED
         t_s = 0.0
         observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
         key = pack_key(obs[0], bits)
@@ -250,7 +341,11 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                                                lane_out)
             if n_done:
                 leave(f, ints, sorted_, alive, gone, done_out)
-            links += communicate(f, ints, data, count, cursor, gone, readers, p, t_s, on, deliveries, no_beacons)
+            made = _beacon(f, ints, data, count, cursor, gone, readers, p, t_s, on, deliveries, beacons, words,
+                           received)
+            if made < 0:
+                return COMMS_FAILED
+            links += made
             n_steps += 1
             ttc = time_to_collision_s(f, ints, EGO)
             min_ttc = min(min_ttc, ttc)
@@ -284,4 +379,5 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         o[Outcome.STALLED], o[Outcome.DISTANCE_M], o[Outcome.STEPS] = stalled, x_m - x_start, n_steps
         o[Outcome.RETURN], o[Outcome.EPSILON], o[Outcome.MEAN_SPEED_MPS] = total, eps_start, speed_sum / n_steps
         o[Outcome.MIN_TTC_S], o[Outcome.SHARE_TTC_BELOW], o[Outcome.LINKS] = min_ttc, below / n_steps, links
+        o[Outcome.RECEIVED] = received[0]
     return n_rows[0]

@@ -136,7 +136,8 @@ def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[s
     n, dt = sc.traffic.n_per_lane, sc.dt_s
     episodes, schedule = [], spec.options.epsilon.label
     for (phase, number), o in zip(labels, outcomes.tolist()):
-        ratio = None if sc.comms.model == "ground_truth" else (1.0 if o[O.LINKS] else float("nan"))
+        sent = o[O.LINKS]
+        ratio = None if sc.comms.model == "ground_truth" else (o[O.RECEIVED] / sent if sent else float("nan"))
         steps = int(o[O.STEPS])
         episodes.append(Episode(
             label=spec.label, algorithm=spec.algorithm, scenario=sc.name, n=n, epsilon_schedule=schedule,

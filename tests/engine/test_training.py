@@ -41,6 +41,20 @@ CASES = {
         "comms.range_m": 60.0, "comms.max_age_s": 3.0, "comms.dead_reckoning": True}),
     "sensors": RunSpec("j", "sarsa", "paper-n5", episodes=20, overrides={"comms.range_m": 80.0,
                                                                           "comms.sensor_range_m": 30.0}),
+    # Beacons through the air: losses drawn from each episode's network stream, messages in flight.
+    "lossy": RunSpec("l", "qlearning", "paper-n5", episodes=25, eval_every=10, trace_episodes=(24,), overrides={
+        "comms.model": "bernoulli", "comms.channel.loss": 0.4}),
+    "lossy-redraw": RunSpec("m", "dyna_q", "paper-n5", episodes=25, traffic="redraw", eval_every=5, overrides={
+        "comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 1.0}),
+    "latency-n10": RunSpec("k", "sarsa", "paper-n10", episodes=20, overrides={
+        "comms.model": "ideal", "comms.latency_s": 2.0, "comms.max_age_s": 2.0}),
+    "penetration": RunSpec("u", "qlearning", "paper-n10", episodes=25, eval_every=10, overrides={
+        "comms.penetration": 0.5, "comms.sensor_range_m": 60.0}),
+    "penetration-lossy-redraw": RunSpec("v", "sarsa", "paper-n5", episodes=25, traffic="redraw", eval_every=5,
+                                        overrides={"comms.model": "bernoulli", "comms.channel.loss": 0.2,
+                                                   "comms.penetration": 0.3, "comms.egos_equipped": False}),
+    "nothing-heard": RunSpec("z", "sarsa", "paper-n5", episodes=20, overrides={
+        "comms.model": "bernoulli", "comms.channel.loss": 1.0, "comms.sensor_range_m": 60.0}),
 }
 
 
@@ -66,11 +80,11 @@ def test_the_compiled_run_gives_the_env_runs_bits(case, seed, traffic):
 def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     spec = RunSpec("x", "sarsa", "paper-n5", episodes=3, seed=2)
     assert training.unsupported(spec) is None
-    lossy = replace(spec, overrides={"comms.model": "bernoulli", "comms.channel.loss": 0.3})
-    assert "comms bernoulli" in training.unsupported(lossy)
-    assert_same_rows(run(lossy, engine="env")["episodes"], run(lossy)["episodes"])
-    with pytest.raises(ValueError, match="does not cover comms bernoulli"):
-        run(lossy, engine="compiled")
+    bursty = replace(spec, overrides={"comms.model": "gilbert_elliott", "comms.channel.loss": 0.3})
+    assert "comms gilbert_elliott" in training.unsupported(bursty)
+    assert_same_rows(run(bursty, engine="env")["episodes"], run(bursty)["episodes"])
+    with pytest.raises(ValueError, match="does not cover comms gilbert_elliott"):
+        run(bursty, engine="compiled")
 
 
 @pytest.mark.parametrize("change, reason", [
@@ -79,7 +93,7 @@ def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     ({"overrides": {"traffic.policy": "idm_mobil"}}, "traffic other than"),
     ({"overrides": {"traffic.speed_change_hz": 0.1}}, "traffic other than"),
     ({"overrides": {"observation.kind": "kinematic"}}, "observations other than"),
-    ({"overrides": {"comms.latency_s": 0.5}}, "comms ideal through the air"),
+    ({"overrides": {"comms.beacon_hz": 0.5}}, "comms ideal as configured"),
     ({"overrides": {"comms.latency_s": 0.5, "comms.jitter_s": 0.1}}, "comms ideal as configured"),
 ])
 def test_what_the_compiled_run_does_not_cover_is_named(change, reason):

@@ -15,10 +15,13 @@ from marl_highway.experiments import sweep as sweep_mod
 from marl_highway.experiments.sweep import Sweep, execute, parse_grid
 
 GRID = ["comms.channel.loss=0,0.5", "comms.latency_s=0,1"]
+# With jitter the cells run through parallel_env (the compiled run takes no jitter): slow
+# enough for a sweep to be killed halfway.
+SLOW_GRID = [*GRID, "comms.jitter_s=0.1"]
 
 
-def small(**kw):
-    return Sweep("paper-n5-lossy", parse_grid(GRID), seeds=kw.pop("seeds", 2), episodes=kw.pop("episodes", 6),
+def small(grid=GRID, **kw):
+    return Sweep("paper-n5-lossy", parse_grid(grid), seeds=kw.pop("seeds", 2), episodes=kw.pop("episodes", 6),
                  algorithms=kw.pop("algorithms", ("sarsa", "qlearning")))
 
 
@@ -98,11 +101,11 @@ def test_a_different_sweep_is_refused_unless_appending(tmp_path):
 @pytest.mark.slow
 def test_killed_sweep_resumes_to_the_same_rows(tmp_path):
     reference = tmp_path / "ref.sqlite"
-    execute(small(episodes=40), reference, workers=2, progress=False)
+    execute(small(SLOW_GRID, episodes=40), reference, workers=2, progress=False)
     db = tmp_path / "killed.sqlite"
     cmd = [sys.executable, "-m", "marl_highway.cli", "sweep", "--quiet", "--scenario", "paper-n5-lossy", "--seeds", "2",
            "--episodes", "40", "--algorithms", "sarsa,qlearning", "--db", str(db), "--workers", "2"]
-    for g in GRID:
+    for g in SLOW_GRID:
         cmd += ["--set", g]
     proc = subprocess.Popen(cmd)
     deadline = time.time() + 120
