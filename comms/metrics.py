@@ -57,7 +57,11 @@ class Metrics:
         self.attempts_by_distance += np.bincount(b, minlength=self.attempts_by_distance.size)
         self.deliveries_by_distance += np.bincount(b[delivered], minlength=self.attempts_by_distance.size)
         used = (np.arange(table.capacity) < table.count[:, None]) & listening[:, None]
-        error = np.abs(table.x_m[used] - true_x_m[table.sender[used]])
+        sender = table.sender[used]
+        # Summed by receiver, then sender, not as entries sit in their rows: every delivery
+        # path, however it fills a row, adds up the same errors in the same order.
+        by_pair = np.argsort(np.nonzero(used)[0] * table.n + sender, kind="stable")
+        error = np.abs(table.x_m[used] - true_x_m[sender])[by_pair]
         self.error_sum_m += float(error.sum())
         self.errors += error.size
         self.error_hist += np.bincount(np.minimum((error / ERROR_BIN_M).astype(np.int64), self.error_hist.size - 1),

@@ -83,6 +83,10 @@ class Outcome(IntEnum):
     SHARE_TTC_BELOW = 9
     LINKS = 10  # sent, all the episode's steps
     RECEIVED = 11  # of those, received
+    AGE_SUM_S = 12  # with comms.metrics: the age of information summed over (pair, step), and how many
+    AGES = 13
+    ERROR_SUM_M = 14  # the table entries' position error summed over (entry, step), and how many
+    ERRORS = 15
 
 
 def pack(enum: type[IntEnum], **values: float) -> np.ndarray:

@@ -1,15 +1,15 @@
 """A whole tabular learning run (``experiments.train.RunSpec``) in one compiled call.
 
 ``run`` gives what ``experiments.train.run`` gets through the PettingZoo env, bit for
-bit, wherever ``unsupported(spec)`` finds nothing in the way: one learning ego
-among scripted random-speed traffic with fixed target speeds, paper observations of the
-truth, of the direct channel or of beacons through the air (a constant reception
-probability, a fixed latency), any share of vehicles with V2X, and the learners of the
-paper. Initial states are placed by the env's own placement from its own stream, who has
-V2X is drawn as the env draws it, a lossy channel draws from each episode's network
-stream (``env._stream``, stepped on in compiled code: ``comms.streams.pcg64_random``),
-and exploration from the learner's Generator, so the two paths draw the same numbers in
-the same order.
+bit, wherever ``unsupported(spec)`` finds nothing in the way: one learning ego among
+scripted random-speed traffic with fixed target speeds, paper observations of the truth,
+of the direct channel or of beacons through the air (a constant reception probability, a
+fixed latency), any share of vehicles with V2X, with the network's measures or without
+(``engine.measures``), and the learners of the paper. Initial states are placed by the
+env's own placement from its own stream, who has V2X is drawn as the env draws it, a
+lossy channel draws from each episode's network stream (``env._stream``, stepped on in
+compiled code: ``comms.streams.pcg64_random``), and exploration from the learner's
+Generator, so the two paths draw the same numbers in the same order.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
 from .highway import (communicate, leave, move_and_score, observe, start_highway,
                       time_to_collision_s, uncovered)
+from .measures import Sum, measure_buffers, record_step, start_measures
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
 
 ALGORITHMS = {"qlearning": Algorithm.QLEARNING, "sarsa": Algorithm.SARSA, "dyna_q": Algorithm.DYNA_Q}
@@ -56,7 +57,7 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
              if f.name not in COMPILED_OPTIONS and getattr(spec.options, f.name) != f.default]
     if other:  # an option added to a learner runs through the env at other values until the compiled run packs it
         return f"learner option {other[0]}"
-    env = env or HighwayEnv(spec.scenario, **spec.overrides)
+    env = _unmeasured(env or HighwayEnv(spec.scenario, **spec.overrides))
     sc = env.scenario
     if sc.ego.count != 1:
         return "more than one ego"
@@ -66,6 +67,18 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
     if why is None and _key_bits(env) * 4 * sc.road.lanes > 63:
         return "observations too fine to pack in 64 bits"
     return why
+
+
+def _unmeasured(env: HighwayEnv) -> HighwayEnv:
+    """``env``, or with ``comms.metrics`` on its twin without: the measures take the env's
+    network the slow way, and the compiled run takes them itself, of the deliveries the
+    twin's network makes (the same: measuring changes none)."""
+    return HighwayEnv(env.scenario, **{"comms.metrics": False}) if env.scenario.comms.metrics else env
+
+
+def measured(env: HighwayEnv) -> bool:
+    """Whether a run of ``env`` takes the network's measures (``comms.metrics``)."""
+    return env.scenario.comms.metrics and env.scenario.comms.model != "ground_truth"
 
 
 def _key_bits(env: HighwayEnv) -> int:
@@ -147,6 +160,7 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
     why = unsupported(spec, env)
     if why:
         raise ValueError(f"run {spec.label!r}: the compiled engine does not cover {why}")
+    measuring, env = measured(env), _unmeasured(env)
     plan_rows, starts, streams, equipped, labels = plan_episodes(spec, env, traffic_seed, eval_seed)
     sc, n_actions, p = env.scenario, env.n_actions, env.step_params
     start_lanes = starts[:, 2].astype(np.int64)
@@ -164,7 +178,7 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
                       np.empty((1, 4 * sc.road.lanes), np.int64), outcomes, traces, new_keys(rows),
                       np.empty((rows, n_actions)), np.empty(pairs), np.empty(pairs, np.int64),
                       np.full(pairs, -1, np.int8), np.empty(pairs, np.int64), np.zeros(3, np.int64),
-                      *workspace(n, 4 * sc.road.lanes), *air(n, p))
+                      *workspace(n, 4 * sc.road.lanes), *air(n, p), measuring, measure_buffers(n))
         if used == COMMS_FAILED:
             raise RuntimeError(f"run {spec.label!r}: a beacon step found no room in the run's buffers")
         if used != NEED_ROOM:
@@ -275,9 +289,10 @@ def _beacon(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliverie
 @njit(cache=True, nogil=True, _nrt=False)
 def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, start_lanes, streams, equipped, bits,
            gen, obs, outcomes, traces, keys, q, model_r, model_next, model_done, seen, counters, wf, wi, wb, slots,
-           flight, queue, uniforms, words):
-    """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step.
-    Returns the rows of ``q`` used, NEED_ROOM or COMMS_FAILED."""
+           flight, queue, uniforms, words, measuring, measures):
+    """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step,
+    and if ``measuring`` the network's measures (``engine.measures``: every table is then
+    written). Returns the rows of ``q`` used, NEED_ROOM or COMMS_FAILED."""
     n = f.shape[1]
     dyna = int(lp[LearnerParam.ALGORITHM]) == Algorithm.DYNA_Q
     cap = q.shape[0]
@@ -297,7 +312,9 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
     on, readers = wb[BoolWork.ON, :n], wb[BoolWork.READERS, :n]
     beacons, through_air = (flight, queue, uniforms), int(p[HighwayParam.COMMS]) == Comms.BEACONS
     for k in range(n):
-        readers[k] = k == EGO  # only the ego reads its table: the others' are not written
+        readers[k] = measuring or k == EGO  # only the ego reads its table: the others' need not be written
+    direct_range_m = p[HighwayParam.RANGE_M] if int(p[HighwayParam.COMMS]) == Comms.DIRECT else -1.0
+    aoi_range_m = p[HighwayParam.X_MAX_M]  # (the env's: whom observations may use)
     dt, min_gap = p[HighwayParam.DT_S], p[HighwayParam.MIN_GAP_M]
     max_steps, finish_m = p[HighwayParam.MAX_STEPS], p[HighwayParam.FINISH_M]
     for row in range(plan_rows.shape[0]):
@@ -317,6 +334,9 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         links = _beacon(f, ints, data, count, cursor, gone, readers, p, 0.0, on, deliveries, beacons, words, received)
         if links < 0:
             return COMMS_FAILED
+        if measuring:
+            start_measures(measures, 0.0)
+            record_step(measures, f[X], on, 0.0, direct_range_m, flight, queue, aoi_range_m, data, count)
         t_s = 0.0
         observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
         key = pack_key(obs[0], bits)
@@ -346,6 +366,8 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             if made < 0:
                 return COMMS_FAILED
             links += made
+            if measuring:
+                record_step(measures, f[X], on, t_s, direct_range_m, flight, queue, aoi_range_m, data, count)
             n_steps += 1
             ttc = time_to_collision_s(f, ints, EGO)
             min_ttc = min(min_ttc, ttc)
@@ -380,4 +402,8 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
         o[Outcome.RETURN], o[Outcome.EPSILON], o[Outcome.MEAN_SPEED_MPS] = total, eps_start, speed_sum / n_steps
         o[Outcome.MIN_TTC_S], o[Outcome.SHARE_TTC_BELOW], o[Outcome.LINKS] = min_ttc, below / n_steps, links
         o[Outcome.RECEIVED] = received[0]
+        if measuring:
+            sums = measures[-1]
+            o[Outcome.AGE_SUM_S], o[Outcome.AGES] = sums[Sum.AGE_S], sums[Sum.AGES]
+            o[Outcome.ERROR_SUM_M], o[Outcome.ERRORS] = sums[Sum.ERROR_M], sums[Sum.ERRORS]
     return n_rows[0]

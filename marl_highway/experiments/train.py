@@ -134,17 +134,19 @@ def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[s
     sc = env.scenario
     outcomes, traces, labels = training.run(spec, env, learner_seed, traffic_seed, eval_seed(spec.seed))
     n, dt = sc.traffic.n_per_lane, sc.dt_s
-    episodes, schedule = [], spec.options.epsilon.label
+    episodes, schedule, measured = [], spec.options.epsilon.label, training.measured(env)
     for (phase, number), o in zip(labels, outcomes.tolist()):
         sent = o[O.LINKS]
         ratio = None if sc.comms.model == "ground_truth" else (o[O.RECEIVED] / sent if sent else float("nan"))
+        aoi = o[O.AGE_SUM_S] / o[O.AGES] if measured and o[O.AGES] else None  # (as comm_stats() gives them)
+        error = o[O.ERROR_SUM_M] / o[O.ERRORS] if measured and o[O.ERRORS] else None
         steps = int(o[O.STEPS])
         episodes.append(Episode(
             label=spec.label, algorithm=spec.algorithm, scenario=sc.name, n=n, epsilon_schedule=schedule,
             seed=spec.seed, episode=number, collision=int(o[O.COLLIDED]), reached=int(o[O.REACHED]),
             stalled=int(o[O.STALLED]), distance_m=o[O.DISTANCE_M], travel_time_s=steps * dt, steps=steps,
             return_=o[O.RETURN], epsilon=o[O.EPSILON], mean_speed_mps=o[O.MEAN_SPEED_MPS], min_ttc_s=o[O.MIN_TTC_S],
-            share_ttc_below_3s=o[O.SHARE_TTC_BELOW], delivery_ratio=ratio, aoi_mean_s=None, position_error_m=None,
+            share_ttc_below_3s=o[O.SHARE_TTC_BELOW], delivery_ratio=ratio, aoi_mean_s=aoi, position_error_m=error,
             cbr_mean=None, dcc_level_mean=None, phase=phase))
     rows = []
     train_steps = {number: int(o[O.STEPS]) for (phase, number), o in zip(labels, outcomes) if phase == "train"}

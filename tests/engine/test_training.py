@@ -53,6 +53,12 @@ CASES = {
     "penetration-lossy-redraw": RunSpec("v", "sarsa", "paper-n5", episodes=25, traffic="redraw", eval_every=5,
                                         overrides={"comms.model": "bernoulli", "comms.channel.loss": 0.2,
                                                    "comms.penetration": 0.3, "comms.egos_equipped": False}),
+    # The network's measures (age of information, position error), as the study takes them.
+    "measured-lossy-redraw": RunSpec("w", "qlearning", "paper-n5", episodes=25, traffic="redraw", eval_every=5,
+                                     overrides={"comms.model": "bernoulli", "comms.channel.loss": 0.3,
+                                                "comms.latency_s": 1.0, "comms.metrics": True}),
+    "measured-direct-penetration": RunSpec("y", "sarsa", "paper-n10", episodes=20, overrides={
+        "comms.model": "unit_disk", "comms.range_m": 60.0, "comms.penetration": 0.6, "comms.metrics": True}),
     "nothing-heard": RunSpec("z", "sarsa", "paper-n5", episodes=20, overrides={
         "comms.model": "bernoulli", "comms.channel.loss": 1.0, "comms.sensor_range_m": 60.0}),
 }
