@@ -11,7 +11,8 @@
 | Autoreset | same step: an ended episode's highway starts the next inside the call; ``final_obs`` keeps its last look |
 | Version | v0: initial release |
 
-Finished agents keep their slot under ``alive`` (B, N). Agents named in ``scripted`` are
+Finished agents keep their slot under ``alive`` (B, N); who has V2X in each episode
+(``comms.penetration``) is ``equipped`` (B, N). Agents named in ``scripted`` are
 driven inside the call by the scenario's random-speed policy (their actions are ignored).
 Episode k of highway b is placed from the counter-based stream (seed, b, k), and a lossy
 channel's losses in its step t from (seed, b, k, t), so results do not depend on
@@ -71,7 +72,7 @@ class BatchedEnv:
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads:
             raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
         env = HighwayEnv(scenario, **overrides)  # the scenario, names and spaces, and its comms choice
-        why = uncovered(env) or ("comms.penetration below 1" if env.scenario.comms.penetration < 1 else None)
+        why = uncovered(env)
         if why:
             raise ValueError(f"scenario {env.scenario.name!r}: the batched engine does not cover {why}; "
                              "use parallel_env")
@@ -152,6 +153,11 @@ class BatchedEnv:
     def alive(self) -> np.ndarray:
         """(B, N): who is still on the road in each highway's episode."""
         return self._state["flags"][:, Flag.ALIVE]
+
+    @property
+    def equipped(self) -> np.ndarray:
+        """(B, N): who has V2X in each highway's episode (``comms.penetration``)."""
+        return self._state["flags"][:, Flag.EQUIPPED]
 
     @property
     def episodes(self) -> np.ndarray:

@@ -218,8 +218,6 @@ def test_unequipped_egos_and_what_sensors_still_see():
     assert not env.equipped.any() and all(np.array_equal(obs[a], ref[a]) for a in obs)  # sensors see all
     with pytest.raises(ValueError, match=r"comms\.penetration = 1\.5: allowed range is \[0\.0, 1\.0\]"):
         marl_highway.parallel_env("paper-n5", comms={"penetration": 1.5})
-    with pytest.raises(ValueError, match="the batched engine does not cover comms.penetration below 1"):
-        marl_highway.batched_env("paper-n5", 2, comms={"penetration": 0.5})
 
 
 def test_the_config_offers_every_channel_model_and_passes_each_parameter_through():

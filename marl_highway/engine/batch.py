@@ -40,6 +40,7 @@ class Flag(IntEnum):
     TERMINATED = 2  # in the last step
     TRUNCATED = 3
     COLLIDED = 4
+    EQUIPPED = 5  # has V2X this episode
 
 
 class Role(IntEnum):
@@ -116,6 +117,7 @@ BAD_NONE = -1
 COMMS_FAILED = -2  # a delivery found no room (the batch's buffers are sized so that none can)
 GROW = -3  # a table row is full: grow the tables and call again (``Stage``)
 LOSSES = 0x4C4F  # the branch of an episode's stream that draws a channel's losses ("LO")
+EQUIPMENT = 0x4551  # the branch that draws who has V2X ("EQ")
 # The kernels run without numba's reference counting (``_nrt=False``): atomic counts on
 # every array view took half their time. So they, and all they call, allocate nothing:
 # the workspace is made once, with the batch (``workspace``).
@@ -160,8 +162,12 @@ def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags
 
 
 @njit(cache=True)
-def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, wf, wi, lanes_f):
-    """Highway ``b``'s vehicles placed from its episode's stream, its tables and queue emptied."""
+def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p, placement, egos, seed, wf, wi,
+                  lanes_f):
+    """Highway ``b``'s vehicles placed from its episode's stream, who has V2X drawn from its
+    branch (each vehicle with probability ``comms.penetration``, egos always unless
+    ``comms.egos_equipped`` is false; nothing drawn at 1: those without are silent and deaf,
+    as vehicles forgotten), its tables and queue emptied."""
     n = f.shape[2]
     u, x0, v0, lane0 = lanes_f[:2], wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
     traffic_x, traffic_v = lanes_f[2], lanes_f[3]
@@ -184,6 +190,12 @@ def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, pl
             x0[m], v0[m], lane0[m] = traffic_x[lane, j], traffic_v[lane, j], lane
     start_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], counts[b, 0], counts[b, 1],
                   flags[b, Flag.GONE], x0[:n], v0[:n], lane0[:n])
+    equipped, gone = flags[b, Flag.EQUIPPED], flags[b, Flag.GONE]
+    share, egos_always = p[P.PENETRATION], p[P.EGOS_EQUIPPED] != 0
+    equipment = stream_key(key, EQUIPMENT, 0)
+    for m in range(n):
+        equipped[m] = share >= 1.0 or (egos_always and ints[b, IS_EGO, m] != 0) or uniform(equipment, m) < share
+        gone[m] = not equipped[m]
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
     if queue.shape[1]:  # (a channel through the air: its queue emptied, as a new network's)
@@ -272,8 +284,8 @@ def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, cou
             clock[b, Clock.EPISODE] = 0
             ended[b] = False
             flags[b, Flag.TERMINATED:] = False
-            place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, wf, wi,
-                          lanes_f)
+            place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p, placement, egos, seed, wf,
+                          wi, lanes_f)
         links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock, roles,
                            p, seed, obs, wf, wi, wb, slots, rows)
         if links < 0:
@@ -388,8 +400,8 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                     for c in range(obs.shape[2]):
                         final_obs[b, k, c] = obs[b, k, c]
                 clock[b, Clock.EPISODE] += 1
-                place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, placement, egos, seed, wf,
-                              wi, lanes_f)
+                place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p, placement, egos, seed,
+                              wf, wi, lanes_f)
                 stage = Stage.TO_FIRST_LOOK
         if stage == Stage.TO_FIRST_LOOK:
             links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock,

@@ -35,6 +35,8 @@ class HighwayParam(IntEnum):
     RECEIVE = 22  # Comms.BEACONS: the channel's constant reception probability
     DRAWS = 23  # Comms.BEACONS: whether reception is drawn (RECEIVE < 1)
     LATENCY_S = 24  # Comms.BEACONS
+    PENETRATION = 25  # the share of vehicles with V2X (the batch draws who, per episode)
+    EGOS_EQUIPPED = 26
 
 
 class Comms(IntEnum):

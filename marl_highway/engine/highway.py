@@ -53,7 +53,8 @@ def scenario_params(sc) -> np.ndarray:
                 min_gap_m=sc.traffic.min_gap_m, max_steps=sc.episode.max_steps,
                 p_speed_change=-np.expm1(-sc.traffic.speed_change_hz * sc.dt_s),
                 speed_min_mps=sc.traffic.speed_min_mps, speed_max_mps=sc.traffic.speed_max_mps, lanes=sc.road.lanes,
-                n_per_lane=sc.traffic.n_per_lane, receive=1.0, draws=False, latency_s=0.0)
+                n_per_lane=sc.traffic.n_per_lane, receive=1.0, draws=False, latency_s=0.0,
+                penetration=c.penetration, egos_equipped=c.egos_equipped)
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)

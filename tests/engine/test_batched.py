@@ -10,6 +10,7 @@ import pytest
 import marl_highway
 from comms.flight import DELIVERED, LINKS, SENT
 from marl_highway.batched import BatchedEnv
+from marl_highway.env import HighwayEnv
 from marl_highway.engine.batch import Stage
 from marl_highway.runner import ScriptedDriver
 from marl_highway.world.world import ACTION
@@ -40,8 +41,17 @@ def _twins(scenario, scripted=(), **overrides):
     ("paper-n5", {"episode.on_collision": "continue", "ego.start_speed_mps": 25.0}),
     ("paper-n5", {"ego.count": 3, "comms.range_m": 70.0, "comms.max_age_s": 2.0}),
     ("paper-n5", {"comms.latency_s": 0.25, "comms.max_age_s": 0.5}),  # through the air, nothing drawn
+    # Some vehicles without V2X (the env handed the batch's draw of who has it).
+    ("paper-n10", {"comms.penetration": 0.5, "comms.sensor_range_m": 30.0}),
+    ("paper-n5", {"comms.penetration": 0.3, "comms.egos_equipped": False, "comms.latency_s": 0.25}),
 ])
-def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides):
+def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides, monkeypatch):
+    if "comms.penetration" in overrides:
+        probe = BatchedEnv(scenario, 1, **overrides)
+        probe.reset(seed=11)
+        equipped = probe.equipped[0].copy()
+        assert 0 < equipped.sum() < equipped.size
+        monkeypatch.setattr(HighwayEnv, "_draw_equipped", lambda self, stream: equipped.copy())
     batch, env, obs = _twins(scenario, **overrides)
     np.testing.assert_array_equal(batch._state["obs"][0], np.stack([obs[a] for a in batch.agents]))
     rng = np.random.default_rng(1)
@@ -178,6 +188,32 @@ def test_the_batchs_channel_receives_each_link_with_its_probability():
     assert len(set(queue[:, DELIVERED].tolist())) > 32
 
 
+@pytest.mark.parametrize("egos_equipped", [True, False])
+def test_the_batch_draws_who_has_v2x_per_episode_and_the_others_are_never_heard(egos_equipped):
+    """Each vehicle has V2X with probability comms.penetration (within 4 sigma over many
+    highways), egos always unless egos_equipped is false, drawn anew each episode; no table
+    holds an entry about a vehicle without, and the tables of those are empty."""
+    share = 0.4
+    batch = BatchedEnv("paper-n5", 256, **{"comms.penetration": share, "comms.egos_equipped": egos_equipped,
+                                           "episode.max_steps": 30})
+    batch.reset(seed=2)
+    first = batch.equipped.copy()
+    ego = batch.agents.index("ego_0")
+    others = np.delete(first, ego, axis=1) if egos_equipped else first
+    assert abs(others.mean() - share) < 4 * np.sqrt(share * (1 - share) / others.size)
+    assert first[:, ego].all() if egos_equipped else not first[:, ego].all()
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        batch.step(rng.integers(0, 6, (256, 11)))
+        data, count = batch._state["data"], batch._state["counts"][:, 0]
+        for b in range(0, 256, 17):
+            heard = {int(s) for r in range(11) for s in data[b, r, :count[b, r], 0]}
+            assert not heard & set(np.flatnonzero(~batch.equipped[b]).tolist())
+            assert (count[b][~batch.equipped[b]] == 0).all()
+    started = batch.episodes > 0
+    assert started.all() and (batch.equipped != first).any()  # a new draw each episode
+
+
 def _rollout(threads, steps=300, modes=None, batches=None, **kw):
     batch = BatchedEnv("paper-n5", 7, threads=threads, scripted=[f"veh_{k}" for k in range(10)], **kw)
     if batches is not None:
@@ -194,7 +230,7 @@ def _rollout(threads, steps=300, modes=None, batches=None, **kw):
 
 
 @pytest.mark.parametrize("threads", [2, 3])
-@pytest.mark.parametrize("overrides", [{}, LOSSY])
+@pytest.mark.parametrize("overrides", [{}, {**LOSSY, "comms.penetration": 0.6}])
 def test_results_do_not_depend_on_the_thread_count(overrides, threads):
     one, ep1 = _rollout(1, **{"traffic.speed_change_hz": 0.2}, **overrides)
     modes = set()
