@@ -27,11 +27,22 @@ MAINTAIN_LANE_1 = 2  # Table I "maintain" in lane 1: every vehicle's action befo
 
 def uncovered(env) -> str | None:
     """What of a ``HighwayEnv``'s scenario the compiled highway does not cover, or None."""
+    return uncovered_road(env) or uncovered_comms(env)
+
+
+def uncovered_road(env) -> str | None:
+    """What of a ``HighwayEnv``'s traffic and observations the compiled highway does not cover."""
     sc = env.scenario
     if sc.traffic.policy != "random_speed":
         return "traffic other than random speeds"
     if not env.observation_kind.in_step:
         return "observations other than the paper's"
+    return None
+
+
+def uncovered_comms(env) -> str | None:
+    """What of a ``HighwayEnv``'s network the step's compiled call does not take."""
+    sc = env.scenario
     if env.comms_path == "network" and not env.network.every_step_direct:
         return (f"comms {sc.comms.model} as configured (it covers the truth, and every vehicle beaconing every "
                 "step, without jitter, metrics, channel load or CPM: on a deterministic channel without latency, "

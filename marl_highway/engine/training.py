@@ -22,8 +22,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from numba import njit
 
-from comms.flight import N_FIELDS, NEXT_UNIFORM, clear_queue, new_state
-from comms.streams import pcg64_random, pcg64_words
+from comms.streams import pcg64_words
 from comms.table import NeighbourTable
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
@@ -34,8 +33,8 @@ from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
-from .highway import (communicate, leave, move_and_score, observe, start_highway,
-                      time_to_collision_s, uncovered)
+from .air import air, channel_params, decided, deliver, draws_from_stream, start_air
+from .highway import leave, move_and_score, observe, start_highway, time_to_collision_s, uncovered_comms, uncovered_road
 from .measures import Sum, measure_buffers, record_step, start_measures
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
 
@@ -63,7 +62,7 @@ def unsupported(spec, env: HighwayEnv | None = None) -> str | None:
         return "more than one ego"
     if sc.traffic.speed_change_hz != 0:
         return "traffic other than random speeds held fixed"
-    why = uncovered(env)
+    why = uncovered_road(env) or (uncovered_comms(env) if decided(env) is None else None)
     if why is None and _key_bits(env) * 4 * sc.road.lanes > 63:
         return "observations too fine to pack in 64 bits"
     return why
@@ -125,7 +124,7 @@ def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int) -> t
     continues their streams."""
     fixed = spec.traffic == "fixed"
     n_eval = spec.episodes // spec.eval_every if spec.eval_every else 0
-    draws = env.comms_stage == Comms.BEACONS and env.step_params[HighwayParam.DRAWS] != 0
+    draws = draws_from_stream(*channel_params(env))
     networks = int(draws or (env.scenario.comms.model != "ground_truth" and env.scenario.comms.penetration < 1))
     if fixed:
         starts = _starts(env, seeding.np_random(traffic_seed)[0], 1)
@@ -138,8 +137,8 @@ def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int) -> t
                                                                                                 n_eval * networks)
         words, equipped = np.concatenate([w0, w1]), np.concatenate([e0, e1])
         train_start, eval_start = np.arange(spec.episodes), spec.episodes + np.arange(n_eval)
-    if not draws:
-        words = words[:0]
+    if not draws:  # (one stream of zeros, never drawn from)
+        words = np.zeros((1, 4), np.uint64)
     rows, labels = [], []
     traced = {e: k for k, e in enumerate(sorted(set(spec.trace_episodes)))}
     for episode in range(spec.episodes):  # (an episode's network stream is numbered as its start)
@@ -162,7 +161,7 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
         raise ValueError(f"run {spec.label!r}: the compiled engine does not cover {why}")
     measuring, env = measured(env), _unmeasured(env)
     plan_rows, starts, streams, equipped, labels = plan_episodes(spec, env, traffic_seed, eval_seed)
-    sc, n_actions, p = env.scenario, env.n_actions, env.step_params
+    (p, cp), sc, n_actions = channel_params(env), env.scenario, env.n_actions
     start_lanes = starts[:, 2].astype(np.int64)
     rows = _rows_needed[0]
     while True:  # (the same run from the start with a bigger table, if it needed one: the same bits)
@@ -178,7 +177,7 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
                       np.empty((1, 4 * sc.road.lanes), np.int64), outcomes, traces, new_keys(rows),
                       np.empty((rows, n_actions)), np.empty(pairs), np.empty(pairs, np.int64),
                       np.full(pairs, -1, np.int8), np.empty(pairs, np.int64), np.zeros(3, np.int64),
-                      *workspace(n, 4 * sc.road.lanes), *air(n, p), measuring, measure_buffers(n))
+                      *workspace(n, 4 * sc.road.lanes), cp, air(n, p), measuring, measure_buffers(n))
         if used == COMMS_FAILED:
             raise RuntimeError(f"run {spec.label!r}: a beacon step found no room in the run's buffers")
         if used != NEED_ROOM:
@@ -235,61 +234,13 @@ def workspace(n: int, width: int) -> tuple[np.ndarray, ...]:
             np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_), np.zeros((3, 1, width // 2)))
 
 
-def air(n: int, p: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Beacons through the air (``Comms.BEACONS``): the queue (room for a step's n (n - 1)
-    links and the ego's messages of every step they fly, as ``BatchedEnv`` sizes it), its
-    state, the uniforms (room for two steps' draws: topped up before a step has fewer than
-    one's left) and the episode's network stream; empty otherwise."""
-    if p[HighwayParam.COMMS] != Comms.BEACONS:
-        return np.zeros((0, N_FIELDS)), np.zeros(0, np.int64), np.zeros(0), np.zeros(4, np.uint64)
-    links = n * (n - 1)
-    in_air_steps = int(np.ceil(p[HighwayParam.LATENCY_S] / p[HighwayParam.DT_S] - 1e-9)) + 2
-    return np.zeros((links * in_air_steps, N_FIELDS)), new_state(n), np.zeros(2 * links), np.zeros(4, np.uint64)
-
-
-@njit(cache=True, inline="always")
-def _top_up(uniforms, state, words, need):
-    """At least ``need`` uniforms left from ``state[NEXT_UNIFORM]`` on: those left moved to
-    the front, the rest drawn on from the stream ``words`` (the draws as one stream)."""
-    u = state[NEXT_UNIFORM]
-    if u + need <= uniforms.size:
-        return
-    left = uniforms.size - u
-    for k in range(left):
-        uniforms[k] = uniforms[u + k]
-    for k in range(left, uniforms.size):
-        uniforms[k] = pcg64_random(words)
-    state[NEXT_UNIFORM] = 0
-
-
-@njit(cache=True, inline="always")
-def _beacon(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons, words, received):
-    """``communicate``, with the uniforms of a lossy channel topped up first. Returns the
-    links (or a ``comms.flight.Status``), and adds to ``received[0]`` the receptions of
-    every link, the ego's or not (the env's network writes every table: its delivery ratio
-    counts them all)."""
-    flight, state, uniforms = beacons
-    draws = int(p[HighwayParam.COMMS]) == Comms.BEACONS and p[HighwayParam.DRAWS] != 0
-    u = 0
-    if draws:
-        _top_up(uniforms, state, words, count.size * (count.size - 1))
-        u = state[NEXT_UNIFORM]
-    links = communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons)
-    if draws and links > 0:
-        for k in range(u, state[NEXT_UNIFORM]):
-            received[0] += uniforms[k] < p[HighwayParam.RECEIVE]
-    elif links > 0:
-        received[0] += links
-    return links
-
-
 # Without numba's reference counting (atomic counts on every array view cost the run a
 # third of its time): the run allocates nothing, its table comes sized, and a run that
 # meets more states than fit returns NEED_ROOM, to be run again with more (the same bits).
 @njit(cache=True, nogil=True, _nrt=False)
 def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, start_lanes, streams, equipped, bits,
            gen, obs, outcomes, traces, keys, q, model_r, model_next, model_done, seen, counters, wf, wi, wb, slots,
-           flight, queue, uniforms, words, measuring, measures):
+           cp, buffers, measuring, measures):
     """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step,
     and if ``measuring`` the network's measures (``engine.measures``: every table is then
     written). Returns the rows of ``q`` used, NEED_ROOM or COMMS_FAILED."""
@@ -310,7 +261,8 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                             slots, 1)  # (one observer: the ego)
     deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
     on, readers = wb[BoolWork.ON, :n], wb[BoolWork.READERS, :n]
-    beacons, through_air = (flight, queue, uniforms), int(p[HighwayParam.COMMS]) == Comms.BEACONS
+    through_air = int(p[HighwayParam.COMMS]) == Comms.BEACONS
+    flight, queue = buffers[:2]
     for k in range(n):
         readers[k] = measuring or k == EGO  # only the ego reads its table: the others' need not be written
     direct_range_m = p[HighwayParam.RANGE_M] if int(p[HighwayParam.COMMS]) == Comms.DIRECT else -1.0
@@ -326,12 +278,8 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             for k in range(n):
                 gone[k] = not equipped[plan_rows[row, PLAN_NETWORK], k]
         if through_air:  # a new episode's network: an empty queue, and its own stream
-            clear_queue(queue, n)
-            queue[NEXT_UNIFORM] = uniforms.size
-            if streams.shape[0]:
-                for w in range(4):
-                    words[w] = streams[plan_rows[row, PLAN_NETWORK], w]
-        links = _beacon(f, ints, data, count, cursor, gone, readers, p, 0.0, on, deliveries, beacons, words, received)
+            start_air(buffers, streams[plan_rows[row, PLAN_NETWORK]], cp, dt)
+        links = deliver(f, ints, data, count, cursor, gone, readers, p, cp, 0.0, on, deliveries, buffers, received)
         if links < 0:
             return COMMS_FAILED
         if measuring:
@@ -361,7 +309,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                                                lane_out)
             if n_done:
                 leave(f, ints, sorted_, alive, gone, done_out)
-            made = _beacon(f, ints, data, count, cursor, gone, readers, p, t_s, on, deliveries, beacons, words,
+            made = deliver(f, ints, data, count, cursor, gone, readers, p, cp, t_s, on, deliveries, buffers,
                            received)
             if made < 0:
                 return COMMS_FAILED

@@ -59,6 +59,17 @@ CASES = {
                                                 "comms.latency_s": 1.0, "comms.metrics": True}),
     "measured-direct-penetration": RunSpec("y", "sarsa", "paper-n10", episodes=20, overrides={
         "comms.model": "unit_disk", "comms.range_m": 60.0, "comms.penetration": 0.6, "comms.metrics": True}),
+    # Links decided in the run: bursts (Gilbert-Elliott), beacons less often than every step.
+    "bursts-short-range": RunSpec("g", "qlearning", "paper-n10", episodes=25, traffic="redraw", eval_every=5,
+                                  overrides={"comms.model": "gilbert_elliott", "comms.channel.loss": 0.4,
+                                             "comms.channel.burst_length": 4.0, "comms.range_m": 80.0}),
+    "bursts-latency-measured": RunSpec("h", "sarsa", "paper-n5", episodes=20, overrides={
+        "comms.model": "gilbert_elliott", "comms.channel.loss": 0.3, "comms.latency_s": 1.0, "comms.metrics": True}),
+    "beacons-0.5hz": RunSpec("b", "dyna_q", "paper-n5", episodes=20, eval_every=10, overrides={
+        "comms.model": "ideal", "comms.beacon_hz": 0.5}),
+    "beacons-0.2hz-lossy-measured": RunSpec("a", "qlearning", "paper-n5", episodes=20, traffic="redraw", overrides={
+        "comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.beacon_hz": 0.2, "comms.metrics": True,
+        "comms.penetration": 0.7}),
     "nothing-heard": RunSpec("z", "sarsa", "paper-n5", episodes=20, overrides={
         "comms.model": "bernoulli", "comms.channel.loss": 1.0, "comms.sensor_range_m": 60.0}),
 }
@@ -83,14 +94,32 @@ def test_the_compiled_run_gives_the_env_runs_bits(case, seed, traffic):
                                           if r.episode - 1 in spec.trace_episodes and r.phase == "train")
 
 
+def test_a_link_unused_for_forget_after_steps_starts_its_chain_afresh_in_both(monkeypatch):
+    """Gilbert-Elliott forgets a link's state after ``forget_after`` calls without a
+    message; with it 3, on a short range where pairs part and meet again, the compiled run
+    forgets as the channel does."""
+    from comms.channels.gilbert_elliott import GilbertElliott
+
+    spec = RunSpec("f", "sarsa", "paper-n10", episodes=15, traffic="redraw", overrides={
+        "comms.model": "gilbert_elliott", "comms.channel.loss": 0.3, "comms.channel.burst_length": 20.0,
+        "comms.range_m": 40.0, **SLOW})
+    expected = run(spec, engine="env")["episodes"]
+    assert_same_rows(expected, run(spec, engine="compiled")["episodes"])
+    monkeypatch.setattr(GilbertElliott, "forget_after", 3)
+    forgetful = run(spec, engine="env")["episodes"]
+    assert forgetful != expected  # (forgetting changes the receptions)
+    assert_same_rows(forgetful, run(spec, engine="compiled")["episodes"])
+
+
 def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     spec = RunSpec("x", "sarsa", "paper-n5", episodes=3, seed=2)
     assert training.unsupported(spec) is None
-    bursty = replace(spec, overrides={"comms.model": "gilbert_elliott", "comms.channel.loss": 0.3})
-    assert "comms gilbert_elliott" in training.unsupported(bursty)
-    assert_same_rows(run(bursty, engine="env")["episodes"], run(bursty)["episodes"])
-    with pytest.raises(ValueError, match="does not cover comms gilbert_elliott"):
-        run(bursty, engine="compiled")
+    jittery = replace(spec, overrides={"comms.model": "bernoulli", "comms.channel.loss": 0.3,
+                                       "comms.latency_s": 1.0, "comms.jitter_s": 0.5})
+    assert "comms bernoulli" in training.unsupported(jittery)
+    assert_same_rows(run(jittery, engine="env")["episodes"], run(jittery)["episodes"])
+    with pytest.raises(ValueError, match="does not cover comms bernoulli"):
+        run(jittery, engine="compiled")
 
 
 @pytest.mark.parametrize("change, reason", [
@@ -99,7 +128,9 @@ def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     ({"overrides": {"traffic.policy": "idm_mobil"}}, "traffic other than"),
     ({"overrides": {"traffic.speed_change_hz": 0.1}}, "traffic other than"),
     ({"overrides": {"observation.kind": "kinematic"}}, "observations other than"),
-    ({"overrides": {"comms.beacon_hz": 0.5}}, "comms ideal as configured"),
+    ({"overrides": {"comms.model": "winner_b1"}}, "comms winner_b1 as configured"),
+    ({"overrides": {"comms.cpm": True, "comms.sensor_range_m": 30.0}}, "comms ideal as configured"),
+    ({"overrides": {"comms.channel_load": True}}, "comms ideal as configured"),
     ({"overrides": {"comms.latency_s": 0.5, "comms.jitter_s": 0.1}}, "comms ideal as configured"),
 ])
 def test_what_the_compiled_run_does_not_cover_is_named(change, reason):
