@@ -1,5 +1,7 @@
 """Learner steps/s of whole training runs, through the PettingZoo env and through the compiled
-engine side by side, and the full replication's wall time (on demand, not in CI).
+engine side by side (on the default channel, and Sarsa on two of the degraded channels the
+communication-degradation study measures, its measures on), and the full replication's
+wall time (on demand, not in CI).
 
     python benchmarks/bench_learners.py [--skip-replication]
 
@@ -23,11 +25,19 @@ from marl_highway.learners import LEARNERS
 from bench_env import show
 
 
-def learner_steps_per_s(algorithm: str, engine: str, seeds: int = 3) -> float:
+# The study's settings: its measures on, i.i.d. loss with latency; bursts and collective
+# perception at half penetration with 60 m sensors.
+DEGRADED = {"30 % loss, 1 s latency": {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 1.0},
+            "Gilbert-Elliott 30 % bursts, CPM, half with V2X": {
+                "comms.model": "gilbert_elliott", "comms.channel.loss": 0.3, "comms.channel.burst_length": 5.0,
+                "comms.cpm": True, "comms.sensor_range_m": 60.0, "comms.penetration": 0.5}}
+
+
+def learner_steps_per_s(algorithm: str, engine: str, seeds: int = 3, overrides: dict | None = None) -> float:
     steps, wall = 0, 0.0
     for seed in range(seeds):
         t0 = time.perf_counter()
-        rows = run(RunSpec("bench", algorithm, seed=seed), engine=engine)["episodes"]
+        rows = run(RunSpec("bench", algorithm, seed=seed, overrides=overrides or {}), engine=engine)["episodes"]
         wall += time.perf_counter() - t0
         steps += sum(r.steps for r in rows)
     return steps / wall
@@ -44,6 +54,11 @@ def measure(replication: bool = True) -> list[tuple[str, float, str]]:
             compiled = learner_steps_per_s(name, "compiled")
             rows += [(f"{name} training, compiled engine, one process", compiled, "steps/s"),
                      (f"{name} training, compiled against parallel_env", compiled / env_rate, "x")]
+    for label, channel in DEGRADED.items():
+        overrides = {**channel, "comms.metrics": True}
+        env_rate, compiled = (learner_steps_per_s("sarsa", e, overrides=overrides) for e in ("env", "compiled"))
+        rows += [(f"sarsa training, {label}, measures on, through parallel_env", env_rate, "steps/s"),
+                 (f"sarsa training, {label}, measures on, compiled against parallel_env", compiled / env_rate, "x")]
     if replication:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()

@@ -10,7 +10,8 @@ that beacon every period from a random phase (``comms.Network``'s send times: an
 episode's first draws), through a constant reception probability (one draw per link sent,
 none at 1) or a Gilbert-Elliott chain per link (``comms.channels.GilbertElliott``: per
 step the stationary starts, then the chains' steps, one each per link sent; a link unused
-for ``forget_after`` steps starts afresh).
+for ``forget_after`` steps starts afresh); and with collective perception each message that
+lands brings its receiver what its sender's sensors see (``comms.Network._perceive``).
 """
 
 from __future__ import annotations
@@ -21,11 +22,17 @@ import numpy as np
 from numba import njit
 
 from comms.channels.gilbert_elliott import GilbertElliott
-from comms.flight import EPS_S, N_FIELDS, NEXT_UNIFORM, clear_queue, new_state
+from comms.flight import (ARRIVED, EPS_S, LANDED_FROM, N_FIELDS, NEXT_UNIFORM, RECEIVER, SENDER, beacon_step,
+                          clear_queue, new_state)
+from comms.table import SOURCE, T_SENT, _append, _find
+from comms.table import A as ENTRY_A
+from comms.table import LANE as ENTRY_LANE
+from comms.table import V as ENTRY_V
+from comms.table import X as ENTRY_X
 from comms.streams import pcg64_random
 from comms.window import PARALLEL_MIN_VEHICLES
 
-from ..world.world import LANE, OFF_ROAD, X
+from ..world.world import A, LANE, OFF_ROAD, V, X
 from .fields import Comms
 from .fields import HighwayParam as P
 from .highway import communicate, uncovered_comms
@@ -47,6 +54,7 @@ class ChannelParam(IntEnum):
     TO_GOOD = 5
     TO_BAD = 6
     FORGET_AFTER = 7
+    CPM_RANGE_M = 8  # collective perception: what the senders' sensors see within it (0: none)
 
 
 def decided(env) -> np.ndarray | None:
@@ -55,7 +63,7 @@ def decided(env) -> np.ndarray | None:
     env.comms_stage  # (the first reset makes the network)
     sc, net = env.scenario, env.network
     c = sc.comms
-    if net is None or c.jitter_s or c.channel_load or c.cpm or c.metrics or net.n >= PARALLEL_MIN_VEHICLES:
+    if net is None or c.jitter_s or c.channel_load or c.metrics or net.n >= PARALLEL_MIN_VEHICLES:
         return None
     channel, bursts = net.channel, isinstance(net.channel, GilbertElliott)
     if channel.constant_reception is None and not bursts:
@@ -68,6 +76,7 @@ def decided(env) -> np.ndarray | None:
         cp[ChannelParam.FORGET_AFTER] = channel.forget_after
     else:
         cp[ChannelParam.RECEIVE] = channel.constant_reception
+    cp[ChannelParam.CPM_RANGE_M] = net.cpm_range_m
     return cp
 
 
@@ -95,14 +104,15 @@ def air(n: int, p: np.ndarray) -> tuple[np.ndarray, ...]:
     ``BatchedEnv`` sizes it), its state, the uniforms (two steps' draws), the episode's
     stream (``comms.streams.pcg64_words``), the draws of a step (2, links), the next send
     times, the chains' states and when each link was last used, the road order, who sends,
-    and the steps so far."""
+    whose entries expire and who is on the road, the steps so far, and the perception's road order, places and
+    windows (4, n)."""
     if p[P.COMMS] != Comms.BEACONS:
         n = 0
     links = n * (n - 1)
     in_air_steps = int(np.ceil(p[P.LATENCY_S] / p[P.DT_S] - 1e-9)) + 2 if n else 0
     return (np.zeros((links * in_air_steps, N_FIELDS)), new_state(n), np.zeros(2 * links), np.zeros(4, np.uint64),
             np.zeros((2, links)), np.zeros(n), np.zeros((n, n), np.bool_), np.zeros((n, n), np.int64),
-            np.zeros(n, np.int64), np.zeros(n, np.bool_), np.zeros(1, np.int64))
+            np.zeros(n, np.int64), np.zeros((3, n), np.bool_), np.zeros(1, np.int64), np.zeros((4, n), np.int64))
 
 
 @njit(cache=True, inline="always")
@@ -110,7 +120,7 @@ def start_air(buffers, stream, cp, dt_s):
     """A new episode's network: an empty queue, the episode's stream ``stream`` (4 words;
     none if it draws nothing), every link's chain unknown, and the first send times drawn
     (``rng.uniform(0, period, n)``) if the vehicles beacon less often than every step."""
-    flight, queue, uniforms, words, _, next_send, _, used, _, _, steps = buffers
+    flight, queue, uniforms, words, _, next_send, _, used, _, _, steps, _ = buffers
     n = next_send.size
     clear_queue(queue, n)
     queue[NEXT_UNIFORM] = uniforms.size  # (the first step draws them)
@@ -172,8 +182,8 @@ def _top_up(uniforms, state, words, need):
 def _decide(f, ints, gone, p, cp, now_s, on, buffers):
     """This step's links decided (``Kind.DECIDED``) into the uniforms, in the order
     ``beacon_step`` reads them. Returns (links sent, links received)."""
-    flight, queue, uniforms, words, draws, next_send, bad, used, order, sending, steps = buffers
-    n, x = on.size, f[X]
+    flight, queue, uniforms, words, draws, next_send, bad, used, order, masks, steps, _ = buffers
+    n, x, sending = on.size, f[X], masks[0]
     period, bursts = cp[ChannelParam.PERIOD_S], cp[ChannelParam.BURSTS] != 0
     every = period <= p[P.DT_S]
     for k in range(n):
@@ -218,6 +228,39 @@ def _decide(f, ints, gone, p, cp, now_s, on, buffers):
     return sent, received
 
 
+@njit(cache=True, _nrt=False)  # (as the run that calls it: it allocates nothing)
+def _perceive(f, ints, data, count, cursor, on, present, cpm_range_m, now_s, flight, queue, scratch):
+    """Collective perception (``comms.Network._perceive``): every message that landed now
+    brings its receiver the state now of each vehicle on the road that the sender's sensors
+    see within ``cpm_range_m`` (in road order, the receiver itself aside), heard from the
+    sender, unless its entry is as new; ``on``: who has sensors that share (the senders)."""
+    order, rank, lo, hi = scratch
+    x = f[X]
+    for k in range(present.size):
+        present[k] = ints[LANE, k] != OFF_ROAD
+    m = road_order(x, present, order)
+    left = right = 0
+    for k in range(m):
+        rank[order[k]] = k
+        left, right = window(x, order, m, k, left, right, cpm_range_m)
+        lo[order[k]], hi[order[k]] = left, right
+    for q in range(queue[LANDED_FROM], queue[LANDED_FROM] + queue[ARRIVED]):
+        r, s = int(flight[q, RECEIVER]), int(flight[q, SENDER])
+        if not on[s] or not present[s]:
+            continue
+        for j in range(lo[s], hi[s] + 1):
+            o = order[j]
+            if o == s or o == r:
+                continue
+            e = _find(data, count, cursor, r, float(o))
+            if e < 0:
+                e = _append(data, count, cursor, r, float(o))
+            if now_s <= data[r, e, T_SENT]:
+                continue  # never overwrite information as new
+            data[r, e, ENTRY_X], data[r, e, ENTRY_V], data[r, e, ENTRY_LANE] = x[o], f[V, o], ints[LANE, o]
+            data[r, e, ENTRY_A], data[r, e, T_SENT], data[r, e, SOURCE] = f[A, o], now_s, s
+
+
 @njit(cache=True, inline="always")
 def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliveries, buffers, received):
     """``highway.communicate``, the channel's draws made first. Returns the links sent (or
@@ -228,11 +271,20 @@ def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliv
     beacons = (flight, queue, uniforms)
     if int(cp[ChannelParam.KIND]) == Kind.DECIDED:
         sent, heard = _decide(f, ints, gone, p, cp, now_s, on, buffers)
-        links = communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons)
-        if links >= 0:
-            received[0] += heard
-            return sent
-        return links
+        # With collective perception entries about vehicles without V2X exist: only those
+        # that left the road expire (``Network._forgotten``).
+        cpm_range_m, left = cp[ChannelParam.CPM_RANGE_M], buffers[9][1]
+        for k in range(on.size):
+            left[k] = gone[k] if cpm_range_m == 0 else ints[LANE, k] == OFF_ROAD
+        links = beacon_step(flight, queue, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], 0.5, True,
+                            p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], left, data, count, cursor, readers)
+        if links < 0:
+            return links
+        if cpm_range_m > 0:
+            _perceive(f, ints, data, count, cursor, on, buffers[9][2], cpm_range_m, now_s, flight, queue,
+                      buffers[11])
+        received[0] += heard
+        return sent
     draws = int(p[P.COMMS]) == Comms.BEACONS and p[P.DRAWS] != 0
     u = 0
     if draws:

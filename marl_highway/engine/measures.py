@@ -20,6 +20,7 @@ from comms.table import SENDER as ENTRY_SENDER
 from comms.table import X as ENTRY_X
 
 from ..world.placement import pairwise_sum
+from .air import road_order, window
 
 
 class Sum(IntEnum):
@@ -48,33 +49,6 @@ def start_measures(buffers, t0_s):
         sums[k] = 0.0
 
 
-@njit(cache=True, inline="always")
-def _road_order(x, on, order):
-    """The vehicles ``on`` by position, ties by index (a stable sort, as ``links_in_range``'s)."""
-    m = 0
-    for k in range(on.size):
-        if on[k]:
-            j = m
-            while j > 0 and x[order[j - 1]] > x[k]:
-                order[j] = order[j - 1]
-                j -= 1
-            order[j] = k
-            m += 1
-    return m
-
-
-@njit(cache=True, inline="always")
-def _window(x, order, m, k, left, right, range_m):
-    """Road-order places ``left`` .. ``right`` of vehicles within ``range_m`` of the k-th
-    (``comms.links.windows``' two pointers)."""
-    while x[order[k]] - x[order[left]] > range_m:
-        left += 1
-    right = max(right, k)
-    while right + 1 < m and x[order[right + 1]] - x[order[k]] <= range_m:
-        right += 1
-    return left, right
-
-
 @njit(cache=True, _nrt=False)  # (as the run that calls it: it allocates nothing)
 def record_step(buffers, x, on, now_s, direct_range_m, flight, queue, aoi_range_m, data, count):
     """One step's measures, after its delivery: first who heard whom now (straight into
@@ -83,11 +57,11 @@ def record_step(buffers, x, on, now_s, direct_range_m, flight, queue, aoi_range_
     pairs within ``aoi_range_m`` and the errors of the tables' entries, of the vehicles
     ``on`` the network."""
     heard, order, numbers, errors, held, sums = buffers
-    m = _road_order(x, on, order)
+    m = road_order(x, on, order)
     if direct_range_m >= 0:
         left = right = 0
         for k in range(m):
-            left, right = _window(x, order, m, k, left, right, direct_range_m)
+            left, right = window(x, order, m, k, left, right, direct_range_m)
             for j in range(left, right + 1):
                 if j != k:
                     heard[order[k], order[j]] = now_s - 0.0
@@ -97,7 +71,7 @@ def record_step(buffers, x, on, now_s, direct_range_m, flight, queue, aoi_range_
             heard[r, s] = max(heard[r, s], now_s - (flight[q, T_ARRIVE] - flight[q, T_SENT]))
     c = left = right = 0
     for k in range(m):  # receiver by receiver in road order, each one's senders in road order
-        left, right = _window(x, order, m, k, left, right, aoi_range_m)
+        left, right = window(x, order, m, k, left, right, aoi_range_m)
         for j in range(left, right + 1):
             if j != k:
                 numbers[c] = now_s - heard[order[k], order[j]]

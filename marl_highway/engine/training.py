@@ -33,7 +33,7 @@ from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
-from .air import air, channel_params, decided, deliver, draws_from_stream, start_air
+from .air import ChannelParam, air, channel_params, decided, deliver, draws_from_stream, start_air
 from .highway import leave, move_and_score, observe, start_highway, time_to_collision_s, uncovered_comms, uncovered_road
 from .measures import Sum, measure_buffers, record_step, start_measures
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
@@ -117,8 +117,9 @@ def _networks(env: HighwayEnv, seed: int, count: int) -> tuple[np.ndarray, np.nd
 
 def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int) -> tuple[np.ndarray, ...]:
     """The run's episodes in order: (phase, start, trace slot, network) rows, the starts,
-    the networks' streams and who has V2X in them (none unless a channel draws, or not all
-    have it: ``_networks``), and (phase, number) of each row. All follow ``train.run``'s
+    the networks' streams (one of zeros unless the network draws: ``air.draws_from_stream``)
+    and who has V2X in them (none unless not all have it: ``_networks``), and (phase,
+    number) of each row. All follow ``train.run``'s
     seeding: fixed traffic resets every episode with the traffic seed (evaluations too);
     redrawn traffic seeds the first training and the first evaluation episode and
     continues their streams."""
@@ -167,7 +168,8 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
     while True:  # (the same run from the start with a bigger table, if it needed one: the same bits)
         world = World(sc, *starts[0, :2], start_lanes[0], *_fixed(env))
         n = world.n
-        table = NeighbourTable(n, capacity=n)  # (a row holds one entry per sender: it never fills)
+        table = NeighbourTable(n, capacity=n, with_sources=cp[ChannelParam.CPM_RANGE_M] > 0)  # (one entry a
+        # vehicle: a row never fills)
         outcomes = np.zeros((len(plan_rows), len(Outcome)))
         traces = np.zeros((len(set(spec.trace_episodes)), sc.episode.max_steps, 4))
         pairs = rows * n_actions

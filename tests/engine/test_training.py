@@ -70,6 +70,12 @@ CASES = {
     "beacons-0.2hz-lossy-measured": RunSpec("a", "qlearning", "paper-n5", episodes=20, traffic="redraw", overrides={
         "comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.beacon_hz": 0.2, "comms.metrics": True,
         "comms.penetration": 0.7}),
+    # Collective perception: each message brings what its sender's sensors see.
+    "cpm-measured": RunSpec("c", "sarsa", "paper-n10", episodes=20, traffic="redraw", eval_every=10, overrides={
+        "comms.cpm": True, "comms.sensor_range_m": 60.0, "comms.penetration": 0.25, "comms.metrics": True}),
+    "cpm-bursts-0.5hz-measured": RunSpec("q", "qlearning", "paper-n5", episodes=20, overrides={
+        "comms.model": "gilbert_elliott", "comms.channel.loss": 0.3, "comms.beacon_hz": 0.5, "comms.cpm": True,
+        "comms.sensor_range_m": 40.0, "comms.penetration": 0.6, "comms.metrics": True}),
     "nothing-heard": RunSpec("z", "sarsa", "paper-n5", episodes=20, overrides={
         "comms.model": "bernoulli", "comms.channel.loss": 1.0, "comms.sensor_range_m": 60.0}),
 }
@@ -111,6 +117,14 @@ def test_a_link_unused_for_forget_after_steps_starts_its_chain_afresh_in_both(mo
     assert_same_rows(forgetful, run(spec, engine="compiled")["episodes"])
 
 
+def test_collective_perception_changes_what_the_compiled_run_gives_as_it_changes_the_envs():
+    spec = replace(CASES["cpm-measured"], seed=1)
+    without = replace(spec, overrides={**spec.overrides, "comms.cpm": False})
+    with_cpm = run(spec, engine="compiled")["episodes"]
+    assert [e.position_error_m for e in with_cpm] != [e.position_error_m for e in run(without)["episodes"]]
+    assert_same_rows(run(spec, engine="env")["episodes"], with_cpm)
+
+
 def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     spec = RunSpec("x", "sarsa", "paper-n5", episodes=3, seed=2)
     assert training.unsupported(spec) is None
@@ -129,7 +143,6 @@ def test_auto_takes_the_compiled_run_where_it_applies_and_the_env_elsewhere():
     ({"overrides": {"traffic.speed_change_hz": 0.1}}, "traffic other than"),
     ({"overrides": {"observation.kind": "kinematic"}}, "observations other than"),
     ({"overrides": {"comms.model": "winner_b1"}}, "comms winner_b1 as configured"),
-    ({"overrides": {"comms.cpm": True, "comms.sensor_range_m": 30.0}}, "comms ideal as configured"),
     ({"overrides": {"comms.channel_load": True}}, "comms ideal as configured"),
     ({"overrides": {"comms.latency_s": 0.5, "comms.jitter_s": 0.1}}, "comms ideal as configured"),
 ])
