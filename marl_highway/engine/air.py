@@ -261,6 +261,28 @@ def _perceive(f, ints, data, count, cursor, on, present, cpm_range_m, now_s, fli
             data[r, e, ENTRY_A], data[r, e, T_SENT], data[r, e, SOURCE] = f[A, o], now_s, s
 
 
+# A call, compiled once: inlined into both of a run's call sites it made its first compile
+# seconds longer, for every run, the paper's too.
+@njit(cache=True, _nrt=False)
+def _deliver_decided(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, buffers, received):
+    """``deliver`` of links decided here (``Kind.DECIDED``)."""
+    flight, queue, uniforms = buffers[:3]
+    sent, heard = _decide(f, ints, gone, p, cp, now_s, on, buffers)
+    # With collective perception entries about vehicles without V2X exist: only those
+    # that left the road expire (``Network._forgotten``).
+    cpm_range_m, left = cp[ChannelParam.CPM_RANGE_M], buffers[9][1]
+    for k in range(on.size):
+        left[k] = gone[k] if cpm_range_m == 0 else ints[LANE, k] == OFF_ROAD
+    links = beacon_step(flight, queue, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], 0.5, True,
+                        p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], left, data, count, cursor, readers)
+    if links < 0:
+        return links
+    if cpm_range_m > 0:
+        _perceive(f, ints, data, count, cursor, on, buffers[9][2], cpm_range_m, now_s, flight, queue, buffers[11])
+    received[0] += heard
+    return sent
+
+
 @njit(cache=True, inline="always")
 def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliveries, buffers, received):
     """``highway.communicate``, the channel's draws made first. Returns the links sent (or
@@ -270,21 +292,7 @@ def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliv
     flight, queue, uniforms, words = buffers[:4]
     beacons = (flight, queue, uniforms)
     if int(cp[ChannelParam.KIND]) == Kind.DECIDED:
-        sent, heard = _decide(f, ints, gone, p, cp, now_s, on, buffers)
-        # With collective perception entries about vehicles without V2X exist: only those
-        # that left the road expire (``Network._forgotten``).
-        cpm_range_m, left = cp[ChannelParam.CPM_RANGE_M], buffers[9][1]
-        for k in range(on.size):
-            left[k] = gone[k] if cpm_range_m == 0 else ints[LANE, k] == OFF_ROAD
-        links = beacon_step(flight, queue, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], 0.5, True,
-                            p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], left, data, count, cursor, readers)
-        if links < 0:
-            return links
-        if cpm_range_m > 0:
-            _perceive(f, ints, data, count, cursor, on, buffers[9][2], cpm_range_m, now_s, flight, queue,
-                      buffers[11])
-        received[0] += heard
-        return sent
+        return _deliver_decided(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, buffers, received)
     draws = int(p[P.COMMS]) == Comms.BEACONS and p[P.DRAWS] != 0
     u = 0
     if draws:
