@@ -24,6 +24,8 @@ from numba import njit
 from comms.channels.gilbert_elliott import GilbertElliott
 from comms.flight import (ARRIVED, EPS_S, LANDED_FROM, N_FIELDS, NEXT_UNIFORM, RECEIVER, SENDER, beacon_step,
                           clear_queue, new_state)
+from comms.flight import _window as window
+from comms.order import road_order
 from comms.table import SOURCE, T_SENT, _append, _find
 from comms.table import A as ENTRY_A
 from comms.table import LANE as ENTRY_LANE
@@ -103,16 +105,16 @@ def air(n: int, p: np.ndarray) -> tuple[np.ndarray, ...]:
     queue (room for a step's n (n - 1) links and the messages of every step they fly, as
     ``BatchedEnv`` sizes it), its state, the uniforms (two steps' draws), the episode's
     stream (``comms.streams.pcg64_words``), the draws of a step (2, links), the next send
-    times, the chains' states and when each link was last used, the road order, who sends,
-    whose entries expire and who is on the road, the steps so far, and the perception's road order, places and
-    windows (4, n)."""
+    times, the chains' states and when each link was last used, the road order and its
+    sort's scratch (2, n), who sends, whose entries expire and who is on the road, the steps
+    so far, and the perception's road order, sort scratch and windows (4, n)."""
     if p[P.COMMS] != Comms.BEACONS:
         n = 0
     links = n * (n - 1)
     in_air_steps = int(np.ceil(p[P.LATENCY_S] / p[P.DT_S] - 1e-9)) + 2 if n else 0
     return (np.zeros((links * in_air_steps, N_FIELDS)), new_state(n), np.zeros(2 * links), np.zeros(4, np.uint64),
             np.zeros((2, links)), np.zeros(n), np.zeros((n, n), np.bool_), np.zeros((n, n), np.int64),
-            np.zeros(n, np.int64), np.zeros((3, n), np.bool_), np.zeros(1, np.int64), np.zeros((4, n), np.int64))
+            np.zeros((2, n), np.int64), np.zeros((3, n), np.bool_), np.zeros(1, np.int64), np.zeros((4, n), np.int64))
 
 
 @njit(cache=True, inline="always")
@@ -136,34 +138,6 @@ def start_air(buffers, stream, cp, dt_s):
 
 
 @njit(cache=True, inline="always")
-def road_order(x, on, order):
-    """The vehicles ``on`` into ``order`` by position, ties by index (a stable sort, as
-    ``comms.links.links_in_range``'s); returns how many."""
-    m = 0
-    for k in range(on.size):
-        if on[k]:
-            j = m
-            while j > 0 and x[order[j - 1]] > x[k]:
-                order[j] = order[j - 1]
-                j -= 1
-            order[j] = k
-            m += 1
-    return m
-
-
-@njit(cache=True, inline="always")
-def window(x, order, m, k, left, right, range_m):
-    """Road-order places ``left`` .. ``right`` of the vehicles within ``range_m`` of the k-th
-    (``comms.links.windows``' two pointers, from the last receiver's)."""
-    while x[order[k]] - x[order[left]] > range_m:
-        left += 1
-    right = max(right, k)
-    while right + 1 < m and x[order[right + 1]] - x[order[k]] <= range_m:
-        right += 1
-    return left, right
-
-
-@njit(cache=True, inline="always")
 def _top_up(uniforms, state, words, need):
     """At least ``need`` uniforms left from ``state[NEXT_UNIFORM]`` on: those left moved to
     the front, the rest drawn on from the stream ``words`` (the draws as one stream)."""
@@ -182,8 +156,8 @@ def _top_up(uniforms, state, words, need):
 def _decide(f, ints, gone, p, cp, now_s, on, buffers):
     """This step's links decided (``Kind.DECIDED``) into the uniforms, in the order
     ``beacon_step`` reads them. Returns (links sent, links received)."""
-    flight, queue, uniforms, words, draws, next_send, bad, used, order, masks, steps, _ = buffers
-    n, x, sending = on.size, f[X], masks[0]
+    flight, queue, uniforms, words, draws, next_send, bad, used, orders, masks, steps, _ = buffers
+    n, x, sending, order = on.size, f[X], masks[0], orders[0]
     period, bursts = cp[ChannelParam.PERIOD_S], cp[ChannelParam.BURSTS] != 0
     every = period <= p[P.DT_S]
     for k in range(n):
@@ -191,7 +165,7 @@ def _decide(f, ints, gone, p, cp, now_s, on, buffers):
         sending[k] = on[k] and (every or next_send[k] <= now_s + EPS_S)
         if sending[k] and not every:
             next_send[k] += period
-    m, range_m = road_order(x, on, order), p[P.RANGE_M]
+    m, range_m = road_order(order, 0, on, x, orders[1]), p[P.RANGE_M]  # (afresh: by x, ties by index)
     sent = left = right = 0
     for k in range(m):
         left, right = window(x, order, m, k, left, right, range_m)
@@ -234,14 +208,13 @@ def _perceive(f, ints, data, count, cursor, on, present, cpm_range_m, now_s, fli
     brings its receiver the state now of each vehicle on the road that the sender's sensors
     see within ``cpm_range_m`` (in road order, the receiver itself aside), heard from the
     sender, unless its entry is as new; ``on``: who has sensors that share (the senders)."""
-    order, rank, lo, hi = scratch
+    order, spare, lo, hi = scratch
     x = f[X]
     for k in range(present.size):
         present[k] = ints[LANE, k] != OFF_ROAD
-    m = road_order(x, present, order)
+    m = road_order(order, 0, present, x, spare)
     left = right = 0
     for k in range(m):
-        rank[order[k]] = k
         left, right = window(x, order, m, k, left, right, cpm_range_m)
         lo[order[k]], hi[order[k]] = left, right
     for q in range(queue[LANDED_FROM], queue[LANDED_FROM] + queue[ARRIVED]):

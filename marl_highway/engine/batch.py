@@ -23,6 +23,7 @@ from comms.flight import NEXT_UNIFORM, TABLE_FULL, clear_queue, links_in_range
 from comms.streams import stream_key, uniform
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
+from ..env import EQUIPMENT  # (the branch of an episode's stream that draws who has V2X, as the env's)
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
@@ -117,7 +118,6 @@ BAD_NONE = -1
 COMMS_FAILED = -2  # a delivery found no room (the batch's buffers are sized so that none can)
 GROW = -3  # a table row is full: grow the tables and call again (``Stage``)
 LOSSES = 0x4C4F  # the branch of an episode's stream that draws a channel's losses ("LO")
-EQUIPMENT = 0x4551  # the branch that draws who has V2X ("EQ")
 # The kernels run without numba's reference counting (``_nrt=False``): atomic counts on
 # every array view took half their time. So they, and all they call, allocate nothing:
 # the workspace is made once, with the batch (``workspace``).

@@ -3,9 +3,9 @@ them: each step's age of information over every pair of listening vehicles withi
 and the position error of every table entry of a listening receiver, each step's numbers
 added up as numpy adds that step's array (pairwise), in the same order.
 
-A run's buffers (``measure_buffers``): who heard whom last, when (N, N); the road order;
-the step's numbers; a row's errors by sender, and which senders it holds; and the
-episode's sums (``Sum``).
+A run's buffers (``measure_buffers``): who heard whom last, when (N, N); the road order
+and its sort's scratch (2, N); the step's numbers; a row's errors by sender, and which
+senders it holds; and the episode's sums (``Sum``).
 """
 
 from __future__ import annotations
@@ -16,11 +16,12 @@ import numpy as np
 from numba import njit
 
 from comms.flight import ARRIVED, LANDED_FROM, RECEIVER, SENDER, T_ARRIVE, T_SENT
+from comms.flight import _window as window
+from comms.order import road_order
 from comms.table import SENDER as ENTRY_SENDER
 from comms.table import X as ENTRY_X
 
 from ..world.placement import pairwise_sum
-from .air import road_order, window
 
 
 class Sum(IntEnum):
@@ -34,7 +35,7 @@ class Sum(IntEnum):
 
 def measure_buffers(n: int) -> tuple[np.ndarray, ...]:
     """(heard, order, numbers, errors, held, sums) for a road of ``n`` vehicles."""
-    return (np.zeros((n, n)), np.zeros(n, np.int64), np.zeros(max(n * n, 1)), np.zeros(n), np.zeros(n, np.bool_),
+    return (np.zeros((n, n)), np.zeros((2, n), np.int64), np.zeros(max(n * n, 1)), np.zeros(n), np.zeros(n, np.bool_),
             np.zeros(len(Sum)))
 
 
@@ -56,8 +57,9 @@ def record_step(buffers, x, on, now_s, direct_range_m, flight, queue, aoi_range_
     landed in the queue ``flight``, heard as sent latency before now), then the ages of the
     pairs within ``aoi_range_m`` and the errors of the tables' entries, of the vehicles
     ``on`` the network."""
-    heard, order, numbers, errors, held, sums = buffers
-    m = road_order(x, on, order)
+    heard, orders, numbers, errors, held, sums = buffers
+    order = orders[0]
+    m = road_order(order, 0, on, x, orders[1])  # (afresh: by x, ties by index)
     if direct_range_m >= 0:
         left = right = 0
         for k in range(m):

@@ -115,17 +115,16 @@ def _networks(env: HighwayEnv, seed: int, count: int) -> tuple[np.ndarray, np.nd
     return np.array(words, np.uint64).reshape(count, 4), np.array(equipped, bool).reshape(count, n)
 
 
-def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int) -> tuple[np.ndarray, ...]:
+def plan_episodes(spec, env: HighwayEnv, traffic_seed: int, eval_seed: int, draws: bool) -> tuple[np.ndarray, ...]:
     """The run's episodes in order: (phase, start, trace slot, network) rows, the starts,
-    the networks' streams (one of zeros unless the network draws: ``air.draws_from_stream``)
-    and who has V2X in them (none unless not all have it: ``_networks``), and (phase,
-    number) of each row. All follow ``train.run``'s
-    seeding: fixed traffic resets every episode with the traffic seed (evaluations too);
-    redrawn traffic seeds the first training and the first evaluation episode and
-    continues their streams."""
+    the networks' streams (one of zeros unless the network ``draws``:
+    ``air.draws_from_stream``) and who has V2X in them (none unless not all have it:
+    ``_networks``), and (phase, number) of each row. All follow ``train.run``'s seeding:
+    fixed traffic resets every episode with the traffic seed (evaluations too); redrawn
+    traffic seeds the first training and the first evaluation episode and continues their
+    streams."""
     fixed = spec.traffic == "fixed"
     n_eval = spec.episodes // spec.eval_every if spec.eval_every else 0
-    draws = draws_from_stream(*channel_params(env))
     networks = int(draws or (env.scenario.comms.model != "ground_truth" and env.scenario.comms.penetration < 1))
     if fixed:
         starts = _starts(env, seeding.np_random(traffic_seed)[0], 1)
@@ -161,15 +160,16 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
     if why:
         raise ValueError(f"run {spec.label!r}: the compiled engine does not cover {why}")
     measuring, env = measured(env), _unmeasured(env)
-    plan_rows, starts, streams, equipped, labels = plan_episodes(spec, env, traffic_seed, eval_seed)
     (p, cp), sc, n_actions = channel_params(env), env.scenario, env.n_actions
+    plan_rows, starts, streams, equipped, labels = plan_episodes(spec, env, traffic_seed, eval_seed,
+                                                                 draws_from_stream(p, cp))
     start_lanes = starts[:, 2].astype(np.int64)
     rows = _rows_needed[0]
     while True:  # (the same run from the start with a bigger table, if it needed one: the same bits)
         world = World(sc, *starts[0, :2], start_lanes[0], *_fixed(env))
         n = world.n
-        table = NeighbourTable(n, capacity=n, with_sources=cp[ChannelParam.CPM_RANGE_M] > 0)  # (one entry a
-        # vehicle: a row never fills)
+        # (Room for an entry about every vehicle: a row never fills.)
+        table = NeighbourTable(n, capacity=n, with_sources=cp[ChannelParam.CPM_RANGE_M] > 0)
         outcomes = np.zeros((len(plan_rows), len(Outcome)))
         traces = np.zeros((len(set(spec.trace_episodes)), sc.episode.max_steps, 4))
         pairs = rows * n_actions
