@@ -89,6 +89,7 @@ class BatchedEnv:
         self.single_action_space = env.action_space(self.agents[0])
         self.n_actions = env.n_actions
         self._p = env.step_params
+        self._p[P.NETWORK_QUEUE], self._p[P.AUTORESET] = False, True  # (the batch's own queue, and it resets)
         if env.comms_path == "network":  # a large road the env delivers with threads: here straight, highway by highway
             self._p[P.COMMS] = Comms.DIRECT
         self._placement = placement_params(self.scenario)
@@ -135,7 +136,8 @@ class BatchedEnv:
                   "data": ((n, capacity, WIDTH), float), "road_order": ((n + 1,), np.int64),
                   "flight": ((links * in_air_steps, N_FIELDS), float),
                   "queue": ((N_STATE + 3 * n if links else 0,), np.int64), "uniforms": ((links,), float),
-                  "counts": ((2, n), np.int64), "flags": ((len(Flag), n), bool), "out": ((len(Out), n), float),
+                  "count": ((n,), np.int64), "cursor": ((n,), np.int64), "gone": ((n,), bool),
+                  "flags": ((len(Flag), n), bool), "out": ((len(Out), n), float),
                   "clock": ((len(Clock),), np.int64), "stage": ((), np.int64), "ended": ((), bool),
                   "t_s": ((), float),
                   "obs": ((n, w), np.int64), "final_obs": ((n, w), np.int64)}
@@ -208,8 +210,8 @@ class BatchedEnv:
         checked before, and the step's that checks them itself (one call of the whole batch)."""
         s, sc, n = self._state, self.scenario, len(self.agents)
         head = (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["flight"], s["queue"], s["uniforms"],
-                s["counts"], s["flags"], s["out"], s["clock"], s["stage"], s["ended"], s["t_s"], self.roles, self._p,
-                self._placement, self._egos, np.uint64(self.seed))
+                s["count"], s["cursor"], s["gone"], s["flags"], s["out"], s["clock"], s["stage"], s["ended"], s["t_s"],
+                self.roles, self._p, self._placement, self._egos, np.uint64(self.seed))
         work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
         def step(checked: bool) -> tuple:
             return head + (self._act, checked, self.focus, s["obs"], s["final_obs"]) + work

@@ -19,7 +19,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from comms.flight import NEXT_UNIFORM, TABLE_FULL, clear_queue, links_in_range
+from comms.flight import NEXT_UNIFORM, ROOM_LOW, TABLE_FULL, clear_queue, links_in_range, room_low
 from comms.streams import stream_key, uniform
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
@@ -27,7 +27,7 @@ from ..env import EQUIPMENT  # (the branch of an episode's stream that draws who
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
-from ..world.world import COLLISION, IS_EGO, LANE, OFF_ROAD, X
+from ..world.world import COLLISION, IS_EGO, LANE, OFF_ROAD, X, X_PREV
 from .fields import Comms
 from .fields import HighwayParam as P
 from .highway import communicate, leave, move_and_score, observe, start_highway
@@ -37,11 +37,10 @@ class Flag(IntEnum):
     """Rows of the per-vehicle flags (B, len(Flag), N)."""
 
     ALIVE = 0
-    GONE = 1
-    TERMINATED = 2  # in the last step
+    TERMINATED = 1  # in the last step
+    COLLIDED = 2
     TRUNCATED = 3
-    COLLIDED = 4
-    EQUIPPED = 5  # has V2X this episode
+    EQUIPPED = 4  # has V2X this episode
 
 
 class Role(IntEnum):
@@ -59,6 +58,7 @@ class Out(IntEnum):
     V_MPS = 2
     LANE = 3  # 1-based
     TARGET_MPS = 4  # the scripted driver's wanted speed
+    X_BEFORE_M = 5  # x before the step (who collided with whom: ``world.collisions.collision_partners``)
 
 
 class Clock(IntEnum):
@@ -66,6 +66,7 @@ class Clock(IntEnum):
 
     EPISODE = 0
     STEPS = 1
+    LINKS = 2  # what the last delivery returned: its links, or a ``comms.flight.Status``
 
 
 class Stage(IntEnum):
@@ -144,26 +145,34 @@ def _views(wf, wi, wb, slots, n):
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``deliveries`` along)
-def deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, now_s, clock, seed, on,
-            deliveries):
-    """Highway ``b``'s delivery at ``now_s`` (``highway.communicate``), a channel's losses
-    drawn first: one uniform per link, from the stream of (seed, env, episode) and the step."""
-    fb, ib, gone = f[b], ints[b], flags[b, Flag.GONE]
-    if int(p[P.COMMS]) == Comms.BEACONS and p[P.DRAWS] != 0:
+def deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor, gone, roles, p, now_s, clock, seed,
+            on, deliveries):
+    """Highway ``b``'s delivery at ``now_s`` (``highway.communicate``), what it returned kept
+    in its ``Clock.LINKS``. A lossy channel's draws through the batch's queue come first:
+    one uniform per link, from the stream of (seed, env, episode) and the step. A network's
+    queue (``P.NETWORK_QUEUE``) has them drawn ahead; a delivery into it that finished
+    but left it short of room for the next is kept as ``ROOM_LOW``."""
+    fb, ib, gb = f[b], ints[b], gone[b]
+    through_air, network_queue = int(p[P.COMMS]) == Comms.BEACONS, p[P.NETWORK_QUEUE] != 0
+    if through_air and p[P.DRAWS] != 0 and not network_queue:
         for k in range(on.size):
-            on[k] = ib[LANE, k] != OFF_ROAD and not gone[k]
+            on[k] = ib[LANE, k] != OFF_ROAD and not gb[k]
         links = links_in_range(queue[b], fb[X], on, p[P.RANGE_M])
         key = stream_key(stream_key(seed, b, clock[b, Clock.EPISODE]), LOSSES, clock[b, Clock.STEPS])
         for c in range(links):
             uniforms[b, c] = uniform(key, c)
         queue[b, NEXT_UNIFORM] = 0
-    return communicate(fb, ib, data[b], counts[b, 0], counts[b, 1], gone, roles[Role.OBSERVER], p, now_s, on,
-                       (road_order[b],) + deliveries[1:], (flight[b], queue[b], uniforms[b]))
+    links = communicate(fb, ib, data[b], count[b], cursor[b], gb, roles[Role.OBSERVER], p, now_s, on,
+                        (road_order[b],) + deliveries[1:], (flight[b], queue[b], uniforms[b]))
+    clock[b, Clock.LINKS] = links
+    if links >= 0 and through_air and network_queue and room_low(flight[b], queue[b], uniforms[b], p[P.DRAWS] != 0):
+        clock[b, Clock.LINKS] = ROOM_LOW
+    return links
 
 
 @njit(cache=True)
-def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p, placement, egos, seed, wf, wi,
-                  lanes_f):
+def place_episode(b, f, ints, sorted_, queue, count, cursor, gone, flags, out, clock, t_s, p, placement, egos, seed,
+                  wf, wi, lanes_f):
     """Highway ``b``'s vehicles placed from its episode's stream, who has V2X drawn from its
     branch (each vehicle with probability ``comms.penetration``, egos always unless
     ``comms.egos_equipped`` is false; nothing drawn at 1: those without are silent and deaf,
@@ -188,14 +197,14 @@ def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p,
         for j in range(n_per_lane):
             m = k + lane * n_per_lane + j
             x0[m], v0[m], lane0[m] = traffic_x[lane, j], traffic_v[lane, j], lane
-    start_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], counts[b, 0], counts[b, 1],
-                  flags[b, Flag.GONE], x0[:n], v0[:n], lane0[:n])
-    equipped, gone = flags[b, Flag.EQUIPPED], flags[b, Flag.GONE]
+    start_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], count[b], cursor[b],
+                  gone[b], x0[:n], v0[:n], lane0[:n])
+    equipped, silent = flags[b, Flag.EQUIPPED], gone[b]
     share, egos_always = p[P.PENETRATION], p[P.EGOS_EQUIPPED] != 0
     equipment = stream_key(key, EQUIPMENT, 0)
     for m in range(n):
         equipped[m] = share >= 1.0 or (egos_always and ints[b, IS_EGO, m] != 0) or uniform(equipment, m) < share
-        gone[m] = not equipped[m]
+        silent[m] = not equipped[m]
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
     if queue.shape[1]:  # (a channel through the air: its queue emptied, as a new network's)
@@ -203,19 +212,19 @@ def place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p,
 
 
 @njit(cache=True)
-def first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock, roles, p, seed,
-               obs, wf, wi, wb, slots, rows):
+def first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, clock,
+               roles, p, seed, obs, wf, wi, wb, slots, rows):
     """Highway ``b``'s delivery at time 0 and its observers' first observations. Returns
     the links delivered, or a ``comms.flight.Status`` (TABLE_FULL: nothing observed)."""
     n = f.shape[2]
     observing, deliveries = _views(wf, wi, wb, slots, n)
-    links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, 0.0, clock, seed,
-                    wb[BoolWork.ON, :n], deliveries)
+    links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor, gone, roles, p, 0.0, clock,
+                    seed, wb[BoolWork.ON, :n], deliveries)
     if links == TABLE_FULL:
         return links
     who = wi[IntWork.WHO]
     m = _observers(roles, flags[b, Flag.ALIVE], who)
-    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], counts[b, 0], p, 0.0, rows, observing, obs[b])
+    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, rows, observing, obs[b])
     return links
 
 
@@ -270,8 +279,8 @@ def _stopped(links, stages, lo, hi, b, stage, p):
 
 
 @njit(**KERNEL)
-def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
-                t_s, roles, p, placement, egos, seed, obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
+def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, out, clock,
+                stages, ended, t_s, roles, p, placement, egos, seed, obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
     """Episode 0 of highways lo .. hi - 1. Returns BAD_NONE, GROW (call again once the
     tables grew) or COMMS_FAILED."""
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
@@ -284,10 +293,10 @@ def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, cou
             clock[b, Clock.EPISODE] = 0
             ended[b] = False
             flags[b, Flag.TERMINATED:] = False
-            place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p, placement, egos, seed, wf,
-                          wi, lanes_f)
-        links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock, roles,
-                           p, seed, obs, wf, wi, wb, slots, rows)
+            place_episode(b, f, ints, sorted_, queue, count, cursor, gone, flags, out, clock, t_s, p, placement, egos,
+                          seed, wf, wi, lanes_f)
+        links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags,
+                           clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
         if links < 0:
             return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
         for k in range(f.shape[2]):  # (the start is kept in the workspace while a call waits for room)
@@ -311,14 +320,17 @@ def first_bad_action(flags, roles, p, actions, lo, hi):
 
 
 @njit(**KERNEL)
-def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, out, clock, stages, ended,
-               t_s, roles, p, placement, egos, seed, actions, checked, focus, obs, final_obs, wf, wi, wb, lanes_f,
-               slots, rows, lo, hi):
+def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, out, clock,
+               stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs, final_obs, wf, wi, wb,
+               lanes_f, slots, rows, lo, hi):
     """One step of highways lo .. hi - 1 under ``actions`` (unless ``checked``, by
     ``first_bad_action``, checked first). Returns BAD_NONE; b * N + k of the first action of an
     alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once the
-    tables grew: the step goes on where it stopped); or COMMS_FAILED. ``focus`` >= 0: that
-    agent's end ends the episode (a single-agent view)."""
+    tables grew: the step goes on where it stopped); or COMMS_FAILED (its delivery's Status in
+    ``Clock.LINKS``). ``focus`` >= 0: that agent's end ends the episode (a single-agent view).
+    An ended episode (``ended``) starts the next inside the call with ``P.AUTORESET``; with
+    ``Comms.OUTSIDE`` the step stops once scored, the caller's network to deliver, observe
+    and take the finishers off the road."""
     n = actions.shape[1]
     resuming = _resuming(stages, lo, hi)
     if not (checked or resuming):  # (a call that goes on has stepped some highways already)
@@ -337,7 +349,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
     scripted = wi[IntWork.SCRIPTED, :n_scripted]
     n_uniforms = lanes_f[:2].size  # an episode's first draws place it; the steps' come after
     dt, max_steps, min_gap = p[P.DT_S], p[P.MAX_STEPS], p[P.MIN_GAP_M]
-    p_change = p[P.P_SPEED_CHANGE]
+    p_change, outside, autoreset = p[P.P_SPEED_CHANGE], int(p[P.COMMS]) == Comms.OUTSIDE, p[P.AUTORESET] != 0
     for b in range(lo, hi):
         stage = stages[b] if resuming else Stage.TO_STEP
         if stage == Stage.STEPPED:
@@ -347,7 +359,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
             for k in range(n):
                 was_alive[k] = alive[k]
                 done[k] = False
-            if p_change > 0:  # the scripted drivers' new wanted speeds (TargetSpeeds), from this step's draws
+            if p_change > 0 and n_scripted:  # the scripted drivers' new wanted speeds (TargetSpeeds), this step's draws
                 key = stream_key(seed, b, clock[b, Clock.EPISODE])
                 base = n_uniforms + 2 * n * clock[b, Clock.STEPS]
                 for i in scripted:
@@ -369,43 +381,41 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                 flags[b, Flag.COLLIDED, k] = was_alive[k] and ib[COLLISION, k] != 0
                 if was_alive[k]:
                     out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = fb[X, k], v_out[k], lane_out[k] + 1
+                    out[b, Out.X_BEFORE_M, k] = fb[X_PREV, k]
+            focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
+            ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
+            for k in range(n):
+                # The step that ends the episode truncates everyone in it, finishers too (as the env).
+                flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
+            ended[b] = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
+            if outside:
+                continue
             if n_done:  # the finishers' last look at the road, before they leave it
                 m = 0
                 for k in range(n):
                     if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
                         who[m] = k
                         m += 1
-                observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
-                leave(fb, ib, sb, alive, flags[b, Flag.GONE], done)
-        else:  # (resumed: move_and_score's count is those still alive)
-            egos_left = 0
-            for k in range(n):
-                egos_left += alive[k] and ib[IS_EGO, k] != 0
+                observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing, obs[b])
+                leave(fb, ib, sb, alive, gone[b], done)
         if stage != Stage.TO_FIRST_LOOK:
-            links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, counts, flags, roles, p, t_s[b],
-                            clock, seed, on, deliveries)
+            links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor, gone, roles, p,
+                            t_s[b], clock, seed, on, deliveries)
             if links < 0:
                 return _stopped(links, stages, lo, hi, b, Stage.TO_DELIVER, p)
             m = _observers(roles, alive, who)
-            observe_slots(fb, ib, sb, who[:m], data[b], counts[b, 0], p, t_s[b], rows, observing, obs[b])
-            focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
-            ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
-            over = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
-            for k in range(n):
-                # The step that ends the episode truncates everyone in it, finishers too (as the env).
-                flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
-            ended[b] = over
-            if over:
+            observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing, obs[b])
+            if ended[b] and autoreset:
                 for k in range(n):
                     for c in range(obs.shape[2]):
                         final_obs[b, k, c] = obs[b, k, c]
                 clock[b, Clock.EPISODE] += 1
-                place_episode(b, f, ints, sorted_, queue, counts, flags, out, clock, t_s, p, placement, egos, seed,
-                              wf, wi, lanes_f)
+                place_episode(b, f, ints, sorted_, queue, count, cursor, gone, flags, out, clock, t_s, p, placement,
+                              egos, seed, wf, wi, lanes_f)
                 stage = Stage.TO_FIRST_LOOK
         if stage == Stage.TO_FIRST_LOOK:
-            links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, counts, flags, clock,
-                               roles, p, seed, obs, wf, wi, wb, slots, rows)
+            links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone,
+                               flags, clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
             if links < 0:
                 return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
     if resuming:

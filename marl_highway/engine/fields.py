@@ -37,6 +37,12 @@ class HighwayParam(IntEnum):
     LATENCY_S = 24  # Comms.BEACONS
     PENETRATION = 25  # the share of vehicles with V2X (the batch draws who, per episode)
     EGOS_EQUIPPED = 26
+    # Who owns the queue through the air. 0: the batch, sized for the most a step can send,
+    # each step's loss draws made from the counter-based stream of the highway's episode.
+    # 1: a network's (the env's), its uniforms drawn ahead from the network's Generator and
+    # the queue grown when low (``comms.flight.ROOM_LOW``, the caller's to act on).
+    NETWORK_QUEUE = 27
+    AUTORESET = 28  # an ended episode's highway starts the next inside the call (else it waits)
 
 
 class Comms(IntEnum):

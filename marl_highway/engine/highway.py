@@ -52,8 +52,9 @@ def uncovered_comms(env) -> str | None:
 
 
 def scenario_params(sc) -> np.ndarray:
-    """A scenario's constants (``HighwayParam``), the comms stage OUTSIDE and the beacon
-    channel's unset (each reset sets them: they depend on the network it made)."""
+    """A scenario's constants (``HighwayParam``) as the env steps them (its network's queue,
+    no autoreset), the comms stage OUTSIDE and the beacon channel's unset (each reset sets
+    them: they depend on the network it made)."""
     o, c = sc.observation, sc.comms
     return pack(HighwayParam, dt_s=sc.dt_s, finish_m=sc.road.finish_m,
                 terminate_on_collision=sc.episode.on_collision == "terminate",
@@ -65,7 +66,7 @@ def scenario_params(sc) -> np.ndarray:
                 p_speed_change=-np.expm1(-sc.traffic.speed_change_hz * sc.dt_s),
                 speed_min_mps=sc.traffic.speed_min_mps, speed_max_mps=sc.traffic.speed_max_mps, lanes=sc.road.lanes,
                 n_per_lane=sc.traffic.n_per_lane, receive=1.0, draws=False, latency_s=0.0,
-                penetration=c.penetration, egos_equipped=c.egos_equipped)
+                penetration=c.penetration, egos_equipped=c.egos_equipped, network_queue=True, autoreset=False)
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)

@@ -166,7 +166,7 @@ def test_what_an_observer_sees_does_not_depend_on_who_else_reads(overrides):
         np.testing.assert_array_equal(one, everyone)
         np.testing.assert_array_equal(one, v)
         for b in range(3):  # its table itself (an observation is coarse, and older entries stand in)
-            rows = [env._state["data"][b, k, :env._state["counts"][b, 0, k]] for env in (alone, among, vec.batch)]
+            rows = [env._state["data"][b, k, :env._state["count"][b, k]] for env in (alone, among, vec.batch)]
             assert all(np.array_equal(rows[0], r) for r in rows)
     assert (among.episodes >= 2).all()  # (through resets inside the call too)
     if "comms.model" in overrides:  # fewer messages in the air: only its own
@@ -205,7 +205,7 @@ def test_the_batch_draws_who_has_v2x_per_episode_and_the_others_are_never_heard(
     rng = np.random.default_rng(0)
     for _ in range(60):
         batch.step(rng.integers(0, 6, (256, 11)))
-        data, count = batch._state["data"], batch._state["counts"][:, 0]
+        data, count = batch._state["data"], batch._state["count"]
         for b in range(0, 256, 17):
             heard = {int(s) for r in range(11) for s in data[b, r, :count[b, r], 0]}
             assert not heard & set(np.flatnonzero(~batch.equipped[b]).tolist())
@@ -412,7 +412,7 @@ def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
 
 def _rows(batch):
     """Every highway's table rows, entries in use only."""
-    data, count = batch._state["data"], batch._state["counts"][:, 0]
+    data, count = batch._state["data"], batch._state["count"]
     return [data[b, r, :count[b, r]].copy() for b in range(count.shape[0]) for r in range(count.shape[1])]
 
 
