@@ -26,14 +26,13 @@ import time
 from collections import deque
 from typing import Any
 
-import numba
 import numpy as np
 
 from comms.flight import N_FIELDS, N_STATE
 from comms.table import WIDTH, grown, initial_capacity
 
-from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, first_bad_action, reset_batch,
-                           step_batch, workspace)
+from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, compiled_for, first_bad_action,
+                           reset_batch, step_batch, workspace)
 from .engine.crew import Crew, Job
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
@@ -49,14 +48,6 @@ PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of 
 # Slices a step is cut into, per thread: a thread that comes late (its core taken) leaves
 # the others its slices, and a slice under way is all a step can wait for.
 SLICES_PER_THREAD = 8
-
-
-def compiled_for(kernel, args: tuple):
-    """``kernel`` compiled for the types of ``args``, to be called without the dispatcher's
-    type checks (a quarter of a one-highway step): only with arrays of these very types,
-    bound once and changed in place, or (the tables, when they grow) replaced by arrays
-    made alike."""
-    return kernel.compile(tuple(numba.typeof(a) for a in args))
 
 
 class BatchedEnv:

@@ -16,24 +16,24 @@ from pettingzoo import ParallelEnv
 
 import comms
 import scenarios
+from comms.flight import ROOM_LOW
 from scenarios import Scenario
 
 from . import cards
 from . import render as rendering
 from .observations import observation_factory
 from .world.fcd import fcd_start
+from .engine.batch import (BAD_NONE, COMMS_FAILED, EQUIPMENT, GROW, Clock, Flag, LiveFloat, LiveInt, Out, Role,
+                           compiled_for, step_live, workspace)
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
 from .engine.highway import scenario_params
-from .stepping import IntOut, step_kernel, step_workspace
 from .world import OFF_ROAD, World
 from .world.collisions import collision_partners
-from .world.world import X_PREV
 
 
 PATHS = {Comms.TRUTH: "truth", Comms.DIRECT: "direct", Comms.BEACONS: "beacons", Comms.OUTSIDE: "network"}
 STREAMS = 0x5354  # the spawn-key branch of the per-episode streams ("ST")
-EQUIPMENT = 0x4551  # the branch of an episode's network stream that draws who has V2X ("EQ")
 
 
 class HighwayEnv(ParallelEnv):
@@ -79,13 +79,9 @@ class HighwayEnv(ParallelEnv):
         self.keep_attempts = False  # networks from the next reset keep every step's attempted links
         self._state_space: spaces.Box | None = None
         self._params = scenario_params(sc)  # (the comms stage set by each reset: it depends on the network)
-        self._obs_width = self.observation_kind.width
-        self._max_steps, self._mode = sc.episode.max_steps, Comms.OUTSIDE
-        self._no_obs = np.empty((0, 0), dtype=np.int64)
-        self._work = step_workspace(0, 1)  # (made for the road at reset)
-        self._no_comms = (np.zeros((0, 0, comms.table.WIDTH)), np.zeros(0, np.int64), np.zeros(0, np.int64),
-                          np.zeros(0, bool), np.zeros((0, comms.flight.N_FIELDS)), comms.flight.new_state(0),
-                          np.zeros(0))
+        self._mode = Comms.OUTSIDE
+        self._one: dict[str, np.ndarray] = {}  # the step's arrays of a batch of one highway (made at reset)
+        self._kernel = self._args = self._bound_to = None
         self._scratch: tuple = (None,)
         self.world: World | None = None
         self.network: comms.Network | None = None
@@ -99,6 +95,20 @@ class HighwayEnv(ParallelEnv):
         self._viewer = None
 
     agent_names = staticmethod(cards.agent_names)
+
+    # Pickled (and deep-copied), the step's compiled entry and its views of the world's and
+    # the network's arrays are left behind and made anew for the copies.
+    _REBOUND = ("_kernel", "_args", "_bound_to", "_clock", "_ended")
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._REBOUND}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._kernel = self._args = self._bound_to = None
+        if self.world is not None:
+            self._clock, self._ended = self._one["clock"][0], self._one["ended"]
+            self._bind_step()
 
     @property
     def config(self) -> MappingProxyType:
@@ -168,9 +178,8 @@ class HighwayEnv(ParallelEnv):
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
         self.network = self._make_network()
-        if self._work[0].shape[1] != self.world.n + 1:  # the step's buffers, kept while the road's size is
-            self._work = step_workspace(self.world.n, self._obs_width // 2)
         self._params[P.COMMS] = self._mode = self._step_mode()
+        self._start_one()
         self._communicate()
         obs = self._observe(self._live)
         w, live = self.world, self._live
@@ -181,71 +190,121 @@ class HighwayEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended: call reset() first")
-        w = self.world
+        w, net = self.world, self.network
         agents, live = self.agents, self._live
         n = live.size
         if self._scratch[0] is not agents:  # per-agent-list buffers, kept while nobody leaves
-            self._scratch = (agents, np.empty((3, n)), np.empty((3, n), dtype=np.int64), dict.fromkeys(agents, False),
-                             dict.fromkeys(agents, True))
+            self._scratch = (agents, np.empty((len(LiveFloat), n)), np.empty((len(LiveInt), n), dtype=np.int64),
+                             dict.fromkeys(agents, False), dict.fromkeys(agents, True))
         _, fout, iout, all_false, all_true = self._scratch
-        mode = self._mode
-        obs_buf = np.empty((n, self._obs_width), dtype=np.int64) if mode != Comms.OUTSIDE else self._no_obs
-        net = self.network
-        arrays = net.step_arrays if net is not None else self._no_comms
-        egos_left, n_done, n_hit, bad, links = step_kernel(w.f, w.i, w.sorted, live, self._action_array(actions),
-                                                           self._params, w.t_s + w.dt_s, fout, iout, obs_buf, *arrays,
-                                                           *self._work)
-        if bad >= 0:
-            raise ValueError(f"action for {agents[bad]!r} = {actions[agents[bad]]!r}: allowed values are "
-                             f"integers 0 .. {self.n_actions - 1} (Table I)")
+        obs_buf = np.empty((n, self.observation_kind.width), dtype=np.int64)  # (handed out: fresh every step)
+        if net is not None and net.step_arrays is not self._bound_to:  # (the network replaced some)
+            self._bind_step()
+        head = (live, self._action_array(actions), fout, iout, obs_buf)
+        while (code := self._kernel(*head, *self._args)) == GROW:  # a table row filled: it grows, the step goes on
+            net.table.grow()
+            self._bind_step()
+        if code > BAD_NONE:  # (nothing was stepped)
+            bad = self.possible_agents[code]
+            raise ValueError(f"action for {bad!r} = {actions[bad]!r}: allowed values are integers "
+                             f"0 .. {self.n_actions - 1} (Table I)")
         w.t_s += w.dt_s
         self.steps += 1
-        # Plain Python values for the dicts, read out in one call; counts from the kernel
-        # spare a numpy call per flag in the common step where nothing happened.
+        # Plain Python values for the dicts, read out in one call each.
         rew, x, v = fout.tolist()
         term, hit, lane = iout.tolist()
-        collided = [c != 0 for c in hit] if n_hit else [False] * n
+        collided = [c != 0 for c in hit] if any(hit) else [False] * n
         infos = self._infos(agents, x, v, lane, collided)
-        if n_hit:
-            self._name_partners(infos, live[iout[IntOut.COLLIDED] != 0])
-        over = self.steps >= self._max_steps or egos_left == 0
+        if True in collided:
+            self._name_partners(infos, live[iout[LiveInt.COLLIDED] != 0])
         # The step that ends the episode truncates everyone in it, finishers too: wrappers
         # that test all(truncations), as RLlib's ParallelPettingZooEnv does, see the end.
+        over = bool(self._ended[0])
         truncations = (all_true if over else all_false).copy()  # copying is faster than building
 
         # A finisher's last observation is what it saw on the road; then it leaves, and
         # the others communicate and observe without it.
-        if n_done:
-            terminated = iout[IntOut.TERMINATED] != 0
+        if any(term):
+            terminated = iout[LiveInt.TERMINATED] != 0
             terminations = dict(zip(agents, terminated.tolist()))
             gone = live[terminated]
-            obs = dict(zip([a for a in agents if terminations[a]], self._observe(gone)))
-            w.remove(gone)
-            if self.network is not None:
-                self.network.forget(gone)
+            if self._mode == Comms.OUTSIDE:  # (the step left them on the road to the network's path)
+                last = self._observe(gone)
+                w.remove(gone)
+                self._one["flags"][0, Flag.ALIVE, gone] = False
+            else:
+                last = obs_buf[terminated]
+            if net is not None:
+                net.forget(gone)
             self.agents = [a for a in agents if not terminations[a]]
             self._live = live[~terminated]
-            self._communicate()
-            obs.update(zip(self.agents, self._observe(self._live)))
+            obs = dict(zip([a for a in agents if terminations[a]], last))
+            obs.update(zip(self.agents, self._delivered(code, self._live, obs_buf[~terminated])))
             obs = {a: obs[a] for a in agents}
         else:
             terminations = all_false.copy()
-            if mode == Comms.OUTSIDE:
-                self._communicate()
-                obs_buf = self._observe(live)
-            elif links < 0 and mode != Comms.TRUTH:  # the kernel's delivery could not finish, or left little room
-                net.finish_step(links, w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, self._on_road())
-                if links != comms.flight.ROOM_LOW:  # (else the kernel observed)
-                    obs_buf = self._observe(live)
-            elif mode == Comms.DIRECT:
-                net.record_direct(links, w.x_m, self._on_road)
-            # (A beacon step has nothing to book: the queue keeps its counts and landed links.)
-            obs = dict(zip(agents, obs_buf))
+            obs = dict(zip(agents, obs_buf if net is None else self._delivered(code, live, obs_buf)))
         if over:
             self.agents, self._live = [], live[:0]
         if self.render_mode == "human":
             self.render()
         return obs, dict(zip(agents, rew)), terminations, truncations, infos
+
+    def _delivered(self, code: int, observers: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """The observations of ``observers`` once the step's delivery is done: what the step
+        saw (``seen``), its delivery booked; or, where it left the delivery to the network or
+        could not finish it, the network's."""
+        mode, net, w = self._mode, self.network, self.world
+        if mode == Comms.OUTSIDE:
+            self._communicate()
+            return self._observe(observers)
+        if net is not None:
+            links = int(self._clock[_LINKS])
+            if code == COMMS_FAILED or links == ROOM_LOW:  # (its Status: a row or the queue filled)
+                net.finish_step(links, w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, self._on_road())
+                if code == COMMS_FAILED:
+                    return self._observe(observers)
+            elif mode == Comms.DIRECT:
+                net.record_direct(links, w.x_m, self._on_road)
+            # (A beacon step has nothing to book: the queue keeps its counts and landed links.)
+        return seen
+
+    def _start_one(self) -> None:
+        """The step's arrays as a batch of one highway (``engine.batch.step_batch``): the
+        world's and the network's, viewed with a leading axis, and the env's own, made once
+        for the road's size; its episode started."""
+        n, one = self.world.n, self._one
+        if one.get("n") != n:
+            sc, width = self.scenario, self.observation_kind.width
+            roles = np.zeros((len(Role), n), dtype=bool)
+            roles[Role.OBSERVER] = True
+            one.update(n=n, flags=np.zeros((1, len(Flag), n), bool), out=np.zeros((1, len(Out), n)),
+                       clock=np.zeros((1, len(Clock)), np.int64), stages=np.zeros(1, np.int64),
+                       ended=np.zeros(1, bool), t_s=np.zeros(1), road_order=np.zeros((1, n + 1), np.int64),
+                       actions=np.zeros((1, n), np.int64), obs=np.zeros((1, n, width), np.int64), roles=roles,
+                       work=workspace(sc.road.lanes, sc.traffic.n_per_lane, n, width),
+                       no_comms=(np.zeros((n, 1, comms.table.WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                                 np.zeros(n, bool), np.zeros((0, comms.flight.N_FIELDS)), np.zeros(0, np.int64),
+                                 np.zeros(0)))
+        self._clock, self._ended = one["clock"][0], one["ended"]
+        one["flags"][:], one["clock"][:], one["ended"][:], one["t_s"][:] = False, 0, False, 0.0
+        one["flags"][0, Flag.ALIVE] = True
+        one["no_comms"][3][:] = False  # (with no network, the step marks who left)
+        self._bind_step()
+
+    def _bind_step(self) -> None:
+        """The step's arguments: the world's arrays and the network's as they are now."""
+        w, one = self.world, self._one
+        arrays = one["no_comms"] if self.network is None else self.network.step_arrays
+        data, count, cursor, gone, flight, queue, uniforms = (a[None] for a in arrays)
+        self._args = (w.f[None], w.i[None], w.sorted[None], data, one["road_order"], flight, queue, uniforms, count,
+                      cursor, gone, one["flags"], one["out"], one["clock"], one["stages"], one["ended"], one["t_s"],
+                      one["roles"], self._params, *_NO_RESETS, one["actions"], False, -1, one["obs"], _NO_FINAL_OBS,
+                      *one["work"], 0, 1)
+        self._bound_to = arrays
+        if self._kernel is None:
+            head = (self._live, self._live, np.zeros((0, 0)), np.zeros((0, 0), np.int64), np.zeros((0, 0), np.int64))
+            self._kernel = compiled_for(step_live, head + self._args)  # (as ``step`` hands them)
 
     # -- helpers ---------------------------------------------------------------------------
     def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
@@ -380,9 +439,12 @@ class HighwayEnv(ParallelEnv):
         return {**net.metrics.summary(), "equipped_share": float(self.equipped.mean()), **net.load_summary(on), **cpm}
 
     def _name_partners(self, infos: dict[str, dict], hit: np.ndarray) -> None:
-        """``infos[a]["collided_with"]``: the agents ``a`` collided with in this step."""
-        w, names = self.world, self.possible_agents
-        for i, partners in zip(hit.tolist(), collision_partners(w.lane, w.f[X_PREV], w.x_m, w.length_m, hit)):
+        """``infos[a]["collided_with"]``: the agents ``a`` collided with in this step (from
+        where the step left them: those done have left the road since)."""
+        out, names = self._one["out"][0], self.possible_agents
+        lane = out[Out.LANE].astype(np.int64)
+        for i, partners in zip(hit.tolist(), collision_partners(lane, out[Out.X_BEFORE_M], out[Out.X_M],
+                                                                self.world.length_m, hit)):
             infos[names[i]]["collided_with"] = [names[j] for j in partners.tolist()]
 
     def _infos(self, agents: list[str], x_m: list, v_mps: list, lane: list, collided: list) -> dict[str, dict]:
@@ -459,6 +521,12 @@ class HighwayEnv(ParallelEnv):
         """Global state: x, v and 1-based lane (0 off the road) of every vehicle."""
         w = self.world
         return np.stack([w.x_m, w.v_mps, np.where(w.lane == OFF_ROAD, 0, w.lane + 1)]).astype(np.float32).T
+
+
+_LINKS = int(Clock.LINKS)  # (a plain int indexes faster)
+# What only a batch that resets its episodes reads (placement, egos, seed; final observations).
+_NO_RESETS = (np.zeros(10), np.zeros((3, 0)), np.uint64(0))
+_NO_FINAL_OBS = np.zeros((1, 0, 0), np.int64)
 
 
 def _frozen(data):

@@ -9,13 +9,19 @@ through the air keeps each highway's messages in a queue of its own, sized for t
 a step can put in the air times the steps they fly (``BatchedEnv._allocate``). A
 delivery straight into the tables that finds a row full stops the call (``GROW``), saying
 where each highway stands (``Stage``): the caller grows the tables and calls again, and
-the call goes on from there, as the env delivers again after growing its table.
+the call goes on from there.
+
+The ParallelEnv steps through the same call as a batch of one highway (``step_live``):
+the world's arrays and its network's viewed with a leading axis, its episodes started
+outside the call (``P.AUTORESET`` off) and its queue through the air the network's
+(``P.NETWORK_QUEUE``), whose Generator draws the losses ahead and which grows when low.
 """
 
 from __future__ import annotations
 
 from enum import IntEnum
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -23,7 +29,6 @@ from comms.flight import NEXT_UNIFORM, ROOM_LOW, TABLE_FULL, clear_queue, links_
 from comms.streams import stream_key, uniform
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
-from ..env import EQUIPMENT  # (the branch of an episode's stream that draws who has V2X, as the env's)
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_lanes
@@ -119,6 +124,7 @@ BAD_NONE = -1
 COMMS_FAILED = -2  # a delivery found no room (the batch's buffers are sized so that none can)
 GROW = -3  # a table row is full: grow the tables and call again (``Stage``)
 LOSSES = 0x4C4F  # the branch of an episode's stream that draws a channel's losses ("LO")
+EQUIPMENT = 0x4551  # the branch of an episode's stream that draws who has V2X ("EQ"; the env's too)
 # The kernels run without numba's reference counting (``_nrt=False``): atomic counts on
 # every array view took half their time. So they, and all they call, allocate nothing:
 # the workspace is made once, with the batch (``workspace``).
@@ -133,6 +139,14 @@ def workspace(lanes: int, n_per_lane: int, n: int, width: int) -> tuple[np.ndarr
     return (np.zeros((FLOAT_DELIVERY + FLOAT_ROWS, n + 1)), np.zeros((INT_DELIVERY + INT_ROWS, n + 1), np.int64),
             np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_), np.zeros((4, lanes, n_per_lane)),
             np.zeros((3, n, width // 2)), np.zeros((n, width), np.int64))
+
+
+def compiled_for(kernel, args: tuple):
+    """``kernel`` compiled for the types of ``args``, to be called without the dispatcher's
+    type checks (a quarter of a one-highway step): only with arrays of these very types,
+    bound once and changed in place, or (the tables, when they grow) replaced by arrays
+    made alike."""
+    return kernel.compile(tuple(numba.typeof(a) for a in args))
 
 
 @njit(cache=True, inline="always")
@@ -421,3 +435,46 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
     if resuming:
         stages[lo:hi] = Stage.TO_STEP
     return BAD_NONE
+
+
+class LiveFloat(IntEnum):
+    """Rows of ``step_live``'s float outcome, one column per live agent."""
+
+    REWARD = 0
+    X_M = 1
+    V_MPS = 2
+
+
+class LiveInt(IntEnum):
+    """Rows of ``step_live``'s int outcome, one column per live agent."""
+
+    TERMINATED = 0
+    COLLIDED = 1
+    LANE = 2  # 1-based
+
+
+@njit(**KERNEL)
+def step_live(live, live_action, fout, iout, obs_live, f, ints, sorted_, data, road_order, flight, queue, uniforms,
+              count, cursor, gone, flags, out, clock, stages, ended, t_s, roles, p, placement, egos, seed, actions,
+              checked, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
+    """``step_batch`` of highway 0 as the env steps it, in the order of its ``live`` slots:
+    their actions (``live_action``) scattered into ``actions`` first, their outcome gathered
+    after (``LiveFloat``, ``LiveInt``) and their observations (into ``obs_live``: stale where
+    the delivery did not finish). Returns what ``step_batch`` returned."""
+    for k in range(live.size):
+        actions[0, live[k]] = live_action[k]
+    code = step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, out,
+                      clock, stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs,
+                      final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi)
+    if code != BAD_NONE and code != COMMS_FAILED:  # (nothing stepped, or the step goes on once the tables grew)
+        return code
+    for k in range(live.size):
+        i = live[k]
+        fout[LiveFloat.REWARD, k], fout[LiveFloat.X_M, k] = out[0, Out.REWARD, i], out[0, Out.X_M, i]
+        fout[LiveFloat.V_MPS, k] = out[0, Out.V_MPS, i]
+        iout[LiveInt.TERMINATED, k] = flags[0, Flag.TERMINATED, i]
+        iout[LiveInt.COLLIDED, k] = flags[0, Flag.COLLIDED, i]
+        iout[LiveInt.LANE, k] = int(out[0, Out.LANE, i])
+        for c in range(obs_live.shape[1]):
+            obs_live[k, c] = obs[0, i, c]
+    return code

@@ -26,13 +26,14 @@ from comms.streams import pcg64_words
 from comms.table import NeighbourTable
 from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
 
-from ..env import EQUIPMENT, HighwayEnv, _stream
+from ..env import HighwayEnv, _stream
 from ..learners import Epsilon
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
 from ..world.placement import place_egos, place_traffic
 from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
+from .batch import EQUIPMENT
 from .air import ChannelParam, air, channel_params, decided, deliver, draws_from_stream, start_air
 from .highway import leave, move_and_score, observe, start_highway, time_to_collision_s, uncovered_comms, uncovered_road
 from .measures import Sum, measure_buffers, record_step, start_measures
