@@ -243,7 +243,7 @@ class HighwayEnv(ParallelEnv):
             obs = {a: obs[a] for a in agents}
         else:
             terminations = all_false.copy()
-            obs = dict(zip(agents, obs_buf if net is None else self._delivered(code, live, obs_buf)))
+            obs = dict(zip(agents, obs_buf if self._mode == Comms.TRUTH else self._delivered(code, live, obs_buf)))
         if over:
             self.agents, self._live = [], live[:0]
         if self.render_mode == "human":
