@@ -174,8 +174,10 @@ class BatchedEnv:
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        bad = self._check(self._step(self._actions(actions)))
+        self._act[:] = self._actions(actions)
+        bad = self._whole_batch() if self._crew is None else self._step()
         if bad != BAD_NONE:  # (nothing stepped)
+            self._check(bad)
             b, k = divmod(bad, len(self.agents))
             raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
                              f"are integers 0 .. {self.n_actions - 1} (Table I)")
@@ -216,20 +218,17 @@ class BatchedEnv:
         if self._crew is not None:
             self._crew.bind([(resets, steps) for resets, steps, _ in self._args])
 
-    def _step(self, given: np.ndarray) -> int:
-        """One step of the batch, on the threads or on this one, whichever has been faster.
+    def _step(self) -> int:
+        """One step of the batch under ``_act``, on the threads or on this one, whichever has been faster.
         Each mode keeps its last ``SAMPLES`` step times and is judged by their minimum (a busy
         machine only ever adds time); every ``TUNE_EVERY`` steps the slower one runs ``TRIAL``
         steps again, its first not counted (it wakes the threads), and a trial that leaves the
         same mode ahead makes the next come twice as late (up to ``SELDOM_EVERY``). So a core
         taken by another process never makes the threads cost more than one thread would, for
         long, and a core that stays taken costs ever fewer trials. The split changes no result.
-        On one thread the kernel checks ``given``, the actions, itself; for the threads they are
-        checked before any slice steps. Returns BAD_NONE, the first bad action's flat index
-        (nothing stepped) or COMMS_FAILED."""
-        self._act[:] = given
-        if self._crew is None:
-            return self._whole_batch()
+        On one thread the kernel checks the actions itself; for the threads they are checked
+        before any slice steps. Returns BAD_NONE, the first bad action's flat index (nothing
+        stepped) or COMMS_FAILED."""
         self._k += 1
         serial, pooled_times = self._times
         # The threads must win clearly (by PREFER_ONE): switching back and forth costs time of its own.
