@@ -81,7 +81,7 @@ class HighwayEnv(ParallelEnv):
         self._params = scenario_params(sc)  # (the comms stage set by each reset: it depends on the network)
         self._mode = Comms.OUTSIDE
         self._one: dict[str, np.ndarray] = {}  # the step's arrays of a batch of one highway (made at reset)
-        self._kernel = self._args = self._bound_to = None
+        self._kernel, self._args, self._bound_to = self._first_step, None, None
         self._scratch: tuple = (None,)
         self.world: World | None = None
         self.network: comms.Network | None = None
@@ -105,7 +105,7 @@ class HighwayEnv(ParallelEnv):
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._kernel = self._args = self._bound_to = None
+        self._kernel, self._args, self._bound_to = self._first_step, None, None
         if self.world is not None:
             self._clock, self._ended = self._one["clock"][0], self._one["ended"]
             self._bind_step()
@@ -302,9 +302,13 @@ class HighwayEnv(ParallelEnv):
                       one["roles"], self._params, *_NO_RESETS, one["actions"], False, -1, one["obs"], _NO_FINAL_OBS,
                       *one["work"], 0, 1)
         self._bound_to = arrays
-        if self._kernel is None:
-            head = (self._live, self._live, np.zeros((0, 0)), np.zeros((0, 0), np.int64), np.zeros((0, 0), np.int64))
-            self._kernel = compiled_for(step_live, head + self._args)  # (as ``step`` hands them)
+
+    def _first_step(self, *args) -> int:
+        """``step_live`` compiled for the types of ``args`` (as ``step`` hands them), kept in
+        ``_kernel`` and called. Only a first step compiles it: a run that only resets (the
+        compiled training reads its scenario's constants from a reset) does not."""
+        self._kernel = compiled_for(step_live, args)
+        return self._kernel(*args)
 
     # -- helpers ---------------------------------------------------------------------------
     def _action_array(self, actions: dict[str, Any]) -> np.ndarray:

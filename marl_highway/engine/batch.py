@@ -247,10 +247,10 @@ def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, o
     """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L) (``rows``,
     ``buffers``: its scratch; handed on alone, not in the tuple with the delivery's, whose
     every array a call would pass along)."""
-    if who.size == obs.shape[0]:  # everyone observes, in slot order: straight into place
-        observe(f, ints, sorted_, who, data, count, p, now_s, obs, buffers)
+    everyone = who.size == obs.shape[0]  # everyone observes, in slot order: straight into place
+    observe(f, ints, sorted_, who, data, count, p, now_s, obs if everyone else rows, buffers)  # (its first rows)
+    if everyone:  # (one call site: each inlined copy of the observation costs tens of seconds of compiling)
         return
-    observe(f, ints, sorted_, who, data, count, p, now_s, rows[:who.size], buffers)
     for r in range(who.size):
         for c in range(obs.shape[1]):
             obs[who[r], c] = rows[r, c]
