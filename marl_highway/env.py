@@ -98,7 +98,7 @@ class HighwayEnv(ParallelEnv):
 
     # Pickled (and deep-copied), the step's compiled entry and its views of the world's and
     # the network's arrays are left behind and made anew for the copies.
-    _REBOUND = ("_kernel", "_args", "_bound_to", "_clock", "_ended")
+    _REBOUND = ("_kernel", "_args", "_bound_to")
 
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if k not in self._REBOUND}
@@ -107,7 +107,6 @@ class HighwayEnv(ParallelEnv):
         self.__dict__.update(state)
         self._kernel, self._args, self._bound_to = self._first_step, None, None
         if self.world is not None:
-            self._clock, self._ended = self._one["clock"][0], self._one["ended"]
             self._bind_step()
 
     @property
@@ -213,13 +212,13 @@ class HighwayEnv(ParallelEnv):
         # Plain Python values for the dicts, read out in one call each.
         rew, x, v = fout.tolist()
         term, hit, lane = iout.tolist()
-        collided = [c != 0 for c in hit] if any(hit) else [False] * n
-        infos = self._infos(agents, x, v, lane, collided)
-        if True in collided:
+        anyone_hit = any(hit)
+        infos = self._infos(agents, x, v, lane, [c != 0 for c in hit] if anyone_hit else [False] * n)
+        if anyone_hit:
             self._name_partners(infos, live[iout[LiveInt.COLLIDED] != 0])
         # The step that ends the episode truncates everyone in it, finishers too: wrappers
         # that test all(truncations), as RLlib's ParallelPettingZooEnv does, see the end.
-        over = bool(self._ended[0])
+        over = bool(self._one["ended"][0])
         truncations = (all_true if over else all_false).copy()  # copying is faster than building
 
         # A finisher's last observation is what it saw on the road; then it leaves, and
@@ -259,7 +258,7 @@ class HighwayEnv(ParallelEnv):
             self._communicate()
             return self._observe(observers)
         if net is not None:
-            links = int(self._clock[_LINKS])
+            links = int(self._one["clock"][0, _LINKS])
             if code == COMMS_FAILED or links == ROOM_LOW:  # (its Status: a row or the queue filled)
                 net.finish_step(links, w.t_s, w.x_m, w.v_mps, w.lane, w.a_mps2, self._on_road())
                 if code == COMMS_FAILED:
@@ -286,7 +285,6 @@ class HighwayEnv(ParallelEnv):
                        no_comms=(np.zeros((n, 1, comms.table.WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64),
                                  np.zeros(n, bool), np.zeros((0, comms.flight.N_FIELDS)), np.zeros(0, np.int64),
                                  np.zeros(0)))
-        self._clock, self._ended = one["clock"][0], one["ended"]
         one["flags"][:], one["clock"][:], one["ended"][:], one["t_s"][:] = False, 0, False, 0.0
         one["flags"][0, Flag.ALIVE] = True
         one["no_comms"][3][:] = False  # (with no network, the step marks who left)

@@ -1,10 +1,11 @@
 """One highway's reset and step on its packed arrays, as compiled functions.
 
-The step of every path is made of these: the batch's (``engine.batch.step_batch``, of which
-the ParallelEnv's step is the B = 1 view) and the training runs'. Every agent is scored by eq. (6),
-finished and crashed vehicles leave the road, then one delivery, straight into the tables
-(``Comms.DIRECT``), through the air (``Comms.BEACONS``) or none (``Comms.TRUTH``; with
-``Comms.OUTSIDE`` the env's network delivers after the call), and the paper observations.
+The step of every path is made of these: the batch's (``engine.batch.step_batch``, of
+which the ParallelEnv's step is the B = 1 view) and the training runs'. Every agent is
+scored by eq. (6), finished and crashed vehicles leave the road, then one delivery,
+straight into the tables (``Comms.DIRECT``), through the air (``Comms.BEACONS``) or none
+(``Comms.TRUTH``; with ``Comms.OUTSIDE`` the env's network delivers after the call), and
+the paper observations.
 """
 
 from __future__ import annotations
