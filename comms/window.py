@@ -51,14 +51,16 @@ def delivery_views(floats, ints, bools, n):
     and ``bools`` (``FLOAT_ROWS``, ``INT_ROWS``, ``BOOL_ROWS`` rows of n + 1), so that a
     caller that owns its memory (a batch of roads) allocates nothing:
     (order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link,
-    upto, before, hear_all). ``order`` keeps the last road order from call to call (its
-    length in ``order[n]``: set it to 0 for a new buffer); the rest carry over only from
-    ``plan`` to the calls of the same step. ``upto`` and ``before`` are ``sense``'s,
-    ``hear_all`` the decisions of a channel that receives all."""
+    upto, before, sent_at, hear_all). ``order`` keeps the last road order from call to call
+    (its length in ``order[n]``: set it to 0 for a new buffer); the rest carry over only
+    from ``plan`` to the calls of the same step (but for a windowed delivery's, whose
+    floats and ints a caller keeps for its road from step to step: ``deliver_windowed_into``).
+    ``upto`` and ``before`` are ``sense``'s, ``sent_at`` (one cell) when a windowed delivery
+    sent, ``hear_all`` the decisions of a channel that receives all."""
     xs = floats[0, :n]
     hear_all = (xs[:0], 1.0, np.uint64(0), xs[:0], bools[1, :0])
     return (ints[0], ints[1, :n], xs, floats[1, :n], ints[2, :n], floats[2, :n], bools[0, :n], ints[3, :n],
-            ints[4, :n], ints[5], bools[1, :n], ints[6], ints[7, :n], ints[8, :n], hear_all)
+            ints[4, :n], ints[5], bools[1, :n], ints[6], ints[7, :n], ints[8, :n], floats[0, n:], hear_all)
 
 
 @njit(cache=True, inline="always")
@@ -66,7 +68,7 @@ def plan(x, v, lane, a, senders, on, range_m, scratch, numbered=True):
     """The vehicles ``on`` in road order with what ``senders`` among them send, each one's
     window and, if ``numbered``, where its links start (which decisions need). Returns
     (vehicles on, links; -1 unless numbered)."""
-    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, _, _, _ = scratch
+    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, _, _, _, _ = scratch
     # From the last call's road order, of ``order[x.size]`` vehicles (rank lends the sort its
     # memory). The buffers are used up to n, not sliced: slices compile slower.
     n = road_order(order, order[x.size], on, x, rank)
@@ -94,7 +96,7 @@ def sense(scratch, n, sense_range_m, airtime_per_step, cbr):
     C(<= y) the senders at or before y (two pointers walked once along the road), kept for
     the hidden terminals; and its channel busy ratio into ``cbr`` (``comms.load.busy_ratio``:
     the senders it senses but itself, times a packet's airtime over the step, at most 1)."""
-    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, upto, before, _ = scratch
+    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, _, first_link, upto, before, _, _ = scratch
     a = b = 0
     for k in range(n):
         while a < n and xs[a] <= xs[k] + sense_range_m:
@@ -139,7 +141,8 @@ def _write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch
     holds only the entries it keeps, which the next call keeps again): grow the table and
     call again. Rows are independent: the loop over receivers runs in parallel where
     compiled so."""
-    order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link, upto, before, _ = scratch
+    (order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link, upto, before, _,
+     _) = scratch
     u_channel, p_receive, hidden_key, survival, ok = decisions  # (unpacked: a parallel loop takes no tuples)
     cap, with_sources, decided = data.shape[1], data.shape[2] > SOURCE, ok.size > 0
     overflow[:n] = False
@@ -208,6 +211,102 @@ def _renamed(fn, name: str):
 # direct delivery, as ``plan`` is: a road of a few vehicles takes less time than the calls.
 write = njit(cache=True, inline="always")(_write)
 write_parallel = njit(cache=True, parallel=True)(_renamed(_write, "_write_parallel"))
+
+
+# -- windowed rows: what a delivery without loss or latency heard, kept once a road ---------
+#
+# Every vehicle on the road sends, and every receiver hears all senders in its window. So
+# the entries it heard now need not be copied into its row: they are this delivery's road
+# order, positions and speeds (``scratch``), its window [lo, hi] of them. A row keeps only
+# the entries of senders it no longer hears (still fresh), and the whole row, as
+# ``deliver_in_range_into`` writes it, is those followed by the window (``window_row``).
+# Copying each link's record was most of the direct channel's step.
+
+
+@njit(cache=True, inline="always")
+def hears(x, on, range_m, r, s):
+    """Whether receiver r hears sender s now: both on the road, within ``range_m`` (the
+    window of ``windows_into``: |x_s - x_r|, as its differences of the sorted positions)."""
+    return on[r] and on[s] and s != r and abs(x[s] - x[r]) <= range_m
+
+
+@njit(cache=True, inline="always")
+def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, write):
+    """Row r's entries once this delivery lands, as a windowed row holds them: its entries,
+    then those of its last window (of ``last`` vehicles; ``window``: the last delivery's
+    scratch), of senders it does not hear now that are fresh and not gone; written in
+    place if ``write``. Their number either way."""
+    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, _, _, sent_at, _ = window
+    kept = 0
+    for e in range(count[r]):
+        s = int(data[r, e, SENDER])
+        if not hears(x, on, range_m, r, s) and now - data[r, e, T_SENT] <= max_age and not gone[s]:
+            if write and kept != e:
+                for c in range(data.shape[2]):
+                    data[r, kept, c] = data[r, e, c]
+            kept += 1
+    k = rank[r] if last else -1
+    if k < 0 or now - sent_at[0] > max_age:
+        return kept
+    for j in range(lo[k], hi[k] + 1):
+        s = order[j]
+        if j == k or hears(x, on, range_m, r, s) or gone[s]:
+            continue
+        if write:
+            data[r, kept, SENDER], data[r, kept, X], data[r, kept, V] = s, xs[j], vs[j]
+            data[r, kept, LANE], data[r, kept, A], data[r, kept, T_SENT] = lanes[j], accs[j], sent_at[0]
+            if data.shape[2] > SOURCE:
+                data[r, kept, SOURCE] = s
+        kept += 1
+    return kept
+
+
+@njit(cache=True, _nrt=False)
+def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, scratch):
+    """``deliver_in_range_into`` (every vehicle ``on`` the road sends) into windowed rows: the
+    rows of ``readers`` keep the entries of senders they no longer hear, and the rest of
+    each row is this delivery's window, kept in ``scratch`` (its floats and ints, the
+    road's own from step to step: the last window is read before this one replaces it).
+    Returns the links, or TABLE_FULL (nothing delivered: grow the table and call again)."""
+    order, rank, _, _, _, _, _, lo, hi, _, _, _, _, _, sent_at, _ = scratch
+    last = order[x.size]  # (vehicles in the last window; 0 for a new road)
+    # With no limit to the range, a receiver still on the road hears all it heard but the
+    # senders gone (forgotten) or, seldom, off the road and not forgotten: if none is, its
+    # last window leaves it nothing (and nothing need be looked at).
+    unheard = range_m < np.inf
+    for j in range(last):
+        unheard |= not on[order[j]] and not gone[order[j]]
+    for r in range(count.size):  # rows that would not fit are refused before any is written
+        k = rank[r] if last else -1
+        if readers[r] and count[r] + (hi[k] - lo[k] if k >= 0 else 0) > data.shape[1] and \
+                _kept(data, count, r, x, on, range_m, now, max_age, gone, last, scratch, False) > data.shape[1]:
+            return TABLE_FULL
+    for r in range(count.size):
+        if readers[r]:
+            count[r] = _kept(data, count, r, x, on, range_m, now, max_age, gone,
+                             last if unheard or not on[r] else 0, scratch, True)
+            cursor[r] = 0
+    n, _ = plan(x, v, lane, a, on, on, range_m, scratch, False)
+    sent_at[0] = now
+    links = 0
+    for k in range(n):
+        links += hi[k] - lo[k]
+    return links
+
+
+def window_row(data, count, scratch, r) -> np.ndarray:
+    """Row r of a windowed table whole, as ``deliver_in_range_into`` would hold it: its
+    entries, then its window in road order (none if r was off the road)."""
+    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, _, _, sent_at, _ = scratch
+    k = int(rank[r])
+    window = [j for j in range(lo[k], hi[k] + 1) if j != k] if k >= 0 and order[count.size] else []
+    out = np.zeros((int(count[r]) + len(window), data.shape[2]))
+    out[:count[r]] = data[r, :count[r]]
+    for e, j in enumerate(window, start=int(count[r])):
+        out[e, :SOURCE] = order[j], xs[j], vs[j], lanes[j], accs[j], sent_at[0]
+        if data.shape[2] > SOURCE:
+            out[e, SOURCE] = order[j]
+    return out
 
 
 @njit(cache=True, _nrt=False)

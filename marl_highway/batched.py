@@ -30,6 +30,7 @@ import numpy as np
 
 from comms.flight import N_FIELDS, N_STATE
 from comms.table import WIDTH, grown, initial_capacity
+from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views, window_row
 
 from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role, Stage, compiled_for, first_bad_action,
                            reset_batch, step_batch, workspace)
@@ -80,7 +81,8 @@ class BatchedEnv:
         self.single_action_space = env.action_space(self.agents[0])
         self.n_actions = env.n_actions
         self._p = env.step_params
-        self._p[P.NETWORK_QUEUE], self._p[P.AUTORESET] = False, True  # (the batch's own queue, and it resets)
+        # The batch's own queue, it resets, and its tables' rows are windowed (``table_row`` reads one whole).
+        self._p[P.NETWORK_QUEUE], self._p[P.AUTORESET], self._p[P.WINDOWED] = False, True, True
         if env.comms_path == "network":  # a large road the env delivers with threads: here straight, highway by highway
             self._p[P.COMMS] = Comms.DIRECT
         self._placement = placement_params(self.scenario)
@@ -124,7 +126,8 @@ class BatchedEnv:
         # A message is in the air for ceil(latency / dt) steps: room for as many steps' links, and one more.
         in_air_steps = int(np.ceil(self._p[P.LATENCY_S] / self._p[P.DT_S] - 1e-9)) + 2
         layout = {"f": (one.f.shape, float), "ints": (one.i.shape, np.int64), "sorted": (one.sorted.shape, float),
-                  "data": ((n, capacity, WIDTH), float), "road_order": ((n + 1,), np.int64),
+                  "data": ((n, capacity, WIDTH), float),
+                  "windows_f": ((FLOAT_ROWS, n + 1), float), "windows_i": ((INT_ROWS, n + 1), np.int64),
                   "flight": ((links * in_air_steps, N_FIELDS), float),
                   "queue": ((N_STATE + 3 * n if links else 0,), np.int64), "uniforms": ((links,), float),
                   "count": ((n,), np.int64), "cursor": ((n,), np.int64), "gone": ((n,), bool),
@@ -156,6 +159,24 @@ class BatchedEnv:
     def episodes(self) -> np.ndarray:
         """(B,): each highway's episode number since the last seeded reset."""
         return self._state["clock"][:, Clock.EPISODE]
+
+    def table_row(self, env: int, agent: str) -> np.ndarray:
+        """Agent ``agent``'s neighbour table in highway ``env``, as records (``comms.table.Record``
+        without the source: sender slot, x, v, 0-based lane, a, t_sent), in the order the
+        env's network would hold them: the entries of senders it no longer hears, then those
+        it heard at the last delivery. Empty for an agent that does not observe (its table
+        is not kept)."""
+        if isinstance(env, bool) or not isinstance(env, (int, np.integer)) or not 0 <= env < self.num_envs:
+            raise ValueError(f"env = {env!r}: must be an integer 0 .. {self.num_envs - 1}")
+        r = self._slot({a: i for i, a in enumerate(self.agents)}, agent, "agent")
+        s, n = self._state, len(self.agents)
+        data, count = s["data"][env], s["count"][env]
+        if not self.roles[Role.OBSERVER, r]:
+            return data[r, :0].copy()
+        if self._p[P.COMMS] != Comms.DIRECT or not self._p[P.WINDOWED]:
+            return data[r, :count[r]].copy()
+        window = delivery_views(s["windows_f"][env], s["windows_i"][env], np.zeros((BOOL_ROWS, n + 1), bool), n)
+        return window_row(data, count, window, r)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start episode 0 of every highway from ``seed`` (None: a fresh random seed)."""
@@ -202,9 +223,9 @@ class BatchedEnv:
         arrays, and a workspace of their own: bound once): the reset's, the step's of actions
         checked before, and the step's that checks them itself (one call of the whole batch)."""
         s, sc, n = self._state, self.scenario, len(self.agents)
-        head = (s["f"], s["ints"], s["sorted"], s["data"], s["road_order"], s["flight"], s["queue"], s["uniforms"],
-                s["count"], s["cursor"], s["gone"], s["flags"], s["out"], s["clock"], s["stage"], s["ended"], s["t_s"],
-                self.roles, self._p, self._placement, self._egos, np.uint64(self.seed))
+        head = (s["f"], s["ints"], s["sorted"], s["data"], s["windows_f"], s["windows_i"], s["flight"], s["queue"],
+                s["uniforms"], s["count"], s["cursor"], s["gone"], s["flags"], s["out"], s["clock"], s["stage"],
+                s["ended"], s["t_s"], self.roles, self._p, self._placement, self._egos, np.uint64(self.seed))
         work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
         def step(checked: bool) -> tuple:
             return head + (self._act, checked, self.focus, s["obs"], s["final_obs"]) + work

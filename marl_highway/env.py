@@ -279,7 +279,9 @@ class HighwayEnv(ParallelEnv):
             roles[Role.OBSERVER] = True
             one.update(n=n, flags=np.zeros((1, len(Flag), n), bool), out=np.zeros((1, len(Out), n)),
                        clock=np.zeros((1, len(Clock)), np.int64), stages=np.zeros(1, np.int64),
-                       ended=np.zeros(1, bool), t_s=np.zeros(1), road_order=np.zeros((1, n + 1), np.int64),
+                       ended=np.zeros(1, bool), t_s=np.zeros(1),
+                       windows_f=np.zeros((1, comms.window.FLOAT_ROWS, n + 1)),
+                       windows_i=np.zeros((1, comms.window.INT_ROWS, n + 1), np.int64),
                        actions=np.zeros((1, n), np.int64), obs=np.zeros((1, n, width), np.int64), roles=roles,
                        work=workspace(sc.road.lanes, sc.traffic.n_per_lane, n, width),
                        no_comms=(np.zeros((n, 1, comms.table.WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64),
@@ -295,10 +297,10 @@ class HighwayEnv(ParallelEnv):
         w, one = self.world, self._one
         arrays = one["no_comms"] if self.network is None else self.network.step_arrays
         data, count, cursor, gone, flight, queue, uniforms = (a[None] for a in arrays)
-        self._args = (w.f[None], w.i[None], w.sorted[None], data, one["road_order"], flight, queue, uniforms, count,
-                      cursor, gone, one["flags"], one["out"], one["clock"], one["stages"], one["ended"], one["t_s"],
-                      one["roles"], self._params, *_NO_RESETS, one["actions"], False, -1, one["obs"], _NO_FINAL_OBS,
-                      *one["work"], 0, 1)
+        self._args = (w.f[None], w.i[None], w.sorted[None], data, one["windows_f"], one["windows_i"], flight, queue,
+                      uniforms, count, cursor, gone, one["flags"], one["out"], one["clock"], one["stages"],
+                      one["ended"], one["t_s"], one["roles"], self._params, *_NO_RESETS, one["actions"], False, -1,
+                      one["obs"], _NO_FINAL_OBS, *one["work"], 0, 1)
         self._bound_to = arrays
 
     def _first_step(self, *args) -> int:

@@ -27,7 +27,7 @@ from numba import njit
 
 from comms.flight import NEXT_UNIFORM, ROOM_LOW, TABLE_FULL, clear_queue, links_in_range, room_low
 from comms.streams import stream_key, uniform
-from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
+from comms.window import BOOL_ROWS, delivery_views
 
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
@@ -118,8 +118,8 @@ class BoolWork(IntEnum):
     ON = 2
 
 
-# Where the delivery's rows start in each workspace (numba takes no len() of an IntEnum).
-FLOAT_DELIVERY, INT_DELIVERY, BOOL_DELIVERY = len(FloatWork), len(IntWork), len(BoolWork)
+# Where the delivery's rows start in the bool workspace (numba takes no len() of an IntEnum).
+BOOL_DELIVERY = len(BoolWork)
 BAD_NONE = -1
 COMMS_FAILED = -2  # a delivery found no room (the batch's buffers are sized so that none can)
 GROW = -3  # a table row is full: grow the tables and call again (``Stage``)
@@ -133,10 +133,11 @@ KERNEL = {"cache": True, "nogil": True, "_nrt": False}
 
 def workspace(lanes: int, n_per_lane: int, n: int, width: int) -> tuple[np.ndarray, ...]:
     """The buffers ``reset_batch`` and ``step_batch`` reuse for every highway: float, int and
-    bool rows of N + 1 (``FloatWork``, ``IntWork``, ``BoolWork``, then the delivery's,
-    ``comms.window.delivery_views``), the uniforms, traffic x and v of a placement (4, lanes,
-    n_per_lane), the observation's slots (3, N, 2L) and rows (N, width)."""
-    return (np.zeros((FLOAT_DELIVERY + FLOAT_ROWS, n + 1)), np.zeros((INT_DELIVERY + INT_ROWS, n + 1), np.int64),
+    bool rows of N + 1 (``FloatWork``, ``IntWork``, ``BoolWork``, then the delivery's bools:
+    its floats and ints are each highway's, ``windows_f`` and ``windows_i``), the uniforms,
+    traffic x and v of a placement (4, lanes, n_per_lane), the observation's slots (3, N,
+    2L) and rows (N, width)."""
+    return (np.zeros((len(FloatWork), n + 1)), np.zeros((len(IntWork), n + 1), np.int64),
             np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_), np.zeros((4, lanes, n_per_lane)),
             np.zeros((3, n, width // 2)), np.zeros((n, width), np.int64))
 
@@ -150,17 +151,22 @@ def compiled_for(kernel, args: tuple):
 
 
 @njit(cache=True, inline="always")
-def _views(wf, wi, wb, slots, n):
-    """The observation's buffers and the delivery's, as views of the workspace."""
-    observing = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1], wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1],
-                              slots, n)
-    deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
-    return observing, deliveries
+def _views(wf, wi, slots, n):
+    """The observation's buffers, as views of the workspace."""
+    return observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1], wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1], slots, n)
+
+
+@njit(cache=True, inline="always")
+def _window(windows_f, windows_i, wb, b, n):
+    """Highway b's delivery buffers (``comms.window.delivery_views``): its floats and ints,
+    which keep its road order and, windowed, its last window from step to step, and the
+    call's bools."""
+    return delivery_views(windows_f[b], windows_i[b], wb[BOOL_DELIVERY:], n)
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``deliveries`` along)
-def deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor, gone, roles, p, now_s, clock, seed,
-            on, deliveries):
+def deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p, now_s,
+            clock, seed, on, wb):
     """Highway ``b``'s delivery at ``now_s`` (``highway.communicate``), what it returned kept
     in its ``Clock.LINKS``. A lossy channel's draws through the batch's queue come first:
     one uniform per link, from the stream of (seed, env, episode) and the step. A network's
@@ -177,7 +183,7 @@ def deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor
             uniforms[b, c] = uniform(key, c)
         queue[b, NEXT_UNIFORM] = 0
     links = communicate(fb, ib, data[b], count[b], cursor[b], gb, roles[Role.OBSERVER], p, now_s, on,
-                        (road_order[b],) + deliveries[1:], (flight[b], queue[b], uniforms[b]))
+                        _window(windows_f, windows_i, wb, b, fb.shape[1]), (flight[b], queue[b], uniforms[b]))
     clock[b, Clock.LINKS] = links
     if links >= 0 and through_air and network_queue and room_low(flight[b], queue[b], uniforms[b], p[P.DRAWS] != 0):
         clock[b, Clock.LINKS] = ROOM_LOW
@@ -185,8 +191,8 @@ def deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor
 
 
 @njit(cache=True)
-def place_episode(b, f, ints, sorted_, queue, count, cursor, gone, flags, out, clock, t_s, p, placement, egos, seed,
-                  wf, wi, lanes_f):
+def place_episode(b, f, ints, sorted_, windows_i, queue, count, cursor, gone, flags, out, clock, t_s, p, placement,
+                  egos, seed, wf, wi, lanes_f):
     """Highway ``b``'s vehicles placed from its episode's stream, who has V2X drawn from its
     branch (each vehicle with probability ``comms.penetration``, egos always unless
     ``comms.egos_equipped`` is false; nothing drawn at 1: those without are silent and deaf,
@@ -221,34 +227,35 @@ def place_episode(b, f, ints, sorted_, queue, count, cursor, gone, flags, out, c
         silent[m] = not equipped[m]
     t_s[b] = 0.0
     clock[b, Clock.STEPS] = 0
+    windows_i[b, 0, n] = 0  # (no road order, nor window, of this episode yet)
     if queue.shape[1]:  # (a channel through the air: its queue emptied, as a new network's)
         clear_queue(queue[b], n)
 
 
 @njit(cache=True)
-def first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, clock,
-               roles, p, seed, obs, wf, wi, wb, slots, rows):
+def first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags,
+               clock, roles, p, seed, obs, wf, wi, wb, slots, rows):
     """Highway ``b``'s delivery at time 0 and its observers' first observations. Returns
     the links delivered, or a ``comms.flight.Status`` (TABLE_FULL: nothing observed)."""
     n = f.shape[2]
-    observing, deliveries = _views(wf, wi, wb, slots, n)
-    links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor, gone, roles, p, 0.0, clock,
-                    seed, wb[BoolWork.ON, :n], deliveries)
+    links = deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p, 0.0,
+                    clock, seed, wb[BoolWork.ON, :n], wb)
     if links == TABLE_FULL:
         return links
     who = wi[IntWork.WHO]
     m = _observers(roles, flags[b, Flag.ALIVE], who)
-    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, rows, observing, obs[b])
+    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, rows, _views(wf, wi, slots, n),
+                  _window(windows_f, windows_i, wb, b, n), obs[b])
     return links
 
 
 @njit(cache=True, inline="always")
-def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, obs):
+def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, window, obs):
     """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L) (``rows``,
-    ``buffers``: its scratch; handed on alone, not in the tuple with the delivery's, whose
-    every array a call would pass along)."""
+    ``buffers``: its scratch; ``window``: the highway's delivery buffers)."""
     everyone = who.size == obs.shape[0]  # everyone observes, in slot order: straight into place
-    observe(f, ints, sorted_, who, data, count, p, now_s, obs if everyone else rows, buffers)  # (its first rows)
+    # (Its first rows of ``rows`` when not everyone observes.)
+    observe(f, ints, sorted_, who, data, count, p, now_s, obs if everyone else rows, buffers, window)
     if everyone:  # (one call site: each inlined copy of the observation costs tens of seconds of compiling)
         return
     for r in range(who.size):
@@ -293,8 +300,9 @@ def _stopped(links, stages, lo, hi, b, stage, p):
 
 
 @njit(**KERNEL)
-def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, out, clock,
-                stages, ended, t_s, roles, p, placement, egos, seed, obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
+def reset_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags, out,
+                clock, stages, ended, t_s, roles, p, placement, egos, seed, obs, wf, wi, wb, lanes_f, slots, rows, lo,
+                hi):
     """Episode 0 of highways lo .. hi - 1. Returns BAD_NONE, GROW (call again once the
     tables grew) or COMMS_FAILED."""
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
@@ -307,10 +315,10 @@ def reset_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, cou
             clock[b, Clock.EPISODE] = 0
             ended[b] = False
             flags[b, Flag.TERMINATED:] = False
-            place_episode(b, f, ints, sorted_, queue, count, cursor, gone, flags, out, clock, t_s, p, placement, egos,
-                          seed, wf, wi, lanes_f)
-        links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags,
-                           clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
+            place_episode(b, f, ints, sorted_, windows_i, queue, count, cursor, gone, flags, out, clock, t_s, p,
+                          placement, egos, seed, wf, wi, lanes_f)
+        links = first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor,
+                           gone, flags, clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
         if links < 0:
             return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
         for k in range(f.shape[2]):  # (the start is kept in the workspace while a call waits for room)
@@ -334,9 +342,9 @@ def first_bad_action(flags, roles, p, actions, lo, hi):
 
 
 @njit(**KERNEL)
-def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, out, clock,
-               stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs, final_obs, wf, wi, wb,
-               lanes_f, slots, rows, lo, hi):
+def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags, out,
+               clock, stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs, final_obs, wf,
+               wi, wb, lanes_f, slots, rows, lo, hi):
     """One step of highways lo .. hi - 1 under ``actions`` (unless ``checked``, by
     ``first_bad_action``, checked first). Returns BAD_NONE; b * N + k of the first action of an
     alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once the
@@ -351,7 +359,7 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
         bad = first_bad_action(flags, roles, p, actions, lo, hi)
         if bad != BAD_NONE:
             return bad
-    observing, deliveries = _views(wf, wi, wb, slots, n)
+    observing = _views(wf, wi, slots, n)
     act, scripted_act, lane_out = wi[IntWork.ACT, :n], wi[IntWork.SCRIPTED_ACT], wi[IntWork.LANE_OUT, :n]
     done, was_alive, on = wb[BoolWork.DONE, :n], wb[BoolWork.WAS_ALIVE], wb[BoolWork.ON, :n]
     v_out, who = wf[FloatWork.V_OUT, :n], wi[IntWork.WHO]
@@ -410,26 +418,28 @@ def step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, coun
                     if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
                         who[m] = k
                         m += 1
-                observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing, obs[b])
+                observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing,
+                              _window(windows_f, windows_i, wb, b, n), obs[b])
                 leave(fb, ib, sb, alive, gone[b], done)
         if stage != Stage.TO_FIRST_LOOK:
-            links = deliver(b, f, ints, data, road_order, flight, queue, uniforms, count, cursor, gone, roles, p,
-                            t_s[b], clock, seed, on, deliveries)
+            links = deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles,
+                            p, t_s[b], clock, seed, on, wb)
             if links < 0:
                 return _stopped(links, stages, lo, hi, b, Stage.TO_DELIVER, p)
             m = _observers(roles, alive, who)
-            observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing, obs[b])
+            observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing,
+                          _window(windows_f, windows_i, wb, b, n), obs[b])
             if ended[b] and autoreset:
                 for k in range(n):
                     for c in range(obs.shape[2]):
                         final_obs[b, k, c] = obs[b, k, c]
                 clock[b, Clock.EPISODE] += 1
-                place_episode(b, f, ints, sorted_, queue, count, cursor, gone, flags, out, clock, t_s, p, placement,
-                              egos, seed, wf, wi, lanes_f)
+                place_episode(b, f, ints, sorted_, windows_i, queue, count, cursor, gone, flags, out, clock, t_s, p,
+                              placement, egos, seed, wf, wi, lanes_f)
                 stage = Stage.TO_FIRST_LOOK
         if stage == Stage.TO_FIRST_LOOK:
-            links = first_look(b, f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone,
-                               flags, clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
+            links = first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor,
+                               gone, flags, clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
             if links < 0:
                 return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
     if resuming:
@@ -454,17 +464,17 @@ class LiveInt(IntEnum):
 
 
 @njit(**KERNEL)
-def step_live(live, live_action, fout, iout, obs_live, f, ints, sorted_, data, road_order, flight, queue, uniforms,
-              count, cursor, gone, flags, out, clock, stages, ended, t_s, roles, p, placement, egos, seed, actions,
-              checked, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
+def step_live(live, live_action, fout, iout, obs_live, f, ints, sorted_, data, windows_f, windows_i, flight, queue,
+              uniforms, count, cursor, gone, flags, out, clock, stages, ended, t_s, roles, p, placement, egos, seed,
+              actions, checked, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
     """``step_batch`` of highway 0 as the env steps it, in the order of its ``live`` slots:
     their actions (``live_action``) scattered into ``actions`` first, their outcome gathered
     after (``LiveFloat``, ``LiveInt``) and their observations (into ``obs_live``: stale where
     the delivery did not finish). Returns what ``step_batch`` returned."""
     for k in range(live.size):
         actions[0, live[k]] = live_action[k]
-    code = step_batch(f, ints, sorted_, data, road_order, flight, queue, uniforms, count, cursor, gone, flags, out,
-                      clock, stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs,
+    code = step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags,
+                      out, clock, stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs,
                       final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi)
     if code != BAD_NONE and code != COMMS_FAILED:  # (nothing stepped, or the step goes on once the tables grew)
         return code

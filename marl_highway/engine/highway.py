@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from comms.flight import beacon_step
-from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into
+from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into, deliver_windowed_into
 
 from ..observations.paper import observe_paper
 from ..rewards import reward
@@ -67,7 +67,8 @@ def scenario_params(sc) -> np.ndarray:
                 p_speed_change=-np.expm1(-sc.traffic.speed_change_hz * sc.dt_s),
                 speed_min_mps=sc.traffic.speed_min_mps, speed_max_mps=sc.traffic.speed_max_mps, lanes=sc.road.lanes,
                 n_per_lane=sc.traffic.n_per_lane, receive=1.0, draws=False, latency_s=0.0,
-                penetration=c.penetration, egos_equipped=c.egos_equipped, network_queue=True, autoreset=False)
+                penetration=c.penetration, egos_equipped=c.egos_equipped, network_queue=True, autoreset=False,
+                windowed=False)
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
@@ -88,6 +89,9 @@ def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scrat
         return beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], p[P.RECEIVE],
                            p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor,
                            readers)
+    if _windowed(p):
+        return deliver_windowed_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], now_s,
+                                     p[P.MAX_AGE_S], gone, readers, scratch)
     return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
                                  p[P.MAX_AGE_S], gone, readers, scratch)
 
@@ -149,12 +153,19 @@ def leave(f, ints, sorted_, alive, gone, done_out):
 
 
 @njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
-def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch):
+def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch, window):
     """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``
-    (``observations.paper.observe_paper`` with this highway's constants)."""
+    (``observations.paper.observe_paper`` with this highway's constants; ``window``: the
+    delivery's scratch, whose last window a table of windowed rows reads)."""
     observe_paper(sorted_, f, ints, observers, data, count, now_s, int(p[P.COMMS]) == Comms.TRUTH,
                   p[P.SENSOR_RANGE_M], p[P.DEAD_RECKONING] != 0, int(p[P.N_D]), int(p[P.N_V]), p[P.X_MAX_M],
-                  p[P.SIGNED] != 0, out, scratch)
+                  p[P.SIGNED] != 0, out, scratch, window, _windowed(p))
+
+
+@njit(cache=True, inline="always")
+def _windowed(p):
+    """Whether the tables hold windowed rows (``comms.window.deliver_windowed_into``)."""
+    return int(p[P.COMMS]) == Comms.DIRECT and p[P.WINDOWED] != 0
 
 
 @njit(cache=True)

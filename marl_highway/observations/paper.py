@@ -14,7 +14,9 @@ from gymnasium import spaces
 from numba import njit
 
 from .base import ObservationKind, register
-from .slots import COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots
+from comms.window import delivery_scratch
+
+from .slots import COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, _window_slots
 from ..world.world import LANE, ORDER, V, X
 
 
@@ -68,10 +70,11 @@ def observe_views(floats, ints, slots, n):
 
 @njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
 def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_range, dead_reckoning, n_d, n_v,
-                  x_max, signed, out, scratch):
+                  x_max, signed, out, scratch, window, windowed):
     """Paper observations of ``observers`` into ``out``: the slots of the truth (``truth``),
-    or of each observer's table and sensors, then the encoding. ``scratch``:
-    ``observe_scratch``; nothing is allocated."""
+    or of each observer's table and sensors (a table of windowed rows, ``windowed``, with
+    ``window`` the scratch of its last delivery: ``comms.window.deliver_windowed_into``),
+    then the encoding. ``scratch``: ``observe_scratch``; nothing is allocated."""
     dx, vs, inv, own_x, own_v, own_lane, row_of = scratch
     m = observers.size
     dx, vs, inv, own_x, own_v, own_lane = dx[:m], vs[:m], inv[:m], own_x[:m], own_v[:m], own_lane[:m]
@@ -86,6 +89,8 @@ def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_r
             _truth_slots(sorted_, own_x, own_lane, dx, vs, inv)
     if not truth:
         _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, vs, inv)
+        if windowed:
+            _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, vs, inv)
     _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
 
 
@@ -93,14 +98,14 @@ def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_r
 def observe_truth_paper(sorted_, f, ints, observers, n_d, n_v, x_max, signed, out):
     empty = np.zeros((0, 1, 6))
     observe_paper(sorted_, f, ints, observers, empty, np.zeros(0, np.int64), 0.0, True, 0.0, False, n_d, n_v, x_max,
-                  signed, out, observe_scratch(f.shape[1], out.shape[1] // 2))
+                  signed, out, observe_scratch(f.shape[1], out.shape[1] // 2), delivery_scratch(0), False)
 
 
 @njit(cache=True)
 def _observe_table_paper(sorted_, f, ints, observers, data, count, now, sensor_range, dead_reckoning, n_d, n_v,
                          x_max, signed, out):
     observe_paper(sorted_, f, ints, observers, data, count, now, False, sensor_range, dead_reckoning, n_d, n_v,
-                  x_max, signed, out, observe_scratch(f.shape[1], out.shape[1] // 2))
+                  x_max, signed, out, observe_scratch(f.shape[1], out.shape[1] // 2), delivery_scratch(0), False)
 
 
 @njit(cache=True, inline="always")

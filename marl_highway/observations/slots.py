@@ -153,17 +153,86 @@ def _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckon
         for e in range(count[i]):
             # (sender, x, v, lane, a, t_sent): comms.table's record layout, read element by
             # element (a view of the record would cost more than the work on it).
-            j, ln = int(data[i, e, 0]), int(data[i, e, 3])
+            j = int(data[i, e, 0])
             if sensing and abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
                 continue  # sensed exactly, already in the slots
             v_heard = data[i, e, 2]
             believed = data[i, e, 1] + (v_heard * (now - data[i, e, 5]) if dead_reckoning else 0.0)
+            _compete(r, i, j, int(data[i, e, 3]), believed, v_heard, x, lane, inv_v_max, dx, v, inv)
+
+
+@njit(cache=True, inline="always")
+def _compete(r, i, j, ln, believed, v_heard, x, lane, inv_v_max, dx, v, inv):
+    """Observer i's (row r's) entry about vehicle j, heard in lane ``ln`` at ``believed``,
+    takes its slot if nearer than what holds it (a tie keeps the earlier)."""
+    d = believed - x[i]
+    if d > 0 or (d == 0 and ln != lane[i]):
+        slot = 2 * ln
+        if d < dx[r, slot]:
+            dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
+    elif d < 0:
+        slot = 2 * ln + 1
+        if d > dx[r, slot]:
+            dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
+
+
+@njit(cache=True, inline="always")
+def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv):
+    """After ``_table_slots`` of a windowed table's rows (``comms.window.deliver_windowed_into``):
+    the entries of each observer's window, which follow its row's, compete for its slots
+    as they would in the row. Where the believed positions keep the road order (no dead
+    reckoning, or none yet), walked from the observer outwards, each way only as far as a
+    nearer entry could still take a slot; else each looked at."""
+    order, rank, xs, vs, lanes, _, _, lo, hi, _, _, _, _, _, sent_at, _ = window
+    n = ints.shape[1]
+    if order[n] == 0:  # (no window yet)
+        return
+    x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
+    sensing, age = sensor_range > 0, now - sent_at[0]
+    n_lanes = dx.shape[1] // 2
+    for r in range(observers.size):
+        i = observers[r]
+        k = rank[i]
+        if k < 0:
+            continue
+        if dead_reckoning and age != 0:
+            for j in range(lo[k], hi[k] + 1):
+                s = order[j]
+                if j == k or (sensing and abs(x[s] - x[i]) <= sensor_range and lane[s] >= 0):
+                    continue
+                _compete(r, i, s, lanes[j], xs[j] + vs[j] * age, vs[j], x, lane, inv_v_max, dx, v, inv)
+            continue
+        # (dead reckoning at age 0 adds v * 0: the expression of _table_slots, the same bits)
+        start = k  # the first place of the window at or ahead of the observer
+        while start > lo[k] and xs[start - 1] + (vs[start - 1] * age if dead_reckoning else 0.0) - x[i] >= 0:
+            start -= 1
+        while start <= hi[k] and xs[start] + (vs[start] * age if dead_reckoning else 0.0) - x[i] < 0:
+            start += 1
+        for j in range(start, hi[k] + 1):  # ahead: the first entry of a lane is its nearest
+            believed = xs[j] + (vs[j] * age if dead_reckoning else 0.0)
+            farthest = -np.inf
+            for ln in range(n_lanes):
+                farthest = max(farthest, dx[r, 2 * ln])
+            if believed - x[i] >= farthest:
+                break
+            s = order[j]
+            if j == k or (sensing and abs(x[s] - x[i]) <= sensor_range and lane[s] >= 0):
+                continue
+            _compete(r, i, s, lanes[j], believed, vs[j], x, lane, inv_v_max, dx, v, inv)
+        taken = 0  # behind, walked backwards: rear slots this walk took, which an equal entry before takes again
+        for j in range(start - 1, lo[k] - 1, -1):
+            believed = xs[j] + (vs[j] * age if dead_reckoning else 0.0)
             d = believed - x[i]
-            if d > 0 or (d == 0 and ln != lane[i]):
-                slot = 2 * ln
-                if d < dx[r, slot]:
-                    dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
-            elif d < 0:
-                slot = 2 * ln + 1
-                if d > dx[r, slot]:
-                    dx[r, slot], v[r, slot], inv[r, slot] = d, v_heard, inv_v_max[j]
+            nearest = np.inf
+            for ln in range(n_lanes):
+                nearest = min(nearest, dx[r, 2 * ln + 1])
+            if d < nearest:
+                break
+            s = order[j]
+            if j == k or (sensing and abs(x[s] - x[i]) <= sensor_range and lane[s] >= 0):
+                continue
+            ln = lanes[j]
+            slot = 2 * ln + 1
+            if d > dx[r, slot] or (d == dx[r, slot] and taken >> ln & 1):
+                dx[r, slot], v[r, slot], inv[r, slot] = d, vs[j], inv_v_max[s]
+                taken |= 1 << ln

@@ -12,6 +12,7 @@ from comms.flight import DELIVERED, LINKS, SENT
 from marl_highway.batched import BatchedEnv
 from marl_highway.env import HighwayEnv
 from marl_highway.engine.batch import Stage
+from marl_highway.engine.fields import HighwayParam as P
 from marl_highway.runner import ScriptedDriver
 from marl_highway.world.world import ACTION
 
@@ -40,12 +41,18 @@ def _twins(scenario, scripted=(), **overrides):
     ("paper-n5", {"comms.model": "ground_truth", "observation.relative_speed": "signed"}),
     ("paper-n5", {"episode.on_collision": "continue", "ego.start_speed_mps": 25.0}),
     ("paper-n5", {"ego.count": 3, "comms.range_m": 70.0, "comms.max_age_s": 2.0}),
+    # Entries kept after their sender left the range, believed where it would have driven to.
+    ("paper-n5", {"ego.count": 3, "comms.range_m": 60.0, "comms.max_age_s": 3.0, "comms.dead_reckoning": True,
+                  "comms.sensor_range_m": 15.0, "traffic.speed_change_hz": 0.3}),
     ("paper-n5", {"comms.latency_s": 0.25, "comms.max_age_s": 0.5}),  # through the air, nothing drawn
     # Some vehicles without V2X (the env handed the batch's draw of who has it).
     ("paper-n10", {"comms.penetration": 0.5, "comms.sensor_range_m": 30.0}),
     ("paper-n5", {"comms.penetration": 0.3, "comms.egos_equipped": False, "comms.latency_s": 0.25}),
 ])
 def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides, monkeypatch):
+    """One highway of the batch steps as the ParallelEnv does: observations, rewards, flags
+    and infos, and every neighbour table holds what the env's network's does, entry for
+    entry (the batch's windowed rows whole: ``table_row``)."""
     if "comms.penetration" in overrides:
         probe = BatchedEnv(scenario, 1, **overrides)
         probe.reset(seed=11)
@@ -69,6 +76,10 @@ def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides, monkeyp
             assert (binfo["x_m"][0, k], binfo["v_mps"][0, k], binfo["lane"][0, k], binfo["collision"][0, k]) == \
                 (info[a]["x"], info[a]["v"], info[a]["lane"], info[a]["collision"]), a
         assert set(np.array(batch.agents)[batch.alive[0]]) == set(env.agents) or not env.agents
+        table = env.unwrapped.network.table if env.unwrapped.network else None
+        if table is not None and not binfo["_final_obs"][0]:
+            for k, a in enumerate(batch.agents):
+                np.testing.assert_array_equal(batch.table_row(0, a), table.data[k, :table.count[k], :6], a)
     assert batch.episodes[0] == 1 and binfo["_final_obs"][0]  # it ended with the env, and began the next
     assert steps > 1
 
@@ -166,7 +177,7 @@ def test_what_an_observer_sees_does_not_depend_on_who_else_reads(overrides):
         np.testing.assert_array_equal(one, everyone)
         np.testing.assert_array_equal(one, v)
         for b in range(3):  # its table itself (an observation is coarse, and older entries stand in)
-            rows = [env._state["data"][b, k, :env._state["count"][b, k]] for env in (alone, among, vec.batch)]
+            rows = [env.table_row(b, me) for env in (alone, among, vec.batch)]
             assert all(np.array_equal(rows[0], r) for r in rows)
     assert (among.episodes >= 2).all()  # (through resets inside the call too)
     if "comms.model" in overrides:  # fewer messages in the air: only its own
@@ -205,17 +216,18 @@ def test_the_batch_draws_who_has_v2x_per_episode_and_the_others_are_never_heard(
     rng = np.random.default_rng(0)
     for _ in range(60):
         batch.step(rng.integers(0, 6, (256, 11)))
-        data, count = batch._state["data"], batch._state["count"]
         for b in range(0, 256, 17):
-            heard = {int(s) for r in range(11) for s in data[b, r, :count[b, r], 0]}
+            rows = [batch.table_row(b, a) for a in batch.agents]
+            heard = {int(s) for row in rows for s in row[:, 0]}
             assert not heard & set(np.flatnonzero(~batch.equipped[b]).tolist())
-            assert (count[b][~batch.equipped[b]] == 0).all()
+            assert all(len(row) == 0 for row, equipped in zip(rows, batch.equipped[b]) if not equipped)
     started = batch.episodes > 0
     assert started.all() and (batch.equipped != first).any()  # a new draw each episode
 
 
-def _rollout(threads, steps=300, modes=None, batches=None, **kw):
+def _rollout(threads, steps=300, modes=None, batches=None, windowed=True, **kw):
     batch = BatchedEnv("paper-n5", 7, threads=threads, scripted=[f"veh_{k}" for k in range(10)], **kw)
+    batch._p[P.WINDOWED] = windowed  # (off: every entry copied into its row, as the env's network holds it)
     if batches is not None:
         batches.append(batch)
     batch.reset(seed=5)
@@ -294,15 +306,19 @@ def test_a_batch_too_big_for_the_memory_is_refused_before_it_is_made(monkeypatch
         BatchedEnv("paper-n5-lossy", 1024)
     small = BatchedEnv("paper-n5", 8)  # (about 100 KiB)
     assert sum(a.nbytes for a in small._state.values()) < 2**20
-    # Rows that would grow past it: refused with the size, the batch's tables as they were.
-    road = {"traffic.n_per_lane": 40, "road.length_m": 5000.0, "road.finish_m": 5000.0}  # 81 vehicles: rows of 16
-    dense = BatchedEnv("paper-n5", 2, **road)
-    before = dense._state["data"]
+    # Rows that would grow past it (rows of one entry, and senders that leave the range
+    # remembered): refused with the size, the batch's tables as they were.
+    monkeypatch.setattr(mb, "initial_capacity", lambda n: 1)
+    dense = BatchedEnv("paper-n5", 2, **{"comms.range_m": 40.0, "comms.max_age_s": 100.0,
+                                         "traffic.speed_change_hz": 0.5})
+    dense.reset(seed=0)
+    before, rng = dense._state["data"], np.random.default_rng(0)
     monkeypatch.setattr(mb, "memory_limit_bytes", lambda: before.nbytes)
     with pytest.raises(RuntimeError, match=r"the neighbour tables would take 0\.0 GiB, more than half this "
                                            r"machine's memory; use fewer highways \(num_envs = 2\)"):
-        dense.reset(seed=0)
-    assert dense._state["data"] is before and before.shape == (2, 81, 16, 6)
+        for _ in range(100):
+            dense.step(rng.integers(0, 6, (2, 11)))
+    assert dense._state["data"] is before and before.shape == (2, 11, 1, 6)
 
 
 @pytest.mark.parametrize("scenario, agent", [("paper-n5", "ego_0"), ("multi-ego-3", "veh_3")])
@@ -411,17 +427,20 @@ def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
 
 
 def _rows(batch):
-    """Every highway's table rows, entries in use only."""
-    data, count = batch._state["data"], batch._state["count"]
-    return [data[b, r, :count[b, r]].copy() for b in range(count.shape[0]) for r in range(count.shape[1])]
+    """Every highway's table rows whole."""
+    return [batch.table_row(b, a) for b in range(batch.num_envs) for a in batch.agents]
 
 
+@pytest.mark.parametrize("windowed", [True, False])
 @pytest.mark.parametrize("threads", [1, 2, 3])
-def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_it_stopped(monkeypatch, threads):
+def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_it_stopped(monkeypatch, threads,
+                                                                                          windowed):
     """Tables that start with room for one entry a row and grow by one stop the call at
-    every delivery that hears more senders than ever before: in the reset, in a step, or
-    in the first look of an episode begun inside one. The batch then steps as one whose
-    rows never fill (short episodes: more first looks; longer ones: more to hear in a step)."""
+    every delivery that needs more room than ever before. Rows that copy every entry (the
+    env's network's) fill in the reset, in a step, or in the first look of an episode
+    begun inside one; windowed rows (the batch's) only in a step, with entries of senders
+    that left the range. The batch then steps as one whose rows never fill (short
+    episodes: more first looks; longer ones: more to hear in a step)."""
     import marl_highway.batched as mb
 
     real, stopped_at = mb.BatchedEnv._grow_tables, set()
@@ -440,12 +459,12 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
         kw = {"comms.range_m": 70.0, "comms.max_age_s": 2.0, "traffic.speed_change_hz": 0.2,
               "episode.max_steps": max_steps}
         roomy, tight = [], []
-        want, episodes = _rollout(threads, batches=roomy, **kw)
+        want, episodes = _rollout(threads, batches=roomy, windowed=windowed, **kw)
         with monkeypatch.context() as m:
             m.setattr(mb, "initial_capacity", lambda n: 1)
             m.setattr(mb, "grown", by_one)
             m.setattr(mb.BatchedEnv, "_grow_tables", grow)
-            got, episodes_got = _rollout(threads, batches=tight, **kw)
+            got, episodes_got = _rollout(threads, batches=tight, windowed=windowed, **kw)
         assert 1 < tight[0]._state["data"].shape[2] < roomy[0]._state["data"].shape[2] == 11
         # The grown tables keep the compiled types, and every thread's calls are handed them.
         compiled = tuple(numba.typeof(a) for a in roomy[0]._whole_step)
@@ -459,7 +478,8 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
                 np.testing.assert_array_equal(x, y)
         for x, y in zip(_rows(roomy[0]), _rows(tight[0])):
             np.testing.assert_array_equal(x, y)
-    assert stopped_at == {("TO_FIRST_LOOK", False), ("TO_DELIVER", True), ("TO_FIRST_LOOK", True)}
+    assert stopped_at == ({("TO_DELIVER", True)} if windowed else
+                          {("TO_FIRST_LOOK", False), ("TO_DELIVER", True), ("TO_FIRST_LOOK", True)})
 
 
 def test_a_road_the_env_delivers_with_threads_steps_highway_by_highway_as_the_env_does():
@@ -469,11 +489,12 @@ def test_a_road_the_env_delivers_with_threads_steps_highway_by_highway_as_the_en
 
     kw = {"traffic.n_per_lane": PARALLEL_MIN_VEHICLES // 4, "episode.on_collision": "continue"}
     batch, env, obs = _twins("scale-1k", scripted=[f"veh_{k}" for k in range(PARALLEL_MIN_VEHICLES)], **kw)
-    # The rows grew from 16 in the first delivery, to a small part of the road.
-    assert env.unwrapped.comms_path == "network" and 16 < batch._state["data"].shape[2] <= 128
-    rng = np.random.default_rng(3)
+    assert env.unwrapped.comms_path == "network"
+    rng, table = np.random.default_rng(3), env.unwrapped.network.table
     for _ in range(20):
         np.testing.assert_array_equal(batch._obs[0], np.stack([obs[a] for a in batch.agents]))
+        for k in range(0, len(batch.agents), 97):  # (the windowed rows whole: the rows of the env's threaded call)
+            np.testing.assert_array_equal(batch.table_row(0, batch.agents[k]), table.data[k, :table.count[k], :6])
         batch.step(rng.integers(0, env.n_actions, (1, len(batch.agents))))
         taken = batch._state["ints"][0, ACTION]  # (the ego's, and what the scripted drivers chose inside the call)
         obs, *_ = env.step(dict(zip(batch.agents, taken.tolist())))
