@@ -272,20 +272,24 @@ def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, 
     last = order[x.size]  # (vehicles in the last window; 0 for a new road)
     # With no limit to the range, a receiver still on the road hears all it heard but the
     # senders gone (forgotten) or, seldom, off the road and not forgotten: if none is, its
-    # last window leaves it nothing (and nothing need be looked at).
-    unheard = range_m < np.inf
-    for j in range(last):
-        unheard |= not on[order[j]] and not gone[order[j]]
-    for r in range(count.size):  # rows that would not fit are refused before any is written
-        k = rank[r] if last else -1
-        if readers[r] and count[r] + (hi[k] - lo[k] if k >= 0 else 0) > data.shape[1] and \
-                _kept(data, count, r, x, on, range_m, now, max_age, gone, last, scratch, False) > data.shape[1]:
-            return TABLE_FULL
+    # last window leaves it nothing, and if no reader has entries nor has left the road,
+    # no row changes (the common case: nothing to look at).
+    unheard, rows = range_m < np.inf, False
     for r in range(count.size):
-        if readers[r]:
-            count[r] = _kept(data, count, r, x, on, range_m, now, max_age, gone,
-                             last if unheard or not on[r] else 0, scratch, True)
-            cursor[r] = 0
+        was_on = last > 0 and rank[r] >= 0
+        unheard |= was_on and not on[r] and not gone[r]
+        rows |= readers[r] and (count[r] > 0 or (was_on and not on[r]))
+    if unheard or rows:
+        for r in range(count.size):  # rows that would not fit are refused before any is written
+            k = rank[r] if last else -1
+            if readers[r] and count[r] + (hi[k] - lo[k] if k >= 0 else 0) > data.shape[1] and \
+                    _kept(data, count, r, x, on, range_m, now, max_age, gone, last, scratch, False) > data.shape[1]:
+                return TABLE_FULL
+        for r in range(count.size):
+            if readers[r]:
+                count[r] = _kept(data, count, r, x, on, range_m, now, max_age, gone,
+                                 last if unheard or not on[r] else 0, scratch, True)
+                cursor[r] = 0
     n, _ = plan(x, v, lane, a, on, on, range_m, scratch, False)
     sent_at[0] = now
     links = 0

@@ -90,7 +90,7 @@ def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_r
     if not truth:
         _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, vs, inv)
         if windowed:
-            _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, vs, inv)
+            _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, vs, inv, row_of)
     _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
 
 

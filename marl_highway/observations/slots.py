@@ -177,12 +177,50 @@ def _compete(r, i, j, ln, believed, v_heard, x, lane, inv_v_max, dx, v, inv):
 
 
 @njit(cache=True, inline="always")
-def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv):
+def _window_sweep(window, observers, row_of, f, dx, v, inv):
+    """``_window_slots`` where every entry is where it was sent and no two are level: the
+    nearest entry of a lane behind each observer is the last of that lane before it in
+    the road order, and ahead the first after it. So one sweep forward and one back a
+    lane, keeping the last index of the lane seen, take every observer's slots in O(N L),
+    with no search (one that is out of the observer's window leaves the slot as it was)."""
+    order, _, xs, vs, lanes, _, _, lo, hi, _, _, _, _, _, _, _ = window
+    n_all = f.shape[1]
+    n = order[n_all]
+    x, inv_v_max = f[X], f[INV_V_MAX]
+    for j in range(n_all):
+        row_of[j] = -1
+    for r in range(observers.size):
+        row_of[observers[r]] = r
+    for ln in range(dx.shape[1] // 2):
+        last = -1  # behind: walking forward
+        for k in range(n):
+            i = order[k]
+            r = row_of[i]
+            if r >= 0 and last >= lo[k]:
+                d = xs[last] - x[i]
+                if d > dx[r, 2 * ln + 1]:
+                    dx[r, 2 * ln + 1], v[r, 2 * ln + 1], inv[r, 2 * ln + 1] = d, vs[last], inv_v_max[order[last]]
+            last = k if lanes[k] == ln else last
+        first = n  # ahead: walking back
+        for k in range(n - 1, -1, -1):
+            i = order[k]
+            r = row_of[i]
+            if r >= 0 and first <= hi[k]:
+                d = xs[first] - x[i]
+                if d < dx[r, 2 * ln]:
+                    dx[r, 2 * ln], v[r, 2 * ln], inv[r, 2 * ln] = d, vs[first], inv_v_max[order[first]]
+            first = k if lanes[k] == ln else first
+
+
+@njit(cache=True, inline="always")
+def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of):
     """After ``_table_slots`` of a windowed table's rows (``comms.window.deliver_windowed_into``):
     the entries of each observer's window, which follow its row's, compete for its slots
-    as they would in the row. Where the believed positions keep the road order (no dead
-    reckoning, or none yet), walked from the observer outwards, each way only as far as a
-    nearer entry could still take a slot; else each looked at."""
+    as they would in the row. At the delivery's own time, with no sensors and no two
+    positions alike, in two sweeps a lane along the road order (``_window_sweep``); else,
+    where the believed positions keep the road order (no dead reckoning, or none yet),
+    walked from each observer outwards, each way only as far as a nearer entry could
+    still take a slot; else each looked at. ``row_of``: a buffer of N, overwritten."""
     order, rank, xs, vs, lanes, _, _, lo, hi, _, _, _, _, _, sent_at, _ = window
     n = ints.shape[1]
     if order[n] == 0:  # (no window yet)
@@ -190,6 +228,13 @@ def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning,
     x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
     sensing, age = sensor_range > 0, now - sent_at[0]
     n_lanes = dx.shape[1] // 2
+    if not sensing and age == 0:
+        alike = False
+        for k in range(1, order[n]):
+            alike |= xs[k] == xs[k - 1]
+        if not alike:
+            _window_sweep(window, observers, row_of, f, dx, v, inv)
+            return
     for r in range(observers.size):
         i = observers[r]
         k = rank[i]
