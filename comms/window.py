@@ -275,10 +275,10 @@ def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, 
     # last window leaves it nothing, and if no reader has entries nor has left the road,
     # no row changes (the common case: nothing to look at).
     unheard, rows = range_m < np.inf, False
-    for r in range(count.size):
-        was_on = last > 0 and rank[r] >= 0
-        unheard |= was_on and not on[r] and not gone[r]
-        rows |= readers[r] and (count[r] > 0 or (was_on and not on[r]))
+    for r in range(count.size):  # (tests made without a branch: their outcome is seldom but unforeseeable)
+        left = (last > 0) & (rank[r] >= 0) & (on[r] == 0)
+        unheard |= left & (gone[r] == 0)
+        rows |= readers[r] & ((count[r] > 0) | left)
     if unheard or rows:
         for r in range(count.size):  # rows that would not fit are refused before any is written
             k = rank[r] if last else -1

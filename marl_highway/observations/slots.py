@@ -228,7 +228,7 @@ def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning,
     x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
     sensing, age = sensor_range > 0, now - sent_at[0]
     n_lanes = dx.shape[1] // 2
-    if not sensing and age == 0:
+    if not sensing and age == 0 and 4 * observers.size >= n:  # (a few observers: walked from each, below)
         alike = False
         for k in range(1, order[n]):
             alike |= xs[k] == xs[k - 1]
