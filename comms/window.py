@@ -231,12 +231,14 @@ def hears(x, on, range_m, r, s):
 
 
 @njit(cache=True, inline="always")
-def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, write):
+def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, inner, write):
     """Row r's entries once this delivery lands, as a windowed row holds them: its entries,
     then those of its last window (of ``last`` vehicles; ``window``: the last delivery's
     scratch), of senders it does not hear now that are fresh and not gone; written in
-    place if ``write``. Their number either way."""
-    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, _, _, sent_at, _ = window
+    place if ``write``. Their number either way. With ``inner``, the senders of the inner
+    window (``window``'s ``upto``, ``before``: ``_inner_windows``) are heard still, and
+    only the window's ends are looked at."""
+    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, lo_in, hi_in, sent_at, _ = window
     kept = 0
     for e in range(count[r]):
         s = int(data[r, e, SENDER])
@@ -249,6 +251,8 @@ def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, writ
     if k < 0 or now - sent_at[0] > max_age:
         return kept
     for j in range(lo[k], hi[k] + 1):
+        if inner and lo_in[k] <= j <= hi_in[k]:
+            continue
         s = order[j]
         if j == k or hears(x, on, range_m, r, s) or gone[s]:
             continue
@@ -259,6 +263,25 @@ def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, writ
                 data[r, kept, SOURCE] = s
         kept += 1
     return kept
+
+
+@njit(cache=True, inline="always")
+def _inner_windows(x, on, range_m, last, window):
+    """Where the last window's senders are all heard still, when none has left the road
+    unforgotten: of sender and receiver both on the road, each moved at most D since
+    (the most any did), so those within range - 2 D then (less a margin far above
+    rounding) are within range now. Their windows into ``window``'s ``upto``, ``before``
+    (``sense``'s rows, free in a windowed delivery). Returns whether there are any."""
+    order, rank, xs, _, _, _, _, _, _, _, _, _, lo_in, hi_in, _, _ = window
+    moved = 0.0
+    for s in range(x.size):
+        if on[s] and rank[s] >= 0:
+            moved = max(moved, abs(x[s] - xs[rank[s]]))
+    inner_m = range_m - 2.0 * moved - 1e-9 * range_m
+    if not inner_m >= 0.0:
+        return False
+    windows_into(xs, last, inner_m, lo_in, hi_in)
+    return True
 
 
 @njit(cache=True, _nrt=False)
@@ -274,21 +297,24 @@ def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, 
     # senders gone (forgotten) or, seldom, off the road and not forgotten: if none is, its
     # last window leaves it nothing, and if no reader has entries nor has left the road,
     # no row changes (the common case: nothing to look at).
-    unheard, rows = range_m < np.inf, False
+    quiet, rows = False, False
     for r in range(count.size):  # (tests made without a branch: their outcome is seldom but unforeseeable)
         left = (last > 0) & (rank[r] >= 0) & (on[r] == 0)
-        unheard |= left & (gone[r] == 0)
+        quiet |= left & (gone[r] == 0)
         rows |= readers[r] & ((count[r] > 0) | left)
+    unheard = quiet or range_m < np.inf
     if unheard or rows:
+        inner = last > 0 and not quiet and range_m < np.inf and _inner_windows(x, on, range_m, last, scratch)
         for r in range(count.size):  # rows that would not fit are refused before any is written
             k = rank[r] if last else -1
             if readers[r] and count[r] + (hi[k] - lo[k] if k >= 0 else 0) > data.shape[1] and \
-                    _kept(data, count, r, x, on, range_m, now, max_age, gone, last, scratch, False) > data.shape[1]:
+                    _kept(data, count, r, x, on, range_m, now, max_age, gone, last, scratch, inner,
+                          False) > data.shape[1]:
                 return TABLE_FULL
         for r in range(count.size):
             if readers[r]:
                 count[r] = _kept(data, count, r, x, on, range_m, now, max_age, gone,
-                                 last if unheard or not on[r] else 0, scratch, True)
+                                 last if unheard or not on[r] else 0, scratch, inner and on[r], True)
                 cursor[r] = 0
     n, _ = plan(x, v, lane, a, on, on, range_m, scratch, False)
     sent_at[0] = now
