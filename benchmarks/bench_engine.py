@@ -6,8 +6,9 @@ Prints, on paper-n5 (random actions for every agent): agent-steps/s of ``batched
 each batch size with comms off, the ideal channel and the lossy one (paper-n5-lossy's), and
 on two threads with comms off, in one endless episode as ``ParallelEnv.step`` (the dict
 API) is measured in the same run, and on the scenario as it is (episodes end and reset
-inside the call); the most the ideal channel could reach with these tables (comms off plus
-only writing each link's entry and reading it once); ``vector_env`` learner
+inside the call); the most the ideal channel could reach with rows that copy each link
+(comms off plus only writing each link's entry and reading it once: the batch's windowed
+rows copy none); ``vector_env`` learner
 steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env`` (on paper-n5-lossy
 too), and on two threads; scale-10k through ``batched_env`` (B = 1) in vehicle-steps/s; one thread
 against two, with the other core idle and with it kept busy by another process; and the
@@ -135,9 +136,9 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
                  (f"batched_env B = {b}, comms off, episodes ending and resetting", reset, "agent-steps/s")]
     rows.append((f"batched_env B = {big}, comms off, 2 threads, both cores free", rate["two"] * big * n,
                  "agent-steps/s"))
-    # The ideal channel's ceiling with these tables: comms off plus each link's entry written and read, nothing else.
+    # The ideal channel's ceiling with rows that copy each link: comms off plus each link's entry written and read.
     off_s, writes_s = 1 / rate[f"off{big}"], 1 / rate["table_floor"]
-    rows.append((f"batched_env B = {big}, the most the ideal channel can reach against comms off (each link's "
+    rows.append((f"batched_env B = {big}, the most rows that copy each link could reach against comms off (each link's "
                  "table entry written and read once, nothing else)", off_s / (off_s + writes_s), "%"))
     vec = interleaved({"vector": vector_stepper(big), "vector2": vector_stepper(big, threads=2),
                        "sync": sync_stepper(8),
