@@ -9,6 +9,7 @@
 | Rewards, terminations, truncations | (B, N), as ``HighwayEnv`` defines them; 0 / False for agents not alive |
 | Infos | ``x_m``, ``v_mps``, ``lane`` (1-based), ``collision`` (B, N); ``final_obs`` (B, N, 4L), ``_final_obs`` (B,) |
 | Autoreset | same step: an ended episode's highway starts the next inside the call; ``final_obs`` keeps its last look |
+| Neighbour tables | ``table_row(b, agent)``: one whole, as the env's network would hold it |
 | Version | v0: initial release |
 
 Finished agents keep their slot under ``alive`` (B, N); who has V2X in each episode
