@@ -154,11 +154,24 @@ def _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckon
             # (sender, x, v, lane, a, t_sent): comms.table's record layout, read element by
             # element (a view of the record would cost more than the work on it).
             j = int(data[i, e, 0])
-            if sensing and abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0:
+            if _sensed(x, lane, sensing, sensor_range, i, j):
                 continue  # sensed exactly, already in the slots
             v_heard = data[i, e, 2]
-            believed = data[i, e, 1] + (v_heard * (now - data[i, e, 5]) if dead_reckoning else 0.0)
+            believed = _believed(data[i, e, 1], v_heard, now - data[i, e, 5], dead_reckoning)
             _compete(r, i, j, int(data[i, e, 3]), believed, v_heard, x, lane, inv_v_max, dx, v, inv)
+
+
+@njit(cache=True, inline="always")
+def _sensed(x, lane, sensing, sensor_range, i, j):
+    """Whether observer i's sensors see vehicle j (then it is in the slots exactly)."""
+    return sensing and abs(x[j] - x[i]) <= sensor_range and lane[j] >= 0
+
+
+@njit(cache=True, inline="always")
+def _believed(x_sent, v_sent, age, dead_reckoning):
+    """Where an entry sent from ``x_sent`` ``age`` ago is believed to be (at age 0 dead
+    reckoning adds v * 0: the same bits)."""
+    return x_sent + (v_sent * age if dead_reckoning else 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -243,30 +256,29 @@ def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning,
         if dead_reckoning and age != 0:
             for j in range(lo[k], hi[k] + 1):
                 s = order[j]
-                if j == k or (sensing and abs(x[s] - x[i]) <= sensor_range and lane[s] >= 0):
+                if j == k or _sensed(x, lane, sensing, sensor_range, i, s):
                     continue
-                _compete(r, i, s, lanes[j], xs[j] + vs[j] * age, vs[j], x, lane, inv_v_max, dx, v, inv)
+                _compete(r, i, s, lanes[j], _believed(xs[j], vs[j], age, True), vs[j], x, lane, inv_v_max, dx, v, inv)
             continue
-        # (dead reckoning at age 0 adds v * 0: the expression of _table_slots, the same bits)
         start = k  # the first place of the window at or ahead of the observer
-        while start > lo[k] and xs[start - 1] + (vs[start - 1] * age if dead_reckoning else 0.0) - x[i] >= 0:
+        while start > lo[k] and _believed(xs[start - 1], vs[start - 1], age, dead_reckoning) - x[i] >= 0:
             start -= 1
-        while start <= hi[k] and xs[start] + (vs[start] * age if dead_reckoning else 0.0) - x[i] < 0:
+        while start <= hi[k] and _believed(xs[start], vs[start], age, dead_reckoning) - x[i] < 0:
             start += 1
         for j in range(start, hi[k] + 1):  # ahead: the first entry of a lane is its nearest
-            believed = xs[j] + (vs[j] * age if dead_reckoning else 0.0)
+            believed = _believed(xs[j], vs[j], age, dead_reckoning)
             farthest = -np.inf
             for ln in range(n_lanes):
                 farthest = max(farthest, dx[r, 2 * ln])
             if believed - x[i] >= farthest:
                 break
             s = order[j]
-            if j == k or (sensing and abs(x[s] - x[i]) <= sensor_range and lane[s] >= 0):
+            if j == k or _sensed(x, lane, sensing, sensor_range, i, s):
                 continue
             _compete(r, i, s, lanes[j], believed, vs[j], x, lane, inv_v_max, dx, v, inv)
         taken = 0  # behind, walked backwards: rear slots this walk took, which an equal entry before takes again
         for j in range(start - 1, lo[k] - 1, -1):
-            believed = xs[j] + (vs[j] * age if dead_reckoning else 0.0)
+            believed = _believed(xs[j], vs[j], age, dead_reckoning)
             d = believed - x[i]
             nearest = np.inf
             for ln in range(n_lanes):
@@ -274,7 +286,7 @@ def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning,
             if d < nearest:
                 break
             s = order[j]
-            if j == k or (sensing and abs(x[s] - x[i]) <= sensor_range and lane[s] >= 0):
+            if j == k or _sensed(x, lane, sensing, sensor_range, i, s):
                 continue
             ln = lanes[j]
             slot = 2 * ln + 1
