@@ -82,10 +82,11 @@ class BatchedEnv:
         self.single_action_space = env.action_space(self.agents[0])
         self.n_actions = env.n_actions
         self._p = env.step_params
-        # The batch's own queue, it resets, and its tables' rows are windowed (``table_row`` reads one whole).
-        self._p[P.NETWORK_QUEUE], self._p[P.AUTORESET], self._p[P.WINDOWED] = False, True, True
+        self._p[P.NETWORK_QUEUE], self._p[P.AUTORESET] = False, True  # the batch's own queue, and it resets
         if env.comms_path == "network":  # a large road the env delivers with threads: here straight, highway by highway
             self._p[P.COMMS] = Comms.DIRECT
+        # Straight into the tables, their rows are windowed (``table_row`` reads one whole).
+        self._windowed = bool(self._p[P.COMMS] == Comms.DIRECT)
         self._placement = placement_params(self.scenario)
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)
@@ -174,7 +175,7 @@ class BatchedEnv:
         data, count = s["data"][env], s["count"][env]
         if not self.roles[Role.OBSERVER, r]:
             return data[r, :0].copy()
-        if self._p[P.COMMS] != Comms.DIRECT or not self._p[P.WINDOWED]:
+        if not self._windowed:
             return data[r, :count[r]].copy()
         window = delivery_views(s["windows_f"][env], s["windows_i"][env], np.zeros((BOOL_ROWS, n + 1), bool), n)
         return window_row(data, count, window, r)
@@ -226,7 +227,8 @@ class BatchedEnv:
         s, sc, n = self._state, self.scenario, len(self.agents)
         head = (s["f"], s["ints"], s["sorted"], s["data"], s["windows_f"], s["windows_i"], s["flight"], s["queue"],
                 s["uniforms"], s["count"], s["cursor"], s["gone"], s["flags"], s["out"], s["clock"], s["stage"],
-                s["ended"], s["t_s"], self.roles, self._p, self._placement, self._egos, np.uint64(self.seed))
+                s["ended"], s["t_s"], self.roles, self._p, self._windowed, self._placement, self._egos,
+                np.uint64(self.seed))
         work = workspace(sc.road.lanes, sc.traffic.n_per_lane, n, self._obs.shape[2])
         def step(checked: bool) -> tuple:
             return head + (self._act, checked, self.focus, s["obs"], s["final_obs"]) + work

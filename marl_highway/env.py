@@ -293,14 +293,15 @@ class HighwayEnv(ParallelEnv):
         self._bind_step()
 
     def _bind_step(self) -> None:
-        """The step's arguments: the world's arrays and the network's as they are now."""
+        """The step's arguments: the world's arrays and the network's as they are now (whose
+        rows are copied: ``windowed`` None)."""
         w, one = self.world, self._one
         arrays = one["no_comms"] if self.network is None else self.network.step_arrays
         data, count, cursor, gone, flight, queue, uniforms = (a[None] for a in arrays)
         self._args = (w.f[None], w.i[None], w.sorted[None], data, one["windows_f"], one["windows_i"], flight, queue,
                       uniforms, count, cursor, gone, one["flags"], one["out"], one["clock"], one["stages"],
-                      one["ended"], one["t_s"], one["roles"], self._params, *_NO_RESETS, one["actions"], False, -1,
-                      one["obs"], _NO_FINAL_OBS, *one["work"], 0, 1)
+                      one["ended"], one["t_s"], one["roles"], self._params, None, *_NO_RESETS, one["actions"], False,
+                      -1, one["obs"], _NO_FINAL_OBS, *one["work"], 0, 1)
         self._bound_to = arrays
 
     def _first_step(self, *args) -> int:

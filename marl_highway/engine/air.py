@@ -271,7 +271,7 @@ def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliv
     if draws:
         _top_up(uniforms, queue, words, count.size * (count.size - 1))
         u = queue[NEXT_UNIFORM]
-    links = communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons)
+    links = communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons, None)
     if draws and links > 0:
         for k in range(u, queue[NEXT_UNIFORM]):
             received[0] += uniforms[k] < p[P.RECEIVE]

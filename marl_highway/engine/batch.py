@@ -14,7 +14,9 @@ the call goes on from there.
 The ParallelEnv steps through the same call as a batch of one highway (``step_live``):
 the world's arrays and its network's viewed with a leading axis, its episodes started
 outside the call (``P.AUTORESET`` off) and its queue through the air the network's
-(``P.NETWORK_QUEUE``), whose Generator draws the losses ahead and which grows when low.
+(``P.NETWORK_QUEUE``), whose Generator draws the losses ahead and which grows when low,
+and its tables' rows copied (``windowed`` None, which compiles the windowed rows out:
+``engine.highway``).
 """
 
 from __future__ import annotations
@@ -165,8 +167,8 @@ def _window(windows_f, windows_i, wb, b, n):
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``deliveries`` along)
-def deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p, now_s,
-            clock, seed, on, wb):
+def deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p, windowed,
+            now_s, clock, seed, on, wb):
     """Highway ``b``'s delivery at ``now_s`` (``highway.communicate``), what it returned kept
     in its ``Clock.LINKS``. A lossy channel's draws through the batch's queue come first:
     one uniform per link, from the stream of (seed, env, episode) and the step. A network's
@@ -183,7 +185,7 @@ def deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, cou
             uniforms[b, c] = uniform(key, c)
         queue[b, NEXT_UNIFORM] = 0
     links = communicate(fb, ib, data[b], count[b], cursor[b], gb, roles[Role.OBSERVER], p, now_s, on,
-                        _window(windows_f, windows_i, wb, b, fb.shape[1]), (flight[b], queue[b], uniforms[b]))
+                        _window(windows_f, windows_i, wb, b, fb.shape[1]), (flight[b], queue[b], uniforms[b]), windowed)
     clock[b, Clock.LINKS] = links
     if links >= 0 and through_air and network_queue and room_low(flight[b], queue[b], uniforms[b], p[P.DRAWS] != 0):
         clock[b, Clock.LINKS] = ROOM_LOW
@@ -234,28 +236,28 @@ def place_episode(b, f, ints, sorted_, windows_i, queue, count, cursor, gone, fl
 
 @njit(cache=True)
 def first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags,
-               clock, roles, p, seed, obs, wf, wi, wb, slots, rows):
+               clock, roles, p, windowed, seed, obs, wf, wi, wb, slots, rows):
     """Highway ``b``'s delivery at time 0 and its observers' first observations. Returns
     the links delivered, or a ``comms.flight.Status`` (TABLE_FULL: nothing observed)."""
     n = f.shape[2]
-    links = deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p, 0.0,
-                    clock, seed, wb[BoolWork.ON, :n], wb)
+    links = deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p,
+                    windowed, 0.0, clock, seed, wb[BoolWork.ON, :n], wb)
     if links == TABLE_FULL:
         return links
     who = wi[IntWork.WHO]
     m = _observers(roles, flags[b, Flag.ALIVE], who)
-    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, rows, _views(wf, wi, slots, n),
-                  _window(windows_f, windows_i, wb, b, n), obs[b])
+    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, windowed, 0.0, rows,
+                  _views(wf, wi, slots, n), _window(windows_f, windows_i, wb, b, n), obs[b])
     return links
 
 
 @njit(cache=True, inline="always")
-def observe_slots(f, ints, sorted_, who, data, count, p, now_s, rows, buffers, window, obs):
+def observe_slots(f, ints, sorted_, who, data, count, p, windowed, now_s, rows, buffers, window, obs):
     """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L) (``rows``,
     ``buffers``: its scratch; ``window``: the highway's delivery buffers)."""
     everyone = who.size == obs.shape[0]  # everyone observes, in slot order: straight into place
     # (Its first rows of ``rows`` when not everyone observes.)
-    observe(f, ints, sorted_, who, data, count, p, now_s, obs if everyone else rows, buffers, window)
+    observe(f, ints, sorted_, who, data, count, p, now_s, obs if everyone else rows, buffers, window, windowed)
     if everyone:  # (one call site: each inlined copy of the observation costs tens of seconds of compiling)
         return
     for r in range(who.size):
@@ -301,8 +303,8 @@ def _stopped(links, stages, lo, hi, b, stage, p):
 
 @njit(**KERNEL)
 def reset_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags, out,
-                clock, stages, ended, t_s, roles, p, placement, egos, seed, obs, wf, wi, wb, lanes_f, slots, rows, lo,
-                hi):
+                clock, stages, ended, t_s, roles, p, windowed, placement, egos, seed, obs, wf, wi, wb, lanes_f, slots,
+                rows, lo, hi):
     """Episode 0 of highways lo .. hi - 1. Returns BAD_NONE, GROW (call again once the
     tables grew) or COMMS_FAILED."""
     x0, v0, lane0 = wf[FloatWork.X0], wf[FloatWork.V0], wi[IntWork.LANE0]
@@ -318,7 +320,7 @@ def reset_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, uni
             place_episode(b, f, ints, sorted_, windows_i, queue, count, cursor, gone, flags, out, clock, t_s, p,
                           placement, egos, seed, wf, wi, lanes_f)
         links = first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor,
-                           gone, flags, clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
+                           gone, flags, clock, roles, p, windowed, seed, obs, wf, wi, wb, slots, rows)
         if links < 0:
             return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
         for k in range(f.shape[2]):  # (the start is kept in the workspace while a call waits for room)
@@ -343,8 +345,8 @@ def first_bad_action(flags, roles, p, actions, lo, hi):
 
 @njit(**KERNEL)
 def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags, out,
-               clock, stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs, final_obs, wf,
-               wi, wb, lanes_f, slots, rows, lo, hi):
+               clock, stages, ended, t_s, roles, p, windowed, placement, egos, seed, actions, checked, focus, obs,
+               final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
     """One step of highways lo .. hi - 1 under ``actions`` (unless ``checked``, by
     ``first_bad_action``, checked first). Returns BAD_NONE; b * N + k of the first action of an
     alive agent outside 0 .. 3L - 1 (then nothing was stepped); GROW (call again once the
@@ -418,16 +420,16 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
                     if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
                         who[m] = k
                         m += 1
-                observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing,
+                observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, windowed, t_s[b], rows, observing,
                               _window(windows_f, windows_i, wb, b, n), obs[b])
                 leave(fb, ib, sb, alive, gone[b], done)
         if stage != Stage.TO_FIRST_LOOK:
             links = deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles,
-                            p, t_s[b], clock, seed, on, wb)
+                            p, windowed, t_s[b], clock, seed, on, wb)
             if links < 0:
                 return _stopped(links, stages, lo, hi, b, Stage.TO_DELIVER, p)
             m = _observers(roles, alive, who)
-            observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], rows, observing,
+            observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, windowed, t_s[b], rows, observing,
                           _window(windows_f, windows_i, wb, b, n), obs[b])
             if ended[b] and autoreset:
                 for k in range(n):
@@ -439,7 +441,7 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
                 stage = Stage.TO_FIRST_LOOK
         if stage == Stage.TO_FIRST_LOOK:
             links = first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor,
-                               gone, flags, clock, roles, p, seed, obs, wf, wi, wb, slots, rows)
+                               gone, flags, clock, roles, p, windowed, seed, obs, wf, wi, wb, slots, rows)
             if links < 0:
                 return _stopped(links, stages, lo, hi, b, Stage.TO_FIRST_LOOK, p)
     if resuming:
@@ -465,8 +467,8 @@ class LiveInt(IntEnum):
 
 @njit(**KERNEL)
 def step_live(live, live_action, fout, iout, obs_live, f, ints, sorted_, data, windows_f, windows_i, flight, queue,
-              uniforms, count, cursor, gone, flags, out, clock, stages, ended, t_s, roles, p, placement, egos, seed,
-              actions, checked, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
+              uniforms, count, cursor, gone, flags, out, clock, stages, ended, t_s, roles, p, windowed, placement, egos,
+              seed, actions, checked, focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi):
     """``step_batch`` of highway 0 as the env steps it, in the order of its ``live`` slots:
     their actions (``live_action``) scattered into ``actions`` first, their outcome gathered
     after (``LiveFloat``, ``LiveInt``) and their observations (into ``obs_live``: stale where
@@ -474,8 +476,8 @@ def step_live(live, live_action, fout, iout, obs_live, f, ints, sorted_, data, w
     for k in range(live.size):
         actions[0, live[k]] = live_action[k]
     code = step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, flags,
-                      out, clock, stages, ended, t_s, roles, p, placement, egos, seed, actions, checked, focus, obs,
-                      final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi)
+                      out, clock, stages, ended, t_s, roles, p, windowed, placement, egos, seed, actions, checked,
+                      focus, obs, final_obs, wf, wi, wb, lanes_f, slots, rows, lo, hi)
     if code != BAD_NONE and code != COMMS_FAILED:  # (nothing stepped, or the step goes on once the tables grew)
         return code
     for k in range(live.size):

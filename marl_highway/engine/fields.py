@@ -43,10 +43,6 @@ class HighwayParam(IntEnum):
     # the queue grown when low (``comms.flight.ROOM_LOW``, the caller's to act on).
     NETWORK_QUEUE = 27
     AUTORESET = 28  # an ended episode's highway starts the next inside the call (else it waits)
-    # Comms.DIRECT: the tables hold windowed rows (``comms.window.deliver_windowed_into``:
-    # the batch's, which only its observations and ``BatchedEnv.table_row`` read), else
-    # every entry copied into its row (the env's network's, which anyone may read).
-    WINDOWED = 29
 
 
 class Comms(IntEnum):

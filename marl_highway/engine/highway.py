@@ -6,6 +6,13 @@ scored by eq. (6), finished and crashed vehicles leave the road, then one delive
 straight into the tables (``Comms.DIRECT``), through the air (``Comms.BEACONS``) or none
 (``Comms.TRUTH``; with ``Comms.OUTSIDE`` the env's network delivers after the call), and
 the paper observations.
+
+``windowed``, which the delivery and the observations take: whether a direct delivery's
+tables hold windowed rows (``comms.window.deliver_windowed_into``: the batch's, which only
+its observations and ``BatchedEnv.table_row`` read), or every entry copied into its row
+(the env's network's, which anyone may read). None: always copied, and the windowed code
+compiled out (numba prunes a branch on an argument's None type), as the env and the
+training runs do: it would take about a third of their compiling.
 """
 
 from __future__ import annotations
@@ -67,14 +74,14 @@ def scenario_params(sc) -> np.ndarray:
                 p_speed_change=-np.expm1(-sc.traffic.speed_change_hz * sc.dt_s),
                 speed_min_mps=sc.traffic.speed_min_mps, speed_max_mps=sc.traffic.speed_max_mps, lanes=sc.road.lanes,
                 n_per_lane=sc.traffic.n_per_lane, receive=1.0, draws=False, latency_s=0.0,
-                penetration=c.penetration, egos_equipped=c.egos_equipped, network_queue=True, autoreset=False,
-                windowed=False)
+                penetration=c.penetration, egos_equipped=c.egos_equipped, network_queue=True, autoreset=False)
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
-def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scratch, beacons):
+def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scratch, beacons, windowed):
     """Every vehicle on the road (and not forgotten) beacons to all in range: straight into
-    the tables (``Comms.DIRECT``) or through the air (``Comms.BEACONS``:
+    the tables (``Comms.DIRECT``), their rows copied or windowed
+    (``windowed``, above); or through the air (``Comms.BEACONS``:
     ``comms.flight.beacon_step`` on ``beacons``, its (flight, state, uniforms)); nothing
     else. Only the tables of ``readers`` (a mask) are written. Returns the links made, or a
     ``comms.flight.Status``. ``on`` (a mask, overwritten) and ``scratch``
@@ -89,7 +96,7 @@ def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scrat
         return beacon_step(flight, state, uniforms, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], p[P.RECEIVE],
                            p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor,
                            readers)
-    if _windowed(p):
+    if windowed is not None and windowed:
         return deliver_windowed_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], now_s,
                                      p[P.MAX_AGE_S], gone, readers, scratch)
     return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
@@ -153,19 +160,13 @@ def leave(f, ints, sorted_, alive, gone, done_out):
 
 
 @njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
-def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch, window):
+def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch, window, windowed):
     """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``
     (``observations.paper.observe_paper`` with this highway's constants; ``window``: the
-    delivery's scratch, whose last window a table of windowed rows reads)."""
+    delivery's scratch, whose last window a table of ``windowed`` rows reads)."""
     observe_paper(sorted_, f, ints, observers, data, count, now_s, int(p[P.COMMS]) == Comms.TRUTH,
                   p[P.SENSOR_RANGE_M], p[P.DEAD_RECKONING] != 0, int(p[P.N_D]), int(p[P.N_V]), p[P.X_MAX_M],
-                  p[P.SIGNED] != 0, out, scratch, window, _windowed(p))
-
-
-@njit(cache=True, inline="always")
-def _windowed(p):
-    """Whether the tables hold windowed rows (``comms.window.deliver_windowed_into``)."""
-    return int(p[P.COMMS]) == Comms.DIRECT and p[P.WINDOWED] != 0
+                  p[P.SIGNED] != 0, out, scratch, window, windowed)
 
 
 @njit(cache=True)
