@@ -16,7 +16,7 @@ import scenarios
 from comms.table import WIDTH
 from comms.window import (BOOL_ROWS, FLOAT_ROWS, INT_ROWS, deliver_in_range_into, deliver_windowed_into,
                           delivery_scratch, delivery_views, window_row)
-from marl_highway.observations.paper import observe_paper, observe_scratch
+from marl_highway.observations.paper import observe_paper, observe_paper_windowed, observe_scratch
 from marl_highway.world import World
 from marl_highway.world.world import OFF_ROAD
 
@@ -24,11 +24,16 @@ SC = scenarios.load("paper-n5")
 N_D, N_V, X_MAX = SC.observation.n_d, SC.observation.n_v, SC.observation.x_max_m
 
 
-def _observe(world, observers, data, count, now, sensor_range_m, dead_reckoning, window, windowed):
+def _observe(world, observers, data, count, now, sensor_range_m, dead_reckoning, window=None):
+    """The paper observations of copied rows (``observe_paper``, the env's) or, given their
+    delivery's window, of windowed rows."""
     out = np.zeros((observers.size, 8), np.int64)
-    n = world.n
-    observe_paper(world.sorted, world.f, world.i, observers, data, count, now, False, sensor_range_m, dead_reckoning,
-                  N_D, N_V, X_MAX, False, out, observe_scratch(n, 4), window, windowed)
+    args = (world.sorted, world.f, world.i, observers, data, count, now, False, sensor_range_m, dead_reckoning,
+            N_D, N_V, X_MAX, False, out, observe_scratch(world.n, 4))
+    if window is None:
+        observe_paper(*args)
+    else:
+        observe_paper_windowed(*args, window, True)
     return out
 
 
@@ -72,9 +77,8 @@ def test_windowed_rows_hold_and_show_what_copied_rows_do(n, seed, range_m, max_a
                 world.sort()
             observers = np.flatnonzero(on & readers)
             t = now + (SC.dt_s if moved else 0.0)
-            a = _observe(world, observers, copied[0], copied[1], t, sensor_range_m, dead_reckoning,
-                         delivery_scratch(0), False)
-            b = _observe(world, observers, windowed[0], windowed[1], t, sensor_range_m, dead_reckoning, window, True)
+            a = _observe(world, observers, copied[0], copied[1], t, sensor_range_m, dead_reckoning)
+            b = _observe(world, observers, windowed[0], windowed[1], t, sensor_range_m, dead_reckoning, window)
             np.testing.assert_array_equal(a, b)
             looks += observers.size
         leave = on & (rng.random(n) < 0.15)

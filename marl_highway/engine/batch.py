@@ -37,7 +37,7 @@ from ..world.placement import place_lanes
 from ..world.world import COLLISION, IS_EGO, LANE, OFF_ROAD, X, X_PREV
 from .fields import Comms
 from .fields import HighwayParam as P
-from .highway import communicate, leave, move_and_score, observe, start_highway
+from .highway import communicate, leave, move_and_score, observe, observe_windowed, start_highway
 
 
 class Flag(IntEnum):
@@ -246,19 +246,29 @@ def first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, u
         return links
     who = wi[IntWork.WHO]
     m = _observers(roles, flags[b, Flag.ALIVE], who)
-    observe_slots(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, windowed, 0.0, rows,
-                  _views(wf, wi, slots, n), _window(windows_f, windows_i, wb, b, n), obs[b])
+    into = _into(who[:m], obs[b], rows)
+    if windowed is None:  # (in this body, not an inlined one's: see ``engine.highway``)
+        observe(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, into, _views(wf, wi, slots, n))
+    else:
+        observe_windowed(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, into,
+                         _views(wf, wi, slots, n), _window(windows_f, windows_i, wb, b, n), windowed)
+    _scatter(who[:m], rows, obs[b])
     return links
 
 
+# Each kernel observes at as few sites as it can: each inlined copy of the observation
+# costs tens of seconds of compiling.
 @njit(cache=True, inline="always")
-def observe_slots(f, ints, sorted_, who, data, count, p, windowed, now_s, rows, buffers, window, obs):
-    """Observations of the slots ``who`` into their rows of ``obs`` (N, 4L) (``rows``,
-    ``buffers``: its scratch; ``window``: the highway's delivery buffers)."""
-    everyone = who.size == obs.shape[0]  # everyone observes, in slot order: straight into place
-    # (Its first rows of ``rows`` when not everyone observes.)
-    observe(f, ints, sorted_, who, data, count, p, now_s, obs if everyone else rows, buffers, window, windowed)
-    if everyone:  # (one call site: each inlined copy of the observation costs tens of seconds of compiling)
+def _into(who, obs, rows):
+    """Where the observations of the slots ``who`` go: straight into their place in ``obs``
+    (N, 4L) when everyone observes, in slot order; else the first rows of ``rows``."""
+    return obs if who.size == obs.shape[0] else rows
+
+
+@njit(cache=True, inline="always")
+def _scatter(who, rows, obs):
+    """The observations made into ``rows`` (``_into``) into their rows of ``obs``."""
+    if who.size == obs.shape[0]:
         return
     for r in range(who.size):
         for c in range(obs.shape[1]):
@@ -420,8 +430,13 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
                     if was_alive[k] and done[k] and roles[Role.OBSERVER, k]:
                         who[m] = k
                         m += 1
-                observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, windowed, t_s[b], rows, observing,
-                              _window(windows_f, windows_i, wb, b, n), obs[b])
+                into = _into(who[:m], obs[b], rows)
+                if windowed is None:  # (see first_look)
+                    observe(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing)
+                else:
+                    observe_windowed(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing,
+                                     _window(windows_f, windows_i, wb, b, n), windowed)
+                _scatter(who[:m], rows, obs[b])
                 leave(fb, ib, sb, alive, gone[b], done)
         if stage != Stage.TO_FIRST_LOOK:
             links = deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles,
@@ -429,8 +444,13 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
             if links < 0:
                 return _stopped(links, stages, lo, hi, b, Stage.TO_DELIVER, p)
             m = _observers(roles, alive, who)
-            observe_slots(fb, ib, sb, who[:m], data[b], count[b], p, windowed, t_s[b], rows, observing,
-                          _window(windows_f, windows_i, wb, b, n), obs[b])
+            into = _into(who[:m], obs[b], rows)
+            if windowed is None:  # (see first_look)
+                observe(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing)
+            else:
+                observe_windowed(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing,
+                                 _window(windows_f, windows_i, wb, b, n), windowed)
+            _scatter(who[:m], rows, obs[b])
             if ended[b] and autoreset:
                 for k in range(n):
                     for c in range(obs.shape[2]):

@@ -7,12 +7,14 @@ straight into the tables (``Comms.DIRECT``), through the air (``Comms.BEACONS``)
 (``Comms.TRUTH``; with ``Comms.OUTSIDE`` the env's network delivers after the call), and
 the paper observations.
 
-``windowed``, which the delivery and the observations take: whether a direct delivery's
-tables hold windowed rows (``comms.window.deliver_windowed_into``: the batch's, which only
-its observations and ``BatchedEnv.table_row`` read), or every entry copied into its row
-(the env's network's, which anyone may read). None: always copied, and the windowed code
-compiled out (numba prunes a branch on an argument's None type), as the env and the
-training runs do: it would take about a third of their compiling.
+``windowed``, which the delivery and ``observe_windowed`` take: whether a direct
+delivery's tables hold windowed rows (``comms.window.deliver_windowed_into``: the batch's,
+which only its observations and ``BatchedEnv.table_row`` read), or every entry copied into
+its row (the env's network's, which anyone may read; ``observe`` reads those). None:
+always copied, as in the env's and the training runs' kernels, which then compile none of
+the windowed code: about a third of their compiling. (Numba prunes a branch on ``windowed
+is None`` by the argument's type, but inlines first: so the kernel's own body must choose
+between ``observe`` and ``observe_windowed``, as ``engine.batch`` does.)
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from numba import njit
 from comms.flight import beacon_step
 from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into, deliver_windowed_into
 
-from ..observations.paper import observe_paper
+from ..observations.paper import observe_paper, observe_paper_windowed
 from ..rewards import reward
 from ..world.world import (A, ACTION, COLLISION, IS_EGO, LANE, LEADER, LENGTH, OFF_ROAD, V, V_MAX, X, X_PREV,
                            _sort, step_world)
@@ -160,13 +162,22 @@ def leave(f, ints, sorted_, alive, gone, done_out):
 
 
 @njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
-def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch, window, windowed):
+def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch):
     """Paper observations (eq. (1), (4), (5)) of ``observers`` into ``out``
-    (``observations.paper.observe_paper`` with this highway's constants; ``window``: the
-    delivery's scratch, whose last window a table of ``windowed`` rows reads)."""
+    (``observations.paper.observe_paper`` with this highway's constants), of tables whose
+    rows are copied."""
     observe_paper(sorted_, f, ints, observers, data, count, now_s, int(p[P.COMMS]) == Comms.TRUTH,
                   p[P.SENSOR_RANGE_M], p[P.DEAD_RECKONING] != 0, int(p[P.N_D]), int(p[P.N_V]), p[P.X_MAX_M],
-                  p[P.SIGNED] != 0, out, scratch, window, windowed)
+                  p[P.SIGNED] != 0, out, scratch)
+
+
+@njit(cache=True, inline="always")
+def observe_windowed(f, ints, sorted_, observers, data, count, p, now_s, out, scratch, window, windowed):
+    """``observe`` of tables whose rows may be ``windowed`` (``window``: the delivery's
+    scratch, whose last window they read)."""
+    observe_paper_windowed(sorted_, f, ints, observers, data, count, now_s, int(p[P.COMMS]) == Comms.TRUTH,
+                           p[P.SENSOR_RANGE_M], p[P.DEAD_RECKONING] != 0, int(p[P.N_D]), int(p[P.N_V]),
+                           p[P.X_MAX_M], p[P.SIGNED] != 0, out, scratch, window, windowed)
 
 
 @njit(cache=True)

@@ -289,7 +289,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             start_measures(measures, 0.0)
             record_step(measures, f[X], on, 0.0, direct_range_m, flight, queue, aoi_range_m, data, count)
         t_s = 0.0
-        observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch, deliveries, None)
+        observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
         key = pack_key(obs[0], bits)
         eps_start = 0.0 if greedy else epsilon(lp, episode, steps)
         x_start = x_m = f[X, EGO]
@@ -326,7 +326,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             r, done, x_m = reward_out[EGO], done_out[EGO], f[X, EGO]
             next_key, next_action = key, -1
             if not done:
-                observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch, deliveries, None)
+                observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
                 next_key = pack_key(obs[0], bits)
                 next_action = act(keys, q, n_rows, lp, episode, steps, next_key, greedy, gen)
             if not greedy:

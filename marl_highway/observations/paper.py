@@ -14,9 +14,8 @@ from gymnasium import spaces
 from numba import njit
 
 from .base import ObservationKind, register
-from comms.window import delivery_scratch
 
-from .slots import COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, window_slots
+from .slots import COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, _window_slots
 from ..world.world import LANE, ORDER, V, X
 
 
@@ -70,12 +69,33 @@ def observe_views(floats, ints, slots, n):
 
 @njit(cache=True, inline="always")  # (its scratch's arrays are passed along by a call, then sliced)
 def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_range, dead_reckoning, n_d, n_v,
-                  x_max, signed, out, scratch, window, windowed):
+                  x_max, signed, out, scratch):
     """Paper observations of ``observers`` into ``out``: the slots of the truth (``truth``),
-    or of each observer's table and sensors (a table of windowed rows if ``windowed``, with
-    ``window`` the scratch of its last delivery: ``comms.window.deliver_windowed_into``;
-    None: never, and compiled without them), then the encoding. ``scratch``:
+    or of each observer's table and sensors, then the encoding. ``scratch``:
     ``observe_scratch``; nothing is allocated."""
+    dx, vs, inv, own_v, _ = _paper_slots(sorted_, f, ints, observers, data, count, now, truth, sensor_range,
+                                         dead_reckoning, scratch)
+    _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
+
+
+@njit(cache=True, inline="always")
+def observe_paper_windowed(sorted_, f, ints, observers, data, count, now, truth, sensor_range, dead_reckoning, n_d,
+                           n_v, x_max, signed, out, scratch, window, windowed):
+    """``observe_paper`` of a table whose rows are windowed if ``windowed`` (``window``: the
+    scratch of its last delivery, ``comms.window.deliver_windowed_into``). A function of its
+    own: a kernel that calls only ``observe_paper`` compiles none of the windowed rows (an
+    inlined function is expanded wherever it is called, even in a branch pruned later)."""
+    dx, vs, inv, own_v, row_of = _paper_slots(sorted_, f, ints, observers, data, count, now, truth, sensor_range,
+                                              dead_reckoning, scratch)
+    if windowed and not truth:
+        _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, vs, inv, row_of)
+    _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
+
+
+@njit(cache=True, inline="always")
+def _paper_slots(sorted_, f, ints, observers, data, count, now, truth, sensor_range, dead_reckoning, scratch):
+    """The slots of ``observe_paper``, in ``scratch``: its views of the observers' (dx, v,
+    1/v_max, own v, row of each vehicle)."""
     dx, vs, inv, own_x, own_v, own_lane, row_of = scratch
     m = observers.size
     dx, vs, inv, own_x, own_v, own_lane = dx[:m], vs[:m], inv[:m], own_x[:m], own_v[:m], own_lane[:m]
@@ -90,22 +110,21 @@ def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_r
             _truth_slots(sorted_, own_x, own_lane, dx, vs, inv)
     if not truth:
         _table_slots(data, count, now, observers, f, ints, sensor_range, dead_reckoning, dx, vs, inv)
-        window_slots(windowed, window, observers, f, ints, now, sensor_range, dead_reckoning, dx, vs, inv, row_of)
-    _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
+    return dx, vs, inv, own_v, row_of
 
 
 @njit(cache=True)
 def observe_truth_paper(sorted_, f, ints, observers, n_d, n_v, x_max, signed, out):
     empty = np.zeros((0, 1, 6))
     observe_paper(sorted_, f, ints, observers, empty, np.zeros(0, np.int64), 0.0, True, 0.0, False, n_d, n_v, x_max,
-                  signed, out, observe_scratch(f.shape[1], out.shape[1] // 2), delivery_scratch(0), None)
+                  signed, out, observe_scratch(f.shape[1], out.shape[1] // 2))
 
 
 @njit(cache=True)
 def _observe_table_paper(sorted_, f, ints, observers, data, count, now, sensor_range, dead_reckoning, n_d, n_v,
                          x_max, signed, out):
     observe_paper(sorted_, f, ints, observers, data, count, now, False, sensor_range, dead_reckoning, n_d, n_v,
-                  x_max, signed, out, observe_scratch(f.shape[1], out.shape[1] // 2), delivery_scratch(0), None)
+                  x_max, signed, out, observe_scratch(f.shape[1], out.shape[1] // 2))
 
 
 @njit(cache=True, inline="always")

@@ -11,8 +11,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
-from numba.extending import overload
+from numba import njit
 
 from ..world import LANE_STRIDE_M, World
 from ..world.world import INV_V_MAX, LANE, S_INV_V_MAX, S_LANE, S_U, S_V, S_X, X
@@ -224,23 +223,6 @@ def _window_sweep(window, observers, row_of, f, dx, v, inv):
                 if d < dx[r, 2 * ln]:
                     dx[r, 2 * ln], v[r, 2 * ln], inv[r, 2 * ln] = d, vs[first], inv_v_max[order[first]]
             first = k if lanes[k] == ln else first
-
-
-def window_slots(windowed, window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of):
-    """``_window_slots`` if ``windowed``; None: nothing, and nothing of it compiled. (Chosen
-    by type, as compiled code calls it: an inlined function is expanded wherever it is
-    called, even in a branch pruned later, and this one would take a third of the
-    compiling of a kernel that never reads windowed rows.)"""
-    if windowed:
-        _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of)
-
-
-@overload(window_slots, inline="always")
-def _window_slots_by_type(windowed, window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv,
-                          row_of):
-    if isinstance(windowed, types.NoneType):
-        return lambda windowed, window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of: None
-    return window_slots
 
 
 @njit(cache=True, inline="always")
