@@ -12,7 +12,7 @@ delivery's tables hold windowed rows (``comms.window.deliver_windowed_into``: th
 which only its observations and ``BatchedEnv.table_row`` read), or every entry copied into
 its row (the env's network's, which anyone may read; ``observe`` reads those). None:
 always copied, as in the env's and the training runs' kernels, which then compile none of
-the windowed code: about a third of their compiling. (Numba prunes a branch on ``windowed
+the windowed code (which would double the env's compiling). (Numba prunes a branch on ``windowed
 is None`` by the argument's type, but inlines first: so the kernel's own body must choose
 between ``observe`` and ``observe_windowed``, as ``engine.batch`` does.)
 """
