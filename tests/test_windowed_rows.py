@@ -5,7 +5,8 @@ receiver no longer hears, the rest being the delivery's window of the road order
 paper observation reads the window in place (``observations.slots._window_slots``: two
 sweeps a lane, a walk from each observer, or a look at every entry). Against the rows
 ``deliver_in_range_into`` copies, on roads of level vehicles (positions on a 5 m grid),
-senders leaving the range, leaving the road, with and without dead reckoning and sensors.
+senders leaving the range, leaving the road (forgotten or not), with and without dead
+reckoning and sensors.
 """
 
 import numpy as np
@@ -81,7 +82,8 @@ def test_windowed_rows_hold_and_show_what_copied_rows_do(n, seed, range_m, max_a
             b = _observe(world, observers, windowed[0], windowed[1], t, sensor_range_m, dead_reckoning, window)
             np.testing.assert_array_equal(a, b)
             looks += observers.size
-        leave = on & (rng.random(n) < 0.15)
-        world.lane[leave], world.v_mps[leave], gone[leave] = OFF_ROAD, 0.0, True
+        leave = on & (rng.random(n) < 0.15)  # (some forgotten, some not: their entries then age out)
+        world.lane[leave], world.v_mps[leave] = OFF_ROAD, 0.0
+        gone |= leave & (rng.random(n) < 0.5)
         world.sort()
     assert looks > 0

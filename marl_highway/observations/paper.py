@@ -15,7 +15,8 @@ from numba import njit
 
 from .base import ObservationKind, register
 
-from .slots import COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, _window_slots
+from .slots import (COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, _window_slots,
+                    window_is_truth)
 from ..world.world import LANE, ORDER, V, X
 
 
@@ -84,10 +85,12 @@ def observe_paper_windowed(sorted_, f, ints, observers, data, count, now, truth,
     """``observe_paper`` of a table whose rows are windowed if ``windowed`` (``window``: the
     scratch of its last delivery, ``comms.window.deliver_windowed_into``). A function of its
     own: a kernel that calls only ``observe_paper`` compiles none of the windowed rows (an
-    inlined function is expanded wherever it is called, even in a branch pruned later)."""
-    dx, vs, inv, own_v, row_of = _paper_slots(sorted_, f, ints, observers, data, count, now, truth, sensor_range,
+    inlined function is expanded wherever it is called, even in a branch pruned later).
+    Rows that hold the ground truth (``slots.window_is_truth``) are observed as the truth is."""
+    seen = truth or (windowed and window_is_truth(window, observers, count, ints, now))
+    dx, vs, inv, own_v, row_of = _paper_slots(sorted_, f, ints, observers, data, count, now, seen, sensor_range,
                                               dead_reckoning, scratch)
-    if windowed and not truth:
+    if windowed and not seen:
         _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, vs, inv, row_of)
     _encode_paper(dx, vs, inv, own_v, n_d, n_v, x_max, signed, out)
 

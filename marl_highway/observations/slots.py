@@ -226,6 +226,33 @@ def _window_sweep(window, observers, row_of, f, dx, v, inv):
 
 
 @njit(cache=True, inline="always")
+def window_is_truth(window, observers, count, ints, now):
+    """Whether the windowed rows of ``observers`` hold the ground truth at ``now``: each
+    row holds no entry of its own and its window is every vehicle on the road, sent at
+    ``now``, no two at one position (``_window_slots``' own precondition for its sweep).
+    Then each observer's slots are the truth's, to the bit (an entry is the sender's x, v
+    and lane as they are; the nearest of a lane is the truth's neighbour), and the
+    observation reads them off the world's sorted copy instead: the ideal channel's
+    common case, where the sweeps cost more than the search."""
+    order, rank, xs, _, _, _, _, lo, hi, _, _, _, _, _, sent_at, _ = window
+    n = ints.shape[1]
+    m = order[n]
+    if m == 0 or sent_at[0] != now:
+        return False
+    on_road = 0
+    for k in range(n):
+        on_road += ints[LANE, k] >= 0
+    full = on_road == m
+    for r in range(observers.size):  # (tests made without a branch, as in deliver_windowed_into)
+        i = observers[r]
+        k = max(rank[i], 0)
+        full &= (rank[i] >= 0) & (count[i] == 0) & (lo[k] == 0) & (hi[k] == m - 1)
+    for k in range(1, m):
+        full &= xs[k] != xs[k - 1]
+    return full
+
+
+@njit(cache=True, inline="always")
 def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of):
     """After ``_table_slots`` of a windowed table's rows (``comms.window.deliver_windowed_into``):
     the entries of each observer's window, which follow its row's, compete for its slots

@@ -46,6 +46,7 @@ def _twins(scenario, scripted=(), **overrides):
     ("paper-n5", {"comms.latency_s": 0.25, "comms.max_age_s": 0.5}),  # through the air, nothing drawn
     # Some vehicles without V2X (the env handed the batch's draw of who has it).
     ("paper-n10", {"comms.penetration": 0.5, "comms.sensor_range_m": 30.0}),
+    ("paper-n5", {"comms.penetration": 0.5}),  # (the silent are on the road, and in no table)
     ("paper-n5", {"comms.penetration": 0.3, "comms.egos_equipped": False, "comms.latency_s": 0.25}),
 ])
 def test_one_highway_steps_as_the_parallel_env_does(scenario, overrides, monkeypatch):
@@ -153,7 +154,7 @@ def test_a_lossy_highway_steps_as_the_parallel_env_does_given_the_same_draws(mon
     assert 0.6 < queue[0, DELIVERED] / queue[0, SENT] < 0.8 and len(env.agents) == 11
 
 
-@pytest.mark.parametrize("overrides", [{}, LOSSY])
+@pytest.mark.parametrize("overrides", [{}, LOSSY, {"comms.penetration": 0.5}])
 def test_what_an_observer_sees_does_not_depend_on_who_else_reads(overrides):
     """Only the observers' tables are written, and every link draws its loss all the same:
     one vehicle observing alone (one in the middle of the road, whose links come after
