@@ -197,7 +197,7 @@ class BatchedEnv:
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        self._act[:] = self._actions(actions)
+        self._act[...] = self._actions(actions)
         bad = self._whole_batch() if self._crew is None else self._step()
         if bad != BAD_NONE:  # (nothing stepped)
             self._check(bad)

@@ -49,6 +49,7 @@ class HighwayVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._actions = np.zeros((self.num_envs, len(names)), np.int64)
+        self._action = self._actions[:, self._k]  # (a view made once: writing into it is a step's one copy)
         self.render_mode = None
         # Views of the batch's buffers, made once: a step returns them as they are.
         b, k = self.batch, self._k
@@ -64,7 +65,7 @@ class HighwayVectorEnv(VectorEnv):
         a = np.asarray(actions)
         if a.shape != (self.num_envs,):
             raise ValueError(f"actions: shape {a.shape}; this env takes ({self.num_envs},), one per highway")
-        self._actions[:, self._k] = a
+        self._action[...] = a
         self.batch.step(self._actions)
         return self._obs, self._reward, self._terminated, self._truncated, self._info
 
