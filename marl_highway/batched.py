@@ -38,7 +38,7 @@ from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role,
 from .engine.crew import Crew, Job
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
-from .engine.highway import uncovered
+from .engine.highway import Windowed, uncovered
 from .env import HighwayEnv, memory_limit_bytes
 from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
@@ -86,7 +86,7 @@ class BatchedEnv:
         if env.comms_path == "network":  # a large road the env delivers with threads: here straight, highway by highway
             self._p[P.COMMS] = Comms.DIRECT
         # Straight into the tables, their rows are windowed (``table_row`` reads one whole).
-        self._windowed = bool(self._p[P.COMMS] == Comms.DIRECT)
+        self._windowed = Windowed(self._p[P.COMMS] == Comms.DIRECT)
         self._placement = placement_params(self.scenario)
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)

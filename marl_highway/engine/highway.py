@@ -12,15 +12,17 @@ delivery's tables hold windowed rows (``comms.window.deliver_windowed_into``: th
 which only its observations and ``BatchedEnv.table_row`` read), or every entry copied into
 its row (the env's network's, which anyone may read; ``observe`` reads those). None:
 always copied, as in the env's and the training runs' kernels, which then compile none of
-the windowed code (which would double the env's compiling). (Numba prunes a branch on ``windowed
-is None`` by the argument's type, but inlines first: so the kernel's own body must choose
-between ``observe`` and ``observe_windowed``, as ``engine.batch`` does.)
+the windowed code (which would double the env's compiling); the batch's, a ``Windowed``,
+compiles none of the copied rows' observation. (Numba prunes a branch on ``windowed is None``
+by the argument's type, but inlines first: so the kernel's own body must choose between
+``observe`` and ``observe_windowed``, as ``engine.batch`` does.)
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import typeof_impl
 
 from comms.flight import beacon_step
 from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into, deliver_windowed_into
@@ -33,6 +35,29 @@ from .fields import Comms, HighwayParam, pack
 from .fields import HighwayParam as P
 
 MAINTAIN_LANE_1 = 2  # Table I "maintain" in lane 1: every vehicle's action before its first
+
+
+class Windowed:
+    """A batch's ``windowed`` (above): a bool that numba types as a literal, so that its
+    kernels compile only the observation of the rows they hold. Numba prunes a kernel's
+    ``windowed is None`` branch by the argument's type only when that is None or a literal:
+    a plain bool would compile the copied rows' observation into the batch's kernels too."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: bool):
+        self.value = bool(value)
+
+    def __bool__(self) -> bool:
+        return self.value
+
+    def __repr__(self) -> str:
+        return f"Windowed({self.value})"
+
+
+@typeof_impl.register(Windowed)
+def _typeof_windowed(val, c):
+    return types.BooleanLiteral(val.value)
 
 
 def uncovered(env) -> str | None:

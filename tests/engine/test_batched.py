@@ -12,6 +12,7 @@ from comms.flight import DELIVERED, LINKS, SENT
 from marl_highway.batched import BatchedEnv
 from marl_highway.env import HighwayEnv
 from marl_highway.engine.batch import Stage
+from marl_highway.engine.highway import Windowed
 from marl_highway.runner import ScriptedDriver
 from marl_highway.world.world import ACTION
 
@@ -227,7 +228,7 @@ def test_the_batch_draws_who_has_v2x_per_episode_and_the_others_are_never_heard(
 
 def _rollout(threads, steps=300, modes=None, batches=None, windowed=True, **kw):
     batch = BatchedEnv("paper-n5", 7, threads=threads, scripted=[f"veh_{k}" for k in range(10)], **kw)
-    batch._windowed = windowed  # (off: every entry copied into its row, as the env's network holds it)
+    batch._windowed = Windowed(windowed)  # (off: every entry copied into its row, as the env's network holds it)
     if batches is not None:
         batches.append(batch)
     batch.reset(seed=5)
