@@ -28,7 +28,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .batch import reset_batch, step_batch
+from .batch import compiled_for, reset_batch, step_batch
 
 
 class Word(IntEnum):
@@ -188,6 +188,13 @@ class Crew:
         if len(args) != self.size + 1:
             raise ValueError(f"args: {len(args)} pairs; this crew takes {self.size + 1}")
         self.args = list(args)
+        # Called from Python as compiled for these types: the dispatcher would type the two
+        # tuples' every member in Python on each call (an ``engine.highway.Windowed`` takes
+        # them off its fast path), which cost the calling thread most of its slices.
+        resets, steps = args[0]
+        self._drain = compiled_for(drain, (self.words, self.results, self.bounds, self.claimed, 0, 0, 0, resets, steps))
+        self._serve = compiled_for(serve, (self.words, self.results, self.bounds, self.claimed, 0, 0, SPINS, resets,
+                                           steps))
         if not self._threads:
             self._start()
             return
@@ -205,7 +212,7 @@ class Crew:
             self._start()
         resets, steps = self.args[0]
         self._post(job)
-        drain(self.words, self.results, self.bounds, self.claimed, 0, self._number, int(job), resets, steps)
+        self._drain(self.words, self.results, self.bounds, self.claimed, 0, self._number, int(job), resets, steps)
         self._until(Word.FINISHED, self.results.size)
         return self.results
 
@@ -246,7 +253,7 @@ def _work(crew: Crew, words: np.ndarray, i: int, number: int) -> None:
     try:
         while not crew.closing:
             resets, steps = crew.args[i]
-            number = serve(words, crew.results, crew.bounds, crew.claimed, i, number, SPINS, resets, steps)
+            number = crew._serve(words, crew.results, crew.bounds, crew.claimed, i, number, SPINS, resets, steps)
             with crew.wake:
                 while words[Word.POSTED] >> 2 == number and not crew.closing:
                     crew.wake.wait()
