@@ -191,6 +191,7 @@ class BatchedEnv:
         self._args = [self._bind() for _ in range(self._threads)]  # (a workspace for each thread)
         self._bound()
         self._kernel = compiled_for(step_batch, self._whole_step)
+        self._reset_kernel = compiled_for(reset_batch, self._whole_reset)
         self._check(self._run(Job.RESET))
         return self._obs, self._info
 
@@ -289,7 +290,7 @@ class BatchedEnv:
         or one call (each highway is independent, so the split changes no result); the slices
         that stopped for room go on, here, once the tables grew. Returns BAD_NONE or
         COMMS_FAILED."""
-        kernel = self._kernel if job == Job.STEP else reset_batch
+        kernel = self._kernel if job == Job.STEP else self._reset_kernel
         if self._crew is None:
             whole = self._whole_step if job == Job.STEP else self._whole_reset
             bounds, results = np.array([0, self.num_envs]), [kernel(*whole)]
