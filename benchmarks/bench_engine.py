@@ -10,7 +10,8 @@ inside the call); the most the ideal channel could reach with rows that copy eac
 (comms off plus only writing each link's entry and reading it once: the batch's windowed
 rows copy none); ``vector_env`` learner
 steps/s against gymnasium's ``SyncVectorEnv`` of 8 ``single_agent_env`` (on paper-n5-lossy
-too), and on two threads; scale-10k through ``batched_env`` (B = 1) in vehicle-steps/s; one thread
+too), and on two threads; scale-10k through ``batched_env`` (B = 1) in vehicle-steps/s, and its
+world and comms alone (the batch's step and delivery, no observation) on one thread; one thread
 against two, with the other core idle and with it kept busy by another process; and the
 default replication (warm).
 """
@@ -27,6 +28,10 @@ from numba import njit
 
 import marl_highway
 from comms.table import A, LANE, SENDER, T_SENT, V, X
+from comms.window import BOOL_ROWS
+from marl_highway.engine.batch import BOOL_DELIVERY, BoolWork, deliver
+from marl_highway.engine.fields import Comms
+from marl_highway.engine.fields import HighwayParam as P
 from marl_highway.experiments.replicate import DEFAULT_SEEDS, configurations, run_all
 from marl_highway.world import world as w
 
@@ -108,6 +113,43 @@ def scale_stepper(scenario: str = "scale-10k"):
     return lambda: env.step(pool[next(k) % 16]), len(names)
 
 
+@njit(nogil=True)
+def _deliver(f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p, windowed,
+             t_s, clock, seed, wb):
+    """The batch's delivery (``engine.batch.deliver``) of its one highway, at its time."""
+    n = f.shape[2]
+    return deliver(0, f, ints, data, windows_f, windows_i, flight, queue, uniforms, count, cursor, gone, roles, p,
+                   windowed, t_s[0], clock, seed, wb[BoolWork.ON, :n], wb)
+
+
+def world_comms_stepper(scenario: str = "scale-10k"):
+    """``scale_stepper``'s world and comms without the observations: the batch's step
+    stopped once scored (``Comms.OUTSIDE``, which leaves the delivery to the caller), then
+    the batch's own delivery into its windowed tables, every vehicle's (the counterpart of
+    ``bench_env``'s world + comms rows, whose delivery is the env's network's)."""
+    names = marl_highway.parallel_env(scenario).possible_agents
+    env = marl_highway.batched_env(scenario, 1, scripted=[a for a in names if a.startswith("veh_")],
+                                   episode={"on_collision": "continue"})
+    env.reset(seed=0)
+    pool = np.random.default_rng(0).integers(0, 6, (16, 1, len(names)))
+    k = iter(range(10**12))
+    for _ in range(10):  # (as scale_stepper)
+        env.step(pool[next(k) % 16])
+    s, comms = env._state, env._p.copy()
+    env._p[P.COMMS] = Comms.OUTSIDE  # (the batch's parameters, bound in place)
+    wb = np.zeros((BOOL_DELIVERY + BOOL_ROWS, len(names) + 1), np.bool_)
+    args = (s["f"], s["ints"], s["data"], s["windows_f"], s["windows_i"], s["flight"], s["queue"], s["uniforms"],
+            s["count"], s["cursor"], s["gone"], env.roles, comms, env._windowed, s["t_s"], s["clock"],
+            np.uint64(env.seed), wb)
+
+    def step():
+        env.step(pool[next(k) % 16])
+        if _deliver(*args) < 0:  # (the tables have room: they grew in the steps above)
+            raise RuntimeError("the delivery found a table full")
+    step()
+    return step, len(names)
+
+
 def _spin(stop) -> None:
     while not stop.is_set():
         pass
@@ -153,6 +195,9 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
               vec["vector_lossy"] * big / (vec["sync_lossy"] * 8), "x")]
     step, n_scale = scale_stepper()
     rows.append(("scale-10k through batched_env B = 1, world + comms + every observation, one thread",
+                 timed(step, s) * n_scale, "vehicle-steps/s"))
+    step, n_scale = world_comms_stepper()
+    rows.append(("scale-10k through the batched engine, world + comms (windowed rows, no observation), one thread",
                  timed(step, s) * n_scale, "vehicle-steps/s"))
     for busy in (False, True):
         stop = multiprocessing.Event()

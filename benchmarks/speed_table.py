@@ -48,6 +48,8 @@ TARGETS = {
     "batched_env B = 1024, ideal, 2 threads against 1, the other core busy": (">=", 1.0),
     "vector_env B = 1024 against SyncVectorEnv x 8": (">=", 50.0),
     "scale-10k through batched_env B = 1, world + comms + every observation, one thread": (">=", 2_000_000),
+    "scale-10k through the batched engine, world + comms (windowed rows, no observation), one thread":
+        (">=", 3_000_000),
     "marl-highway replicate: training, figures and report": ("<=", 15.0),
 }
 COMPARE = {">=": operator.ge, "<=": operator.le}
