@@ -163,21 +163,11 @@ class HighwayEnv(ParallelEnv):
                 self.np_random, self._episodes_seeded = before[0], before[2]
                 self.np_random.bit_generator.state = before[1]
                 raise
-        self.world = world
-        # Two independent streams per episode, whether or not there is a network, so that
-        # traffic meets the same draws under every channel: the network's, and the
-        # scripted traffic's (``traffic_stream``, for ``policy.reset``). Each is a
-        # function that makes its Generator, called only if something draws.
-        seq, k = self.np_random.bit_generator.seed_seq, 2 * self._episodes_seeded
-        self._network_stream, self.traffic_stream = partial(_stream, seq, k), partial(_stream, seq, k + 1)
-        self.equipped = self._draw_equipped(partial(_stream, seq, k, EQUIPMENT))
-        self._episodes_seeded += 1
+        self._begin(world)
         self.agents = self.possible_agents[:]
         self._live = np.arange(len(self.agents))
         self.steps = 0
         self.start_x_m = self.world.x_m.copy()
-        self.network = self._make_network()
-        self._params[P.COMMS] = self._mode = self._step_mode()
         self._start_one()
         self._communicate()
         obs = self._observe(self._live)
@@ -267,6 +257,21 @@ class HighwayEnv(ParallelEnv):
                 net.record_direct(links, w.x_m, self._on_road)
             # (A beacon step has nothing to book: the queue keeps its counts and landed links.)
         return seen
+
+    def _begin(self, world: World) -> None:
+        """An episode on ``world``: its streams, who has V2X, its network and what the
+        compiled step does with it (``comms_stage``); nothing delivered nor observed yet."""
+        self.world = world
+        # Two independent streams per episode, whether or not there is a network, so that
+        # traffic meets the same draws under every channel: the network's, and the
+        # scripted traffic's (``traffic_stream``, for ``policy.reset``). Each is a
+        # function that makes its Generator, called only if something draws.
+        seq, k = self.np_random.bit_generator.seed_seq, 2 * self._episodes_seeded
+        self._network_stream, self.traffic_stream = partial(_stream, seq, k), partial(_stream, seq, k + 1)
+        self.equipped = self._draw_equipped(partial(_stream, seq, k, EQUIPMENT))
+        self._episodes_seeded += 1
+        self.network = self._make_network()
+        self._params[P.COMMS] = self._mode = self._step_mode()
 
     def _start_one(self) -> None:
         """The step's arrays as a batch of one highway (``engine.batch.step_batch``): the
@@ -387,9 +392,14 @@ class HighwayEnv(ParallelEnv):
 
     @property
     def comms_stage(self) -> Comms:
-        """What the step's compiled call does after scoring, as the first ``reset`` chose."""
+        """What the step's compiled call does after scoring, as the first ``reset`` chose.
+        Asked before any reset: as an unseeded first reset would choose, without the
+        delivery and observations that follow it (which users of these constants alone, the
+        batch and the training runs, would compile for nothing); ``step`` still wants a reset."""
         if self.world is None:
-            self.reset()
+            self.np_random, _ = seeding.np_random(None)
+            self._episodes_seeded = 0
+            self._begin(World.from_scenario(self.scenario, self.np_random))
         return self._mode
 
     @property

@@ -84,6 +84,22 @@ def test_reset_without_seed_continues_the_stream():
     assert any((first[a] != second[a]).any() for a in first)
 
 
+@pytest.mark.parametrize("scenario", ["paper-n5", "paper-n5-lossy"])
+def test_the_step_constants_asked_before_a_reset_deliver_nothing_and_change_no_episode(scenario):
+    """What the batch and the training runs read of an env: its choice without its first
+    delivery (nothing sent, no table filled), and no reset stood in for."""
+    env = marl_highway.parallel_env(scenario)
+    assert env.comms_path in ("direct", "beacons") and env.step_params.shape
+    assert env.network.metrics.sent == 0 and env.network.table.count.sum() == 0
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step({a: KEEP_L1 for a in env.possible_agents})
+    fresh = marl_highway.parallel_env(scenario)
+    for seed in (3, None):  # (seeded, then on from its stream)
+        (obs, info), (fresh_obs, fresh_info) = env.reset(seed=seed), fresh.reset(seed=seed)
+        assert info == fresh_info and all((obs[a] == fresh_obs[a]).all() for a in obs)
+        assert env.network.metrics.sent == fresh.network.metrics.sent > 0
+
+
 def test_max_steps_truncates_everyone():
     env = marl_highway.parallel_env("paper-n5", episode={"max_steps": 3}, ego={"start_speed_mps": 0.0})
     env.reset(seed=0)
