@@ -247,9 +247,16 @@ def window_is_truth(window, observers, count, ints, now):
         i = observers[r]
         k = max(rank[i], 0)
         full &= (rank[i] >= 0) & (count[i] == 0) & (lo[k] == 0) & (hi[k] == m - 1)
+    return full and _apart(xs, m)
+
+
+@njit(cache=True, inline="always")
+def _apart(xs, m):
+    """Whether no two of a window's first ``m`` positions (in road order) are alike."""
+    alike = False
     for k in range(1, m):
-        full &= xs[k] != xs[k - 1]
-    return full
+        alike |= xs[k] == xs[k - 1]
+    return not alike
 
 
 @njit(cache=True, inline="always")
@@ -268,13 +275,9 @@ def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning,
     x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
     sensing, age = sensor_range > 0, now - sent_at[0]
     n_lanes = dx.shape[1] // 2
-    if not sensing and age == 0 and 4 * observers.size >= n:  # (a few observers: walked from each, below)
-        alike = False
-        for k in range(1, order[n]):
-            alike |= xs[k] == xs[k - 1]
-        if not alike:
-            _window_sweep(window, observers, row_of, f, dx, v, inv)
-            return
+    if not sensing and age == 0 and 4 * observers.size >= n and _apart(xs, order[n]):  # (else walked from each)
+        _window_sweep(window, observers, row_of, f, dx, v, inv)
+        return
     for r in range(observers.size):
         i = observers[r]
         k = rank[i]
