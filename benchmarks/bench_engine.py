@@ -99,18 +99,29 @@ def sync_stepper(b: int, scenario: str = "paper-n5"):
     return lambda: env.step(pool[next(k) % 16])
 
 
-def scale_stepper(scenario: str = "scale-10k"):
-    """One step of ``scenario`` through the array API, as the env's scale rows drive it: the
-    traffic scripted (inside the call), collisions continuing, everyone observing."""
+def _scale_batch(scenario: str):
+    """``scenario`` as a batch of one highway driven as the env's scale rows drive it: the
+    traffic scripted (inside the call), collisions continuing, everyone observing; with its
+    step under random actions (after 10, by when the tables have grown to what the road
+    needs: a one-off cost, not a step's) and its number of vehicles."""
     names = marl_highway.parallel_env(scenario).possible_agents
     env = marl_highway.batched_env(scenario, 1, scripted=[a for a in names if a.startswith("veh_")],
                                    episode={"on_collision": "continue"})
     env.reset(seed=0)
     pool = np.random.default_rng(0).integers(0, 6, (16, 1, len(names)))
     k = iter(range(10**12))
-    for _ in range(10):  # (by then the tables have grown to what the road needs: a one-off cost, not a step's)
+
+    def step():
         env.step(pool[next(k) % 16])
-    return lambda: env.step(pool[next(k) % 16]), len(names)
+    for _ in range(10):
+        step()
+    return env, step, len(names)
+
+
+def scale_stepper(scenario: str = "scale-10k"):
+    """One step of ``scenario`` through the array API (``_scale_batch``); its vehicles."""
+    _, step, n = _scale_batch(scenario)
+    return step, n
 
 
 @njit(nogil=True)
@@ -127,27 +138,20 @@ def world_comms_stepper(scenario: str = "scale-10k"):
     stopped once scored (``Comms.OUTSIDE``, which leaves the delivery to the caller), then
     the batch's own delivery into its windowed tables, every vehicle's (the counterpart of
     ``bench_env``'s world + comms rows, whose delivery is the env's network's)."""
-    names = marl_highway.parallel_env(scenario).possible_agents
-    env = marl_highway.batched_env(scenario, 1, scripted=[a for a in names if a.startswith("veh_")],
-                                   episode={"on_collision": "continue"})
-    env.reset(seed=0)
-    pool = np.random.default_rng(0).integers(0, 6, (16, 1, len(names)))
-    k = iter(range(10**12))
-    for _ in range(10):  # (as scale_stepper)
-        env.step(pool[next(k) % 16])
+    env, batch_step, n = _scale_batch(scenario)
     s, comms = env._state, env._p.copy()
     env._p[P.COMMS] = Comms.OUTSIDE  # (the batch's parameters, bound in place)
-    wb = np.zeros((BOOL_DELIVERY + BOOL_ROWS, len(names) + 1), np.bool_)
+    wb = np.zeros((BOOL_DELIVERY + BOOL_ROWS, n + 1), np.bool_)
     args = (s["f"], s["ints"], s["data"], s["windows_f"], s["windows_i"], s["flight"], s["queue"], s["uniforms"],
             s["count"], s["cursor"], s["gone"], env.roles, comms, env._windowed, s["t_s"], s["clock"],
             np.uint64(env.seed), wb)
 
     def step():
-        env.step(pool[next(k) % 16])
+        batch_step()
         if _deliver(*args) < 0:  # (the tables have room: they grew in the steps above)
             raise RuntimeError("the delivery found a table full")
     step()
-    return step, len(names)
+    return step, n
 
 
 def _spin(stop) -> None:
