@@ -152,10 +152,7 @@ class HighwayEnv(ParallelEnv):
         if isinstance(seed, np.integer):  # numpy's integers are the integers they hold
             seed = int(seed)
         before = self.np_random, self.np_random.bit_generator.state, self._episodes_seeded
-        if seed is not None or self.world is None:
-            self.np_random, _ = seeding.np_random(seed)
-            self._episodes_seeded = 0
-        world = World.from_scenario(self.scenario, self.np_random)
+        world = self._next_world(seed)
         if options and "initial_state" in options:
             try:
                 self._place(world, options["initial_state"])
@@ -257,6 +254,14 @@ class HighwayEnv(ParallelEnv):
                 net.record_direct(links, w.x_m, self._on_road)
             # (A beacon step has nothing to book: the queue keeps its counts and landed links.)
         return seen
+
+    def _next_world(self, seed: int | None) -> World:
+        """The next episode's world: from the stream ``seed`` starts (as the first episode's
+        does, seeded or not), else on from the last episode's."""
+        if seed is not None or self.world is None:
+            self.np_random, _ = seeding.np_random(seed)
+            self._episodes_seeded = 0
+        return World.from_scenario(self.scenario, self.np_random)
 
     def _begin(self, world: World) -> None:
         """An episode on ``world``: its streams, who has V2X, its network and what the
@@ -397,9 +402,7 @@ class HighwayEnv(ParallelEnv):
         delivery and observations that follow it (which users of these constants alone, the
         batch and the training runs, would compile for nothing); ``step`` still wants a reset."""
         if self.world is None:
-            self.np_random, _ = seeding.np_random(None)
-            self._episodes_seeded = 0
-            self._begin(World.from_scenario(self.scenario, self.np_random))
+            self._begin(self._next_world(None))
         return self._mode
 
     @property
