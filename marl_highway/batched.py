@@ -23,6 +23,7 @@ copy what you keep.
 
 from __future__ import annotations
 
+import statistics
 import time
 from collections import deque
 from typing import Any
@@ -245,25 +246,32 @@ class BatchedEnv:
 
     def _step(self) -> int:
         """One step of the batch under ``_act``, on the threads or on this one, whichever has been faster.
-        Each mode keeps its last ``SAMPLES`` step times and is judged by their minimum (a busy
-        machine only ever adds time); every ``TUNE_EVERY`` steps the slower one runs ``TRIAL``
-        steps again, its first not counted (it wakes the threads), and a trial that leaves the
-        same mode ahead makes the next come twice as late (up to ``SELDOM_EVERY``). So a core
-        taken by another process never makes the threads cost more than one thread would, for
-        long, and a core that stays taken costs ever fewer trials. The split changes no result.
+        Each mode keeps its last ``SAMPLES`` step times (the first steps fill both: one thread's,
+        then the threads'). One thread is judged by their median: its outliers are the
+        machine's, which would hit the threads as well. The threads are judged by their mean:
+        with another process on a core their steps are bimodal, some as fast as two free
+        cores, some held for milliseconds by a slice under way on a thread the scheduler put
+        off, and those stalls are what the threads cost. Every ``TUNE_EVERY`` steps the slower
+        one runs ``TRIAL`` steps again, its first not counted (it wakes the threads), and a
+        trial that leaves the same mode ahead makes the next come twice as late (up to
+        ``SELDOM_EVERY``). So a core taken by another process never makes the threads cost
+        more than one thread would, for long, and a core that stays taken costs ever fewer
+        trials. The split changes no result.
         On one thread the kernel checks the actions itself; for the threads they are checked
         before any slice steps. Returns BAD_NONE, the first bad action's flat index (nothing
         stepped) or COMMS_FAILED."""
         self._k += 1
         serial, pooled_times = self._times
-        # The threads must win clearly (by PREFER_ONE): switching back and forth costs time of its own.
-        best = min(pooled_times, default=0.0) <= PREFER_ONE * min(serial, default=0.0)  # (untimed: tried first)
-        phase = self._k % self._every
-        if phase == 0:
-            self._ahead = best
-        elif phase == TRIAL and self._ahead is not None:  # a trial just ended
-            self._every = min(2 * self._every, SELDOM_EVERY) if best == self._ahead else TUNE_EVERY
-        pooled = (not best) if phase < TRIAL else best
+        if len(serial) < SAMPLES or len(pooled_times) < SAMPLES:  # (the first steps: both timed)
+            pooled = len(serial) == SAMPLES
+        else:  # (the threads must win clearly, by PREFER_ONE: switching back and forth costs time of its own)
+            best = statistics.fmean(pooled_times) <= PREFER_ONE * statistics.median(serial)
+            phase = self._k % self._every
+            if phase == 0:
+                self._ahead = best
+            elif phase == TRIAL and self._ahead is not None:  # a trial just ended
+                self._every = min(2 * self._every, SELDOM_EVERY) if best == self._ahead else TUNE_EVERY
+            pooled = (not best) if phase < TRIAL else best
         start = time.perf_counter()
         if pooled:  # (all checked before any slice steps)
             code = first_bad_action(self._state["flags"], self.roles, self._p, self._act, 0, self.num_envs)

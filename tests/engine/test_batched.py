@@ -370,17 +370,19 @@ def test_a_bad_action_steps_no_highway_whichever_way_the_steps_go():
     assert modes == {True, False}  # (the good steps went both ways)
 
 
-def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
+def _ticking_batch(monkeypatch, crew_ticks):
+    """A batch of two highways on two threads whose clock ticks once a step on one thread
+    and ``crew_ticks(k)`` for the crew's k-th step."""
     import types
 
     import marl_highway.batched as mb
 
     from marl_highway.engine.crew import Crew
 
-    clock = [0.0]
+    clock, crew_steps = [0.0], [0]
     compiled_for, crew_run = mb.compiled_for, Crew.run
 
-    def ticking(kernel, args):  # one thread's step costs one tick, the crew's two
+    def ticking(kernel, args):
         step = compiled_for(kernel, args)
 
         def tick(*a):
@@ -388,21 +390,44 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
             return step(*a)
         return tick
 
-    def slow_crew(self, job):
-        clock[0] += 2.0
+    def ticking_crew(self, job):
+        clock[0] += crew_ticks(crew_steps[0])
+        crew_steps[0] += 1
         return crew_run(self, job)
 
     monkeypatch.setattr(mb, "compiled_for", ticking)
-    monkeypatch.setattr(Crew, "run", slow_crew)
+    monkeypatch.setattr(Crew, "run", ticking_crew)
     monkeypatch.setattr(mb, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
     batch = BatchedEnv("paper-n5", 2, threads=2)
     batch.reset(seed=0)
+    return batch
+
+
+def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
+    import marl_highway.batched as mb
+
+    batch = _ticking_batch(monkeypatch, lambda k: 2.0)  # the crew's step costs two ticks
     pooled = 0
     for _ in range(2000):
         batch.step(np.zeros((2, 11), int))
         pooled += batch._last
-    # Trials after 128, 256, 512 and 1024 more steps, 4 steps each (and a few at the start).
-    assert batch._every == 2048 and pooled <= 5 * mb.TRIAL
+    # The start: one thread's samples, then the threads' (their first step not timed); then
+    # trials after 128, 256, 512 and 1024 steps, 4 steps each.
+    assert batch._every == 2048 and pooled == mb.SAMPLES + 1 + 4 * mb.TRIAL
+
+
+@pytest.mark.parametrize("stall_every, stall_ticks, threads_win", [(4, 6.0, False), (16, 3.0, True)])
+def test_the_threads_are_judged_by_what_their_stalls_cost_on_average(monkeypatch, stall_every, stall_ticks,
+                                                                     threads_win):
+    """With a core taken, most of the crew's steps are fast and some stall: half a tick,
+    and six ticks every 4th costs 1.875 ticks a step over any 8, more than one thread's one
+    though most are faster; three ticks every 16th costs at most 0.81 over any 8."""
+    batch = _ticking_batch(monkeypatch, lambda k: stall_ticks if k % stall_every == stall_every - 1 else 0.5)
+    pooled = 0
+    for _ in range(1000):
+        batch.step(np.zeros((2, 11), int))
+        pooled += batch._last
+    assert (pooled > 950) if threads_win else (pooled < 50)
 
 
 @pytest.mark.parametrize("threads", [1, 2])
