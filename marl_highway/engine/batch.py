@@ -220,7 +220,7 @@ def place_episode(b, f, ints, sorted_, windows_i, queue, count, cursor, gone, fl
             m = k + lane * n_per_lane + j
             x0[m], v0[m], lane0[m] = traffic_x[lane, j], traffic_v[lane, j], lane
     start_highway(f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE], out[b, Out.TARGET_MPS], count[b], cursor[b],
-                  gone[b], x0[:n], v0[:n], lane0[:n])
+                  gone[b], x0[:n], v0[:n], lane0[:n], p)
     equipped, silent = flags[b, Flag.EQUIPPED], gone[b]
     share, egos_always = p[P.PENETRATION], p[P.EGOS_EQUIPPED] != 0
     equipment = stream_key(key, EQUIPMENT, 0)

@@ -131,14 +131,14 @@ def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scrat
 
 
 @njit(cache=True)
-def start_highway(f, ints, sorted_, alive, target_mps, count, cursor, gone, x0_m, v0_mps, lane0):
+def start_highway(f, ints, sorted_, alive, target_mps, count, cursor, gone, x0_m, v0_mps, lane0, p):
     """Start an episode from the given vehicles (``World.__init__``, and tables emptied);
-    the scripted targets are the initial speeds. The env's first delivery follows:
-    ``communicate`` at time 0."""
+    the scripted targets are the initial speeds within the traffic's range
+    (``TargetSpeeds``). The env's first delivery follows: ``communicate`` at time 0."""
     for k in range(x0_m.size):
         f[X, k], f[V, k], f[A, k] = x0_m[k], v0_mps[k], 0.0
         ints[LANE, k], ints[ACTION, k], ints[COLLISION, k] = lane0[k], MAINTAIN_LANE_1, 0
-        target_mps[k] = v0_mps[k]
+        target_mps[k] = min(max(v0_mps[k], p[P.SPEED_MIN_MPS]), p[P.SPEED_MAX_MPS])
         alive[k], gone[k] = True, False
         count[k] = cursor[k] = 0
         f[X_PREV, k] = x0_m[k]

@@ -275,7 +275,8 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
     for row in range(plan_rows.shape[0]):
         greedy, trace = plan_rows[row, PLAN_PHASE] == EVAL, plan_rows[row, PLAN_TRACE]
         s = plan_rows[row, PLAN_START]
-        start_highway(f, ints, sorted_, alive, target, count, cursor, gone, starts[s, 0], starts[s, 1], start_lanes[s])
+        start_highway(f, ints, sorted_, alive, target, count, cursor, gone, starts[s, 0], starts[s, 1], start_lanes[s],
+                      p)
         received[0] = 0
         if equipped.shape[0]:  # the vehicles without V2X: silent and deaf, as if forgotten
             for k in range(n):

@@ -36,7 +36,7 @@ class RandomSpeedPolicy:
         self.targets = TargetSpeeds(scenario)
 
     def reset(self, world: World, vehicles: np.ndarray, rng: RngSource) -> None:
-        """Start an episode: targets are the vehicles' initial speeds."""
+        """Start an episode: targets are the vehicles' initial speeds (``TargetSpeeds``)."""
         self.targets.reset(world, rng)
 
     def act(self, world: World, vehicles: np.ndarray) -> np.ndarray:

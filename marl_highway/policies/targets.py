@@ -18,6 +18,9 @@ RngSource = np.random.Generator | Callable[[], np.random.Generator]
 class TargetSpeeds:
     """Each vehicle's wanted speed [m/s]: its initial speed, redrawn from
     U[speed_min, speed_max] by a Poisson process of rate ``traffic.speed_change_hz``.
+    A vehicle that starts outside that range (an ego from standstill, driven by the traffic
+    policy) wants the nearest speed within it: the traffic's start inside it, so only such
+    vehicles are changed, and no draw is made for them.
 
     The draws per step do not depend on the traffic state, so a seed gives every
     algorithm the same speed schedule.
@@ -34,7 +37,7 @@ class TargetSpeeds:
     def reset(self, world: World, rng: RngSource) -> None:
         """``rng``: a Generator, or a function that makes one, called on the first draw."""
         self._make_rng, self._rng = rng, rng if isinstance(rng, np.random.Generator) else None
-        self.mps = world.v_mps.copy()
+        self.mps = np.clip(world.v_mps, self.speed_min_mps, self.speed_max_mps)
 
     def update(self, vehicles: np.ndarray) -> np.ndarray:
         """Redraw some of ``vehicles``' targets for this step; the targets of all vehicles."""

@@ -3,6 +3,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import marl_highway
+from marl_highway.engine.batch import Out
 from marl_highway.runner import run_episode
 
 STOP = 1  # lane 1, decelerate: the ego parks at the start, out of the traffic's way
@@ -130,3 +131,23 @@ def test_every_traffic_policy_follows_the_written_protocol():
         acts = policy.act(env.world, traffic)
         assert acts.shape == traffic.shape and ((acts >= 0) & (acts < env.n_actions)).all()
         assert np.array_equal(env.world.x_m, x)  # acting moves nobody: the step does
+
+
+def test_an_ego_the_traffic_policy_drives_from_standstill_wants_the_slowest_traffic_speed():
+    """An ego starts at 0 m/s, below the traffic's range [15, 25]: driven by the traffic
+    policy it wants 15 m/s (the nearest speed within it) and gets there at 1 m/s^2, on the
+    env's path and the batch's alike; the traffic's wanted speeds stay its start speeds."""
+    env = marl_highway.parallel_env("paper-n5", episode={"max_steps": 40, "on_collision": "continue"})
+    speeds = []
+    run_episode(env, {}, seed=4, on_step=lambda *a: speeds.append(env.world.v_mps[0]))
+    assert speeds[:15] == [float(k) for k in range(1, 16)] and set(speeds[15:]) <= {14.0, 15.0}
+    batch = marl_highway.batched_env("paper-n5", 3, scripted=env.possible_agents)
+    batch.reset(seed=4)
+    start_mps = batch._state["out"][:, Out.V_MPS].copy()
+    ego_speed = []
+    for _ in range(20):
+        _, _, _, _, info = batch.step(np.zeros((3, 11), int))
+        ego_speed.append(info["v_mps"][:, 0].copy())
+    np.testing.assert_array_equal(np.array(ego_speed)[:15], np.arange(1.0, 16.0)[:, None].repeat(3, 1))
+    wanted = batch._state["out"][:, Out.TARGET_MPS]
+    assert (wanted[:, 0] == 15.0).all() and (wanted[:, 1:] == start_mps[:, 1:]).all()
