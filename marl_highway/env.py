@@ -83,7 +83,8 @@ class HighwayEnv(ParallelEnv):
         self._one: dict[str, np.ndarray] = {}  # the step's arrays of a batch of one highway (made at reset)
         self._kernel, self._args, self._bound_to = self._first_step, None, None
         self._scratch: tuple = (None,)
-        self.world: World | None = None
+        self.world: World | None = None  # (made by the first reset, or by asking the step's constants before it)
+        self.start_x_m: np.ndarray | None = None  # where each vehicle started this episode: set by reset
         self.network: comms.Network | None = None
         self.agents: list[str] = []
         self.np_random, _ = seeding.np_random(None)
@@ -431,7 +432,7 @@ class HighwayEnv(ParallelEnv):
         """What ``agent`` has heard: vehicle -> x [m], v [m/s], lane, a [m/s^2], t_sent [s] (when
         sent, or sensed), age [s] and source (whom it was heard from: the vehicle itself, or
         with ``comms.cpm`` one whose sensors saw it)."""
-        if self.world is None:
+        if self.start_x_m is None:
             raise RuntimeError("neighbour_table() called before reset(): there are no tables yet")
         if self.network is None:
             raise RuntimeError("this scenario has comms.model = 'ground_truth': there are no neighbour tables")
@@ -516,7 +517,7 @@ class HighwayEnv(ParallelEnv):
     def render(self):
         if self.render_mode is None:
             return None
-        if self.world is None:
+        if self.start_x_m is None:
             raise RuntimeError("render() called before reset()")
         w, net = self.world, self.network
         lost = None

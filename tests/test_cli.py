@@ -93,8 +93,15 @@ def test_workers_below_one_are_refused_by_name(command, capsys):
     assert exit_.value.code == 2 and "argument --workers: 0: must be an integer >= 1" in capsys.readouterr().err
 
 
-def test_neighbour_table_before_reset_says_so():
+@pytest.mark.parametrize("asked_first", [False, True])
+def test_neighbour_table_and_render_before_reset_say_so(asked_first):
+    """Also once the step's constants were asked for (which starts a world, but no episode)."""
     import marl_highway
 
+    env = marl_highway.parallel_env("paper-n5", render_mode="rgb_array")
+    if asked_first:
+        assert env.comms_path == "direct" and env.world is not None
     with pytest.raises(RuntimeError, match=r"neighbour_table\(\) called before reset\(\)"):
-        marl_highway.parallel_env("paper-n5").neighbour_table("ego_0")
+        env.neighbour_table("ego_0")
+    with pytest.raises(RuntimeError, match=r"render\(\) called before reset\(\)"):
+        env.render()
