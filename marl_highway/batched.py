@@ -45,7 +45,7 @@ from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
 
 MAX_SEED = 2**64 - 1
-TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 8  # every 128 steps, 4 of the mode (threads or one) that has been slower
+TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 32  # every 128 steps, 4 of the mode (threads or one) that has been slower
 SELDOM_EVERY = 8192  # a trial that changed nothing comes half as often, down to once in this many steps
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
 # Slices a step is cut into, per thread: a thread that comes late (its core taken) leaves
@@ -98,7 +98,7 @@ class BatchedEnv:
             if self._threads > 1 else None
         # The last step times on one thread and on the crew (see _step).
         self._times, self._k, self._last = (deque(maxlen=SAMPLES), deque(maxlen=SAMPLES)), 0, None
-        self._every, self._ahead = TUNE_EVERY, None  # steps between trials; who led when the last began
+        self._every, self._ahead = TUNE_EVERY, None  # steps between trials; whether the threads led, once timed
         self._act = np.zeros((self.num_envs, n), np.int64)
         st = self._state
         out, flags = st["out"], st["flags"]
@@ -246,32 +246,28 @@ class BatchedEnv:
 
     def _step(self) -> int:
         """One step of the batch under ``_act``, on the threads or on this one, whichever has been faster.
-        Each mode keeps its last ``SAMPLES`` step times (the first steps fill both: one thread's,
-        then the threads'). One thread is judged by their median: its outliers are the
-        machine's, which would hit the threads as well. The threads are judged by their mean:
-        with another process on a core their steps are bimodal, some as fast as two free
-        cores, some held for milliseconds by a slice under way on a thread the scheduler put
-        off, and those stalls are what the threads cost. Every ``TUNE_EVERY`` steps the slower
-        one runs ``TRIAL`` steps again, its first not counted (it wakes the threads), and a
-        trial that leaves the same mode ahead makes the next come twice as late (up to
-        ``SELDOM_EVERY``). So a core taken by another process never makes the threads cost
-        more than one thread would, for long, and a core that stays taken costs ever fewer
-        trials. The split changes no result.
-        On one thread the kernel checks the actions itself; for the threads they are checked
-        before any slice steps. Returns BAD_NONE, the first bad action's flat index (nothing
-        stepped) or COMMS_FAILED."""
+        Each mode keeps its last ``SAMPLES`` step times; the first steps time both (one
+        thread's, then the threads'). Every ``TUNE_EVERY`` steps the mode behind runs ``TRIAL``
+        steps, timed afresh (its first not counted: it wakes the threads), and a trial that
+        leaves the same mode ahead makes the next come twice as late (up to
+        ``SELDOM_EVERY``); between trials the step goes to the mode ahead by the times it
+        has. So a core taken by another process never makes the threads cost more than one
+        thread would, for long, and a core that stays taken costs ever fewer trials. The
+        split changes no result. On one thread the kernel checks the actions itself; for
+        the threads they are checked before any slice steps. Returns BAD_NONE, the first
+        bad action's flat index (nothing stepped) or COMMS_FAILED."""
         self._k += 1
-        serial, pooled_times = self._times
-        if len(serial) < SAMPLES or len(pooled_times) < SAMPLES:  # (the first steps: both timed)
+        serial, threads = self._times
+        if self._ahead is None:  # (the first steps)
             pooled = len(serial) == SAMPLES
-        else:  # (the threads must win clearly, by PREFER_ONE: switching back and forth costs time of its own)
-            best = statistics.fmean(pooled_times) <= PREFER_ONE * statistics.median(serial)
+        else:
             phase = self._k % self._every
-            if phase == 0:
-                self._ahead = best
-            elif phase == TRIAL and self._ahead is not None:  # a trial just ended
-                self._every = min(2 * self._every, SELDOM_EVERY) if best == self._ahead else TUNE_EVERY
-            pooled = (not best) if phase < TRIAL else best
+            if phase == 0:  # a trial of the mode behind, timed afresh
+                self._ahead = self._threads_ahead()
+                self._times[not self._ahead].clear()
+            elif phase == TRIAL:  # a trial just ended
+                self._every = min(2 * self._every, SELDOM_EVERY) if self._threads_ahead() == self._ahead else TUNE_EVERY
+            pooled = (not self._ahead) if phase < TRIAL else self._threads_ahead()
         start = time.perf_counter()
         if pooled:  # (all checked before any slice steps)
             code = first_bad_action(self._state["flags"], self.roles, self._p, self._act, 0, self.num_envs)
@@ -283,8 +279,24 @@ class BatchedEnv:
         spent = time.perf_counter() - start
         if pooled == self._last and code == BAD_NONE:  # (a step refused stepped nothing: not timed)
             self._times[pooled].append(spent)
+            if self._ahead is None and len(threads) == SAMPLES:  # (both timed: the first verdict)
+                self._ahead = self._threads_ahead()
         self._last = pooled
         return code
+
+    def _threads_ahead(self) -> bool:
+        """Whether the threads' steps have taken clearly less time (by ``PREFER_ONE``:
+        switching back and forth costs time of its own) than one thread's. One thread is
+        judged by the median of its times: its outliers are the machine's, which would hit
+        the threads as well. The threads are judged by their mean: with another process on
+        a core their steps are bimodal, some as fast as on two free cores, some held for
+        milliseconds by a slice under way on a thread the scheduler put off, and those
+        stalls are what the threads cost. (With no times of a mode, as after a trial whose
+        steps were all refused, the last verdict stands.)"""
+        serial, threads = self._times
+        if not serial or not threads:
+            return bool(self._ahead)
+        return statistics.fmean(threads) <= PREFER_ONE * statistics.median(serial)
 
     def _whole_batch(self) -> int:
         """The step of the whole batch in one call on this thread (again, where it stopped,

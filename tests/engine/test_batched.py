@@ -412,7 +412,7 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
         batch.step(np.zeros((2, 11), int))
         pooled += batch._last
     # The start: one thread's samples, then the threads' (their first step not timed); then
-    # trials after 128, 256, 512 and 1024 steps, 4 steps each.
+    # trials at steps 128, 256, 512 and 1024, 4 steps each.
     assert batch._every == 2048 and pooled == mb.SAMPLES + 1 + 4 * mb.TRIAL
 
 
@@ -420,14 +420,20 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
 def test_the_threads_are_judged_by_what_their_stalls_cost_on_average(monkeypatch, stall_every, stall_ticks,
                                                                      threads_win):
     """With a core taken, most of the crew's steps are fast and some stall: half a tick,
-    and six ticks every 4th costs 1.875 ticks a step over any 8, more than one thread's one
-    though most are faster; three ticks every 16th costs at most 0.81 over any 8."""
+    and six ticks every 4th costs 1.875 ticks a step on average, more than one thread's one
+    though most are faster (and any three in a row cost 2.33); three ticks every 16th
+    cost 0.66 on average."""
+    import marl_highway.batched as mb
+
     batch = _ticking_batch(monkeypatch, lambda k: stall_ticks if k % stall_every == stall_every - 1 else 0.5)
     pooled = 0
     for _ in range(1000):
         batch.step(np.zeros((2, 11), int))
         pooled += batch._last
-    assert (pooled > 950) if threads_win else (pooled < 50)
+    # The start times both (one thread first); trials of the mode behind at steps 128, 256
+    # and 512, 4 steps each.
+    start, trials = mb.SAMPLES + 1, 3 * mb.TRIAL
+    assert pooled == (1000 - start - trials if threads_win else start + trials)
 
 
 @pytest.mark.parametrize("threads", [1, 2])
