@@ -45,7 +45,7 @@ from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
 
 MAX_SEED = 2**64 - 1
-TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 32  # every 128 steps, 4 of the mode (threads or one) that has been slower
+TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 32  # every 128 steps, 4 of the mode (threads or one) behind; 32 times kept
 SELDOM_EVERY = 8192  # a trial that changed nothing comes half as often, down to once in this many steps
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
 # Slices a step is cut into, per thread: a thread that comes late (its core taken) leaves

@@ -19,8 +19,8 @@ class TargetSpeeds:
     """Each vehicle's wanted speed [m/s]: its initial speed, redrawn from
     U[speed_min, speed_max] by a Poisson process of rate ``traffic.speed_change_hz``.
     A vehicle that starts outside that range (an ego from standstill, driven by the traffic
-    policy) wants the nearest speed within it: the traffic's start inside it, so only such
-    vehicles are changed, and no draw is made for them.
+    policy) wants the nearest speed within it. The traffic starts inside the range, so only
+    such vehicles change, and no draw is made for them.
 
     The draws per step do not depend on the traffic state, so a seed gives every
     algorithm the same speed schedule.
