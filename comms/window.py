@@ -18,6 +18,7 @@ receives all. The general path draws the same: the same receptions, bit for bit.
 from __future__ import annotations
 
 import types
+from enum import IntEnum
 
 import numba
 import numpy as np
@@ -25,7 +26,7 @@ from numba import njit
 
 from .flight import TABLE_FULL
 from .links import windows_into
-from .order import road_order
+from .order import road_order, sort_order
 from .streams import uniform
 from .table import SENDER, SOURCE, T_SENT, A, LANE, V, X, _expire_row
 
@@ -33,6 +34,19 @@ PARALLEL_MIN_VEHICLES = 2000  # starting threads costs microseconds, more than a
 
 
 FLOAT_ROWS, INT_ROWS, BOOL_ROWS = 3, 9, 2  # the rows of ``delivery_views``' buffers
+
+
+class Header(IntEnum):
+    """Cells of a windowed delivery's ``header`` (``delivery_views``: the floats' last column)."""
+
+    SENT_S = 0  # when its window was sent
+    SORTED = 1  # 1: in road order, as ``plan`` leaves it; 0: a whole road's, in index order (``_whole_window``)
+    BARE = 2  # (a whole road's) 1: every reader's row is the window alone, no two of its positions alike
+
+
+# Up to this many vehicles a delivery without a range limit keeps its window in index order
+# (``_whole_window``): its check that no two positions are alike compares every pair.
+WHOLE_MAX_VEHICLES = 32
 
 
 @njit(cache=True)
@@ -51,16 +65,16 @@ def delivery_views(floats, ints, bools, n):
     and ``bools`` (``FLOAT_ROWS``, ``INT_ROWS``, ``BOOL_ROWS`` rows of n + 1), so that a
     caller that owns its memory (a batch of roads) allocates nothing:
     (order, rank, xs, vs, lanes, accs, on_air, lo, hi, on_air_before, overflow, first_link,
-    upto, before, sent_at, hear_all). ``order`` keeps the last road order from call to call
+    upto, before, header, hear_all). ``order`` keeps the last road order from call to call
     (its length in ``order[n]``: set it to 0 for a new buffer); the rest carry over only
     from ``plan`` to the calls of the same step (but for a windowed delivery's, whose
     floats and ints a caller keeps for its road from step to step: ``deliver_windowed_into``).
-    ``upto`` and ``before`` are ``sense``'s, ``sent_at`` (one cell) when a windowed delivery
-    sent, ``hear_all`` the decisions of a channel that receives all."""
+    ``upto`` and ``before`` are ``sense``'s, ``header`` (``Header``) a windowed delivery's
+    window's, ``hear_all`` the decisions of a channel that receives all."""
     xs = floats[0, :n]
     hear_all = (xs[:0], 1.0, np.uint64(0), xs[:0], bools[1, :0])
     return (ints[0], ints[1, :n], xs, floats[1, :n], ints[2, :n], floats[2, :n], bools[0, :n], ints[3, :n],
-            ints[4, :n], ints[5], bools[1, :n], ints[6], ints[7, :n], ints[8, :n], floats[0, n:], hear_all)
+            ints[4, :n], ints[5], bools[1, :n], ints[6], ints[7, :n], ints[8, :n], floats[:, n], hear_all)
 
 
 @njit(cache=True, inline="always")
@@ -220,7 +234,9 @@ write_parallel = njit(cache=True, parallel=True)(_renamed(_write, "_write_parall
 # order, positions and speeds (``scratch``), its window [lo, hi] of them. A row keeps only
 # the entries of senders it no longer hears (still fresh), and the whole row, as
 # ``deliver_in_range_into`` writes it, is those followed by the window (``window_row``).
-# Copying each link's record was most of the direct channel's step.
+# Copying each link's record was most of the direct channel's step. Without a range limit
+# every window is the whole road: then it is kept in index order, and put in road order
+# only for a reader of its entries one by one (``in_road_order``), which is seldom.
 
 
 @njit(cache=True, inline="always")
@@ -238,7 +254,8 @@ def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, inne
     place if ``write``. Their number either way. With ``inner``, the senders of the inner
     window (``window``'s ``upto``, ``before``: ``_inner_windows``) are heard still, and
     only the window's ends are looked at."""
-    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, lo_in, hi_in, sent_at, _ = window
+    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, lo_in, hi_in, header, _ = window
+    sent_s = header[Header.SENT_S]
     kept = 0
     for e in range(count[r]):
         s = int(data[r, e, SENDER])
@@ -248,7 +265,7 @@ def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, inne
                     data[r, kept, c] = data[r, e, c]
             kept += 1
     k = rank[r] if last else -1
-    if k < 0 or now - sent_at[0] > max_age:
+    if k < 0 or now - sent_s > max_age:
         return kept
     for j in range(lo[k], hi[k] + 1):
         if inner and lo_in[k] <= j <= hi_in[k]:
@@ -258,7 +275,7 @@ def _kept(data, count, r, x, on, range_m, now, max_age, gone, last, window, inne
             continue
         if write:
             data[r, kept, SENDER], data[r, kept, X], data[r, kept, V] = s, xs[j], vs[j]
-            data[r, kept, LANE], data[r, kept, A], data[r, kept, T_SENT] = lanes[j], accs[j], sent_at[0]
+            data[r, kept, LANE], data[r, kept, A], data[r, kept, T_SENT] = lanes[j], accs[j], sent_s
             if data.shape[2] > SOURCE:
                 data[r, kept, SOURCE] = s
         kept += 1
@@ -284,6 +301,88 @@ def _inner_windows(x, on, range_m, last, window):
     return True
 
 
+@njit(cache=True, inline="always")
+def _whole_window(x, v, lane, a, on, scratch, bare_rows):
+    """The window of a delivery without a range limit, where every vehicle ``on`` hears
+    every other: theirs in index order, as ``plan`` would leave them but for the order
+    (``in_road_order`` sorts it), and whether it is ``Header.BARE`` (``bare_rows``: no
+    reader's row holds entries of its own). Returns the vehicles on."""
+    order, rank, xs, vs, lanes, accs, _, _, _, _, _, _, _, _, header, _ = scratch
+    n = x.size
+    m = 0
+    for j in range(n):
+        rank[j] = m if on[j] else -1
+        order[m] = j  # (the next one on overwrites it unless j is on)
+        xs[m], vs[m], lanes[m], accs[m] = x[j], v[j], lane[j], a[j]
+        m += on[j]
+    alike = False
+    for k in range(1, m):  # (every pair, without a branch: few vehicles)
+        for j in range(k):
+            alike |= xs[j] == xs[k]
+    order[n] = m
+    header[Header.SORTED], header[Header.BARE] = 0.0, 1.0 if bare_rows and not alike else 0.0
+    return m
+
+
+@njit(cache=True, _nrt=False)
+def in_road_order(window, n):
+    """A window kept in index order (``_whole_window``) in road order, as ``plan`` leaves a
+    whole road's: by (x, vehicle), each receiver's window all of it. ``n``: the road's
+    vehicles. Nothing to do for a window in road order already, or none."""
+    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, first_link, _, _, header, _ = window
+    m = order[n]
+    if header[Header.SORTED] != 0.0 or m == 0:
+        return
+    # The places in road order into hi (vehicles go by index: ties of x by place alike),
+    # then each row permuted along its cycles (lo marks the places done).
+    for k in range(m):
+        hi[k], lo[k] = k, 0
+    sort_order(hi, m, xs, first_link, 4 * m + 64)
+    for start in range(m):
+        if lo[start]:
+            continue
+        held = (order[start], xs[start], vs[start], lanes[start], accs[start])
+        k = start
+        while True:
+            lo[k] = 1
+            j = hi[k]
+            if j == start:
+                order[k], xs[k], vs[k], lanes[k], accs[k] = held
+                break
+            order[k], xs[k], vs[k], lanes[k], accs[k] = order[j], xs[j], vs[j], lanes[j], accs[j]
+            k = j
+    for k in range(m):
+        rank[order[k]] = k
+        lo[k], hi[k] = 0, m - 1
+    header[Header.SORTED] = 1.0
+
+
+@njit(cache=True, inline="always")
+def _changes(count, on, gone, readers, last, rank):
+    """(Whether a vehicle of the last window left the road unforgotten, whether a reader's
+    row may change: it has entries or left the road.)"""
+    quiet, rows = False, False
+    for r in range(count.size):  # (tests made without a branch: their outcome is seldom but unforeseeable)
+        left = (last > 0) & (rank[r] >= 0) & (on[r] == 0)
+        quiet |= left & (gone[r] == 0)
+        rows |= readers[r] & ((count[r] > 0) | left)
+    return quiet, rows
+
+
+@njit(cache=True, inline="always")
+def deliver_windowed(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, scratch):
+    """``deliver_windowed_into``, its common case inlined (a call passes every buffer of
+    ``scratch`` along): without a range limit, on a small road, where no row changes."""
+    order, rank, _, _, _, _, _, _, _, _, _, _, _, _, header, _ = scratch
+    if range_m == np.inf and x.size <= WHOLE_MAX_VEHICLES:
+        quiet, rows = _changes(count, on, gone, readers, order[x.size], rank)
+        if not (quiet or rows):
+            header[Header.SENT_S] = now
+            n = _whole_window(x, v, lane, a, on, scratch, True)
+            return n * (n - 1)
+    return deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, scratch)
+
+
 @njit(cache=True, _nrt=False)
 def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, scratch):
     """``deliver_in_range_into`` (every vehicle ``on`` the road sends) into windowed rows: the
@@ -291,19 +390,16 @@ def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, 
     each row is this delivery's window, kept in ``scratch`` (its floats and ints, the
     road's own from step to step: the last window is read before this one replaces it).
     Returns the links, or TABLE_FULL (nothing delivered: grow the table and call again)."""
-    order, rank, _, _, _, _, _, lo, hi, _, _, _, _, _, sent_at, _ = scratch
+    order, rank, _, _, _, _, _, lo, hi, _, _, _, _, _, header, _ = scratch
     last = order[x.size]  # (vehicles in the last window; 0 for a new road)
     # With no limit to the range, a receiver still on the road hears all it heard but the
     # senders gone (forgotten) or, seldom, off the road and not forgotten: if none is, its
     # last window leaves it nothing, and if no reader has entries nor has left the road,
     # no row changes (the common case: nothing to look at).
-    quiet, rows = False, False
-    for r in range(count.size):  # (tests made without a branch: their outcome is seldom but unforeseeable)
-        left = (last > 0) & (rank[r] >= 0) & (on[r] == 0)
-        quiet |= left & (gone[r] == 0)
-        rows |= readers[r] & ((count[r] > 0) | left)
+    quiet, rows = _changes(count, on, gone, readers, last, rank)
     unheard = quiet or range_m < np.inf
     if unheard or rows:
+        in_road_order(scratch, x.size)
         inner = last > 0 and not quiet and range_m < np.inf and _inner_windows(x, on, range_m, last, scratch)
         for r in range(count.size):  # rows that would not fit are refused before any is written
             k = rank[r] if last else -1
@@ -316,8 +412,15 @@ def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, 
                 count[r] = _kept(data, count, r, x, on, range_m, now, max_age, gone,
                                  last if unheard or not on[r] else 0, scratch, inner and on[r], True)
                 cursor[r] = 0
+    header[Header.SENT_S] = now
+    if range_m == np.inf and x.size <= WHOLE_MAX_VEHICLES:
+        bare_rows = True
+        for r in range(count.size):
+            bare_rows &= (count[r] == 0) | (readers[r] == 0)
+        n = _whole_window(x, v, lane, a, on, scratch, bare_rows)
+        return n * (n - 1)
     n, _ = plan(x, v, lane, a, on, on, range_m, scratch, False)
-    sent_at[0] = now
+    header[Header.SORTED] = 1.0
     links = 0
     for k in range(n):
         links += hi[k] - lo[k]
@@ -327,13 +430,14 @@ def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, 
 def window_row(data, count, scratch, r) -> np.ndarray:
     """Row r of a windowed table whole, as ``deliver_in_range_into`` would hold it: its
     entries, then its window in road order (none if r was off the road)."""
-    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, _, _, sent_at, _ = scratch
+    in_road_order(scratch, count.size)
+    order, rank, xs, vs, lanes, accs, _, lo, hi, _, _, _, _, _, header, _ = scratch
     k = int(rank[r])
     window = [j for j in range(lo[k], hi[k] + 1) if j != k] if k >= 0 and order[count.size] else []
     out = np.zeros((int(count[r]) + len(window), data.shape[2]))
     out[:count[r]] = data[r, :count[r]]
     for e, j in enumerate(window, start=int(count[r])):
-        out[e, :SOURCE] = order[j], xs[j], vs[j], lanes[j], accs[j], sent_at[0]
+        out[e, :SOURCE] = order[j], xs[j], vs[j], lanes[j], accs[j], header[Header.SENT_S]
         if data.shape[2] > SOURCE:
             out[e, SOURCE] = order[j]
     return out

@@ -86,8 +86,9 @@ class BatchedEnv:
         self._p[P.NETWORK_QUEUE], self._p[P.AUTORESET] = False, True  # the batch's own queue, and it resets
         if env.comms_path == "network":  # a large road the env delivers with threads: here straight, highway by highway
             self._p[P.COMMS] = Comms.DIRECT
-        # Straight into the tables, their rows are windowed (``table_row`` reads one whole).
-        self._windowed = Windowed(self._p[P.COMMS] == Comms.DIRECT)
+        # Straight into the tables, their rows are windowed (``table_row`` reads one whole);
+        # any other way, None compiles the windowed rows' code out of the kernels.
+        self._windowed = Windowed(True) if self._p[P.COMMS] == Comms.DIRECT else None
         self._placement = placement_params(self.scenario)
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)

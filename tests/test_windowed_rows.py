@@ -64,14 +64,16 @@ def test_windowed_rows_hold_and_show_what_copied_rows_do(n, seed, range_m, max_a
             deliver = deliver_in_range_into if scratch is copied[3] else deliver_windowed_into
             args = (world.x_m, world.v_mps, world.lane, world.a_mps2, on) + ((on,) if scratch is copied[3] else ())
             assert deliver(data, count, cursor, *args, range_m, now, max_age_s, gone, readers, scratch) >= 0
-        for r in range(n):  # the rows, whole
-            if readers[r]:
-                np.testing.assert_array_equal(window_row(windowed[0], windowed[1], window, r),
-                                              copied[0][r, :copied[1][r]])
-        # What the observers see now, and after the vehicles moved, before the next delivery
-        # (as those who finish look once more); then some leave the road.
+        # What the observers see now, then the rows whole (reading a whole road's window entry
+        # by entry puts it in road order: so only after), and what the observers see after
+        # the vehicles moved, before the next delivery (as those who finish look once more);
+        # then some leave the road.
         for moved in (False, True):
             if moved:
+                for r in range(n):
+                    if readers[r]:
+                        np.testing.assert_array_equal(window_row(windowed[0], windowed[1], window, r),
+                                                      copied[0][r, :copied[1][r]])
                 world.x_m[:] += np.where(on, world.v_mps * SC.dt_s, 0.0)
                 flip = on & (rng.random(n) < 0.3)
                 world.lane[flip] = 1 - world.lane[flip]

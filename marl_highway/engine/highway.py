@@ -8,13 +8,14 @@ straight into the tables (``Comms.DIRECT``), through the air (``Comms.BEACONS``)
 the paper observations.
 
 ``windowed``, which the delivery and ``observe_windowed`` take: whether a direct
-delivery's tables hold windowed rows (``comms.window.deliver_windowed_into``: the batch's,
+delivery's tables hold windowed rows (``comms.window.deliver_windowed``: the batch's,
 which only its observations and ``BatchedEnv.table_row`` read), or every entry copied into
 its row (the env's network's, which anyone may read; ``observe`` reads those). None:
-always copied, as in the env's and the training runs' kernels, which then compile none of
-the windowed code (which would double the env's compiling); the batch's, a ``Windowed``,
-compiles none of the copied rows' observation. (Numba prunes a branch on ``windowed is None``
-by the argument's type, but inlines first: so the kernel's own body must choose between
+always copied, as in the env's and the training runs' kernels and a batch's that does not
+deliver straight into its tables, which then compile none of the windowed code (which
+would double the env's compiling); a batch's that does, ``Windowed(True)``, compiles none
+of the copied rows' observation. (Numba prunes a branch on ``windowed is None`` by the
+argument's type, but inlines first: so the kernel's own body must choose between
 ``observe`` and ``observe_windowed``, as ``engine.batch`` does.)
 """
 
@@ -25,7 +26,7 @@ from numba import njit, types
 from numba.extending import typeof_impl
 
 from comms.flight import beacon_step
-from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into, deliver_windowed_into
+from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into, deliver_windowed
 
 from ..observations.paper import observe_paper, observe_paper_windowed
 from ..rewards import reward
@@ -124,8 +125,8 @@ def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scrat
                            p[P.DRAWS] != 0, p[P.LATENCY_S], now_s, p[P.MAX_AGE_S], gone, data, count, cursor,
                            readers)
     if windowed is not None and windowed:
-        return deliver_windowed_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], now_s,
-                                     p[P.MAX_AGE_S], gone, readers, scratch)
+        return deliver_windowed(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], now_s,
+                                p[P.MAX_AGE_S], gone, readers, scratch)
     return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
                                  p[P.MAX_AGE_S], gone, readers, scratch)
 

@@ -13,6 +13,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from comms.window import Header, in_road_order
+
 from ..world import LANE_STRIDE_M, World
 from ..world.world import INV_V_MAX, LANE, S_INV_V_MAX, S_LANE, S_U, S_V, S_X, X
 
@@ -227,21 +229,24 @@ def _window_sweep(window, observers, row_of, f, dx, v, inv):
 
 @njit(cache=True, inline="always")
 def window_is_truth(window, observers, count, ints, now):
-    """Whether the windowed rows of ``observers`` hold the ground truth at ``now``: each
-    row holds no entry of its own and its window is every vehicle on the road, sent at
-    ``now``, no two at one position (``_window_slots``' own precondition for its sweep).
-    Then each observer's slots are the truth's, to the bit (an entry is the sender's x, v
-    and lane as they are; the nearest of a lane is the truth's neighbour), and the
-    observation reads them off the world's sorted copy instead: the ideal channel's
-    common case, where the sweeps cost more than the search."""
-    order, rank, xs, _, _, _, _, lo, hi, _, _, _, _, _, sent_at, _ = window
+    """Whether the windowed rows of ``observers`` (readers of the delivery, on the road)
+    hold the ground truth at ``now``: each row holds no entry of its own and its window is
+    every vehicle on the road, sent at ``now``, no two at one position (``_window_slots``'
+    own precondition for its sweep). Then each observer's slots are the truth's, to the
+    bit (an entry is the sender's x, v and lane as they are; the nearest of a lane is the
+    truth's neighbour), and the observation reads them off the world's sorted copy
+    instead: the ideal channel's common case, where the sweeps cost more than the search.
+    A whole road's window (``comms.window.Header``) says the most of it itself."""
+    order, rank, xs, _, _, _, _, lo, hi, _, _, _, _, _, header, _ = window
     n = ints.shape[1]
     m = order[n]
-    if m == 0 or sent_at[0] != now:
+    if m == 0 or header[Header.SENT_S] != now:
         return False
     on_road = 0
     for k in range(n):
         on_road += ints[LANE, k] >= 0
+    if header[Header.SORTED] == 0.0:
+        return on_road == m and header[Header.BARE] != 0.0
     full = on_road == m
     for r in range(observers.size):  # (tests made without a branch, as in deliver_windowed_into)
         i = observers[r]
@@ -259,7 +264,7 @@ def _apart(xs, m):
     return not alike
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False)  # (called seldom where the ground truth is the rule: out of line)
 def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of):
     """After ``_table_slots`` of a windowed table's rows (``comms.window.deliver_windowed_into``):
     the entries of each observer's window, which follow its row's, compete for its slots
@@ -268,12 +273,13 @@ def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning,
     where the believed positions keep the road order (no dead reckoning, or none yet),
     walked from each observer outwards, each way only as far as a nearer entry could
     still take a slot; else each looked at. ``row_of``: a buffer of N, overwritten."""
-    order, rank, xs, vs, lanes, _, _, lo, hi, _, _, _, _, _, sent_at, _ = window
+    order, rank, xs, vs, lanes, _, _, lo, hi, _, _, _, _, _, header, _ = window
     n = ints.shape[1]
     if order[n] == 0:  # (no window yet)
         return
+    in_road_order(window, n)
     x, lane, inv_v_max = f[X], ints[LANE], f[INV_V_MAX]
-    sensing, age = sensor_range > 0, now - sent_at[0]
+    sensing, age = sensor_range > 0, now - header[Header.SENT_S]
     n_lanes = dx.shape[1] // 2
     if not sensing and age == 0 and 4 * observers.size >= n and _apart(xs, order[n]):  # (else walked from each)
         _window_sweep(window, observers, row_of, f, dx, v, inv)

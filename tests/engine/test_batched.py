@@ -228,7 +228,7 @@ def test_the_batch_draws_who_has_v2x_per_episode_and_the_others_are_never_heard(
 
 def _rollout(threads, steps=300, modes=None, batches=None, windowed=True, **kw):
     batch = BatchedEnv("paper-n5", 7, threads=threads, scripted=[f"veh_{k}" for k in range(10)], **kw)
-    batch._windowed = Windowed(windowed)  # (off: every entry copied into its row, as the env's network holds it)
+    batch._windowed = Windowed(True) if windowed else None  # (None: every entry copied into its row, as the env's)
     if batches is not None:
         batches.append(batch)
     batch.reset(seed=5)
