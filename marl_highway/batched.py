@@ -200,7 +200,11 @@ class BatchedEnv:
     def step(self, actions):
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        self._act[...] = self._actions(actions)
+        act = self._act
+        if type(actions) is np.ndarray and actions.dtype is act.dtype and actions.shape == act.shape:
+            act[...] = actions  # (the common case, with the fewest checks: 0.1-0.2 us of a 3.4 us step at B = 1)
+        else:
+            act[...] = self._actions(actions)
         bad = self._whole_batch() if self._crew is None else self._step()
         if bad != BAD_NONE:  # (nothing stepped)
             self._check(bad)
