@@ -49,6 +49,12 @@ class Header(IntEnum):
 WHOLE_MAX_VEHICLES = 32
 
 
+@njit(cache=True, inline="always")
+def _whole_road(range_m, n_vehicles):
+    """Whether a delivery keeps a whole road's window (``_whole_window``)."""
+    return range_m == np.inf and n_vehicles <= WHOLE_MAX_VEHICLES
+
+
 @njit(cache=True)
 def delivery_scratch(n_vehicles: int):
     """Buffers for a road of ``n_vehicles`` (``delivery_views`` of buffers of their own):
@@ -374,7 +380,7 @@ def deliver_windowed(data, count, cursor, x, v, lane, a, on, range_m, now, max_a
     """``deliver_windowed_into``, its common case inlined (a call passes every buffer of
     ``scratch`` along): without a range limit, on a small road, where no row changes."""
     order, rank, _, _, _, _, _, _, _, _, _, _, _, _, header, _ = scratch
-    if range_m == np.inf and x.size <= WHOLE_MAX_VEHICLES:
+    if _whole_road(range_m, x.size):
         quiet, rows = _changes(count, on, gone, readers, order[x.size], rank)
         if not (quiet or rows):
             header[Header.SENT_S] = now
@@ -413,7 +419,7 @@ def deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, 
                                  last if unheard or not on[r] else 0, scratch, inner and on[r], True)
                 cursor[r] = 0
     header[Header.SENT_S] = now
-    if range_m == np.inf and x.size <= WHOLE_MAX_VEHICLES:
+    if _whole_road(range_m, x.size):
         bare_rows = True
         for r in range(count.size):
             bare_rows &= (count[r] == 0) | (readers[r] == 0)
