@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import marl_highway
+import marl_highway.batched as mb
 from comms.flight import DELIVERED, LINKS, SENT
 from marl_highway.batched import BatchedEnv
 from marl_highway.env import HighwayEnv
@@ -299,8 +300,6 @@ def test_bad_input_is_named():
 
 
 def test_a_batch_too_big_for_the_memory_is_refused_before_it_is_made(monkeypatch):
-    import marl_highway.batched as mb
-
     monkeypatch.setattr(mb, "memory_limit_bytes", lambda: 2**20)  # 1 MiB
     with pytest.raises(ValueError, match=r"num_envs = 1024: the batch's arrays would take about 0\.\d GiB, more "
                                          r"than half this machine's memory \(0\.0 GiB\); use fewer highways"):
@@ -375,8 +374,6 @@ def _ticking_batch(monkeypatch, crew_ticks):
     and ``crew_ticks(k)`` for the crew's k-th step."""
     import types
 
-    import marl_highway.batched as mb
-
     from marl_highway.engine.crew import Crew
 
     clock, crew_steps = [0.0], [0]
@@ -404,8 +401,6 @@ def _ticking_batch(monkeypatch, crew_ticks):
 
 
 def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
-    import marl_highway.batched as mb
-
     batch = _ticking_batch(monkeypatch, lambda k: 2.0)  # the crew's step costs two ticks
     pooled = 0
     for _ in range(2000):
@@ -423,8 +418,6 @@ def test_the_threads_are_judged_by_what_their_stalls_cost_on_average(monkeypatch
     and six ticks every 4th costs 1.875 ticks a step on average, more than one thread's one
     though most are faster (and any three in a row cost 2.33); three ticks every 16th
     cost 0.66 on average."""
-    import marl_highway.batched as mb
-
     batch = _ticking_batch(monkeypatch, lambda k: stall_ticks if k % stall_every == stall_every - 1 else 0.5)
     pooled = 0
     for _ in range(1000):
@@ -473,8 +466,6 @@ def test_a_call_that_finds_a_table_row_full_grows_the_tables_and_goes_on_where_i
     begun inside one; windowed rows (the batch's) only in a step, with entries of senders
     that left the range. The batch then steps as one whose rows never fill (short
     episodes: more first looks; longer ones: more to hear in a step)."""
-    import marl_highway.batched as mb
-
     real, stopped_at = mb.BatchedEnv._grow_tables, set()
 
     def grow(self):  # (where the highways that stopped stand, and whether in a step: after episode 0 began)
