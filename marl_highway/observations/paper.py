@@ -138,22 +138,19 @@ def _round(x):
 
 @njit(cache=True, inline="always")
 def _encode_paper(dx, v, inv_v_max, own_v, n_d, n_v, x_max, signed, out):
-    # No branch on whether a slot is beyond x_max (as good as random), so that the slots of
-    # a row are encoded four at a time: an empty slot's D is n_d by eq. (4)'s cap alone
-    # (dist / x_max > 1 rounds to n_d at least; no vehicle is dx = +-inf), its V chosen over
-    # one worked out from a finite stand-in. (Codes go through int32, which vectorises; the
-    # row's two halves are views, whose indices need no wrapping; the row's own speed is
-    # read once, as the stores might overwrite it for all the compiler knows.)
+    # Both codes of a slot are worked out and the empty ones chosen over them, not branched
+    # to: whether a slot is beyond x_max is as good as random. (An empty slot's dx is
+    # +-inf, so its D is n_d either way; its V is worked out from a finite stand-in.)
     k = dx.shape[1]
-    empty_v = np.int32(n_v if signed else 0)
     for r in range(dx.shape[0]):
-        dx_r, v_r, inv_r, d_out, v_out, own = dx[r], v[r], inv_v_max[r], out[r, :k], out[r, k:], own_v[r]
         for s in range(k):
-            dist = abs(dx_r[s])  # eq. (1): dx = |x_i - x_e|
-            scaled = (v_r[s] - own) * n_v * inv_r[s]  # eq. (5), before round
+            dist = abs(dx[r, s])  # eq. (1): dx = |x_i - x_e|
+            empty = dist > x_max  # beyond the detection distance x_max, or no vehicle
+            d_code = min(_round(dist * n_d / x_max), n_d)  # eq. (4)
+            scaled = (v[r, s] - own_v[r]) * n_v * inv_v_max[r, s]  # eq. (5), before round
             if signed:
                 v_code = min(max(_round(scaled), -n_v), n_v) + n_v
             else:
                 v_code = min(_round(abs(scaled)), n_v)  # eq. (1): dv = |v_i - v_e|
-            d_out[s] = np.int32(min(_round(dist * n_d / x_max), n_d))  # eq. (4)
-            v_out[s] = np.int32(v_code) if dist <= x_max else empty_v  # within the detection distance x_max
+            out[r, s] = n_d if empty else int(d_code)
+            out[r, k + s] = (n_v if signed else 0) if empty else int(v_code)
