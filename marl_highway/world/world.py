@@ -194,11 +194,9 @@ def _advance(f, i, action, dt):
         if lane[k] == OFF_ROAD:
             a_out[k] = 0.0
             continue
-        target = action[k] // 3  # one lane per step towards the chosen lane
-        if target > lane[k]:
-            lane[k] += 1
-        elif target < lane[k]:
-            lane[k] -= 1
+        # One lane per step towards the chosen lane, without a branch (random choices mispredict).
+        target = action[k] // 3
+        lane[k] += (target > lane[k]) - (target < lane[k])
         v_prev = v[k]
         v[k] = speed_update(v_prev, ACCEL_SIGN[action[k] % 3] * f[ACCEL, k], dt, f[V_MAX, k])  # eq. (3)
         a_out[k] = (v[k] - v_prev) / dt  # eq. (2): the acceleration realised
@@ -224,6 +222,5 @@ def _sort(f, i, sorted_):
         j = order[k]
         sorted_[S_U, k], sorted_[S_X, k], sorted_[S_LANE, k] = f[U, j], f[X, j], lane[j]
         sorted_[S_V, k], sorted_[S_INV_V_MAX, k] = f[V, j], f[INV_V_MAX, j]
-        leader[j] = -1
-        if k + 1 < n and lane[j] != OFF_ROAD and lane[order[k + 1]] == lane[j]:
-            leader[j] = order[k + 1]
+        ahead = order[min(k + 1, n - 1)]  # (chosen, not branched on: where a lane ends is as good as random)
+        leader[j] = ahead if (k + 1 < n) & (lane[j] != OFF_ROAD) & (lane[ahead] == lane[j]) else -1
