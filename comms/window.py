@@ -376,9 +376,13 @@ def _changes(count, on, gone, readers, last, rank):
 
 
 @njit(cache=True, inline="always")
-def deliver_windowed(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, scratch):
-    """``deliver_windowed_into``, its common case inlined (a call passes every buffer of
-    ``scratch`` along): without a range limit, on a small road, where no row changes."""
+def deliver_windowed(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, buffers):
+    """``deliver_windowed_into`` on the delivery's ``buffers`` (the floats, ints and bools
+    of ``delivery_views``), its common case inlined: without a range limit, on a small
+    road, where no row changes. (The buffers, not their views, are what the inlined code
+    takes and the call out of line is handed: every view live across a call that
+    seldom comes costs registers and stores on every pass that does not make it.)"""
+    scratch = delivery_views(buffers[0], buffers[1], buffers[2], x.size)
     order, rank, _, _, _, _, _, _, _, _, _, _, _, _, header, _ = scratch
     if _whole_road(range_m, x.size):
         quiet, rows = _changes(count, on, gone, readers, order[x.size], rank)
@@ -386,7 +390,15 @@ def deliver_windowed(data, count, cursor, x, v, lane, a, on, range_m, now, max_a
             header[Header.SENT_S] = now
             n = _whole_window(x, v, lane, a, on, scratch, True)
             return n * (n - 1)
-    return deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, scratch)
+    return deliver_windowed_buffers(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers,
+                                    buffers)
+
+
+@njit(cache=True, _nrt=False)
+def deliver_windowed_buffers(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers, buffers):
+    """``deliver_windowed_into`` on the delivery's ``buffers`` (``deliver_windowed``)."""
+    return deliver_windowed_into(data, count, cursor, x, v, lane, a, on, range_m, now, max_age, gone, readers,
+                                 delivery_views(buffers[0], buffers[1], buffers[2], x.size))
 
 
 @njit(cache=True, _nrt=False)
@@ -459,6 +471,16 @@ def deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range
     that delivers again and again."""
     n, _ = plan(x, v, lane, a, senders, on, range_m, scratch, False)
     return write(data, count, cursor, senders, n, now, max_age, gone, readers, scratch, scratch[-1])
+
+
+@njit(cache=True, _nrt=False)
+def deliver_in_range_buffers(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone, readers,
+                             buffers):
+    """``deliver_in_range_into`` on the delivery's ``buffers`` (the floats, ints and bools of
+    ``delivery_views``), which the call is handed rather than their views (see
+    ``deliver_windowed``)."""
+    return deliver_in_range_into(data, count, cursor, x, v, lane, a, senders, on, range_m, now, max_age, gone,
+                                 readers, delivery_views(buffers[0], buffers[1], buffers[2], x.size))
 
 
 @njit(cache=True)

@@ -1,6 +1,7 @@
 """Windowed neighbour tables (the batch's direct channel) hold and show what copied rows do.
 
-``comms.window.deliver_windowed_into`` keeps in a row only the entries of senders its
+``comms.window.deliver_windowed`` (a whole road's window inlined, else
+``deliver_windowed_into``) keeps in a row only the entries of senders its
 receiver no longer hears, the rest being the delivery's window of the road order; the
 paper observation reads the window in place (``observations.slots._window_slots``: two
 sweeps a lane, a walk from each observer, or a look at every entry). Against the rows
@@ -15,7 +16,7 @@ from hypothesis import strategies as st
 
 import scenarios
 from comms.table import WIDTH
-from comms.window import (BOOL_ROWS, FLOAT_ROWS, INT_ROWS, deliver_in_range_into, deliver_windowed_into,
+from comms.window import (BOOL_ROWS, FLOAT_ROWS, INT_ROWS, deliver_in_range_into, deliver_windowed,
                           delivery_scratch, delivery_views, window_row)
 from marl_highway.observations.paper import observe_paper, observe_paper_windowed, observe_scratch
 from marl_highway.world import World
@@ -27,7 +28,7 @@ N_D, N_V, X_MAX = SC.observation.n_d, SC.observation.n_v, SC.observation.x_max_m
 
 def _observe(world, observers, data, count, now, sensor_range_m, dead_reckoning, window=None):
     """The paper observations of copied rows (``observe_paper``, the env's) or, given their
-    delivery's window, of windowed rows."""
+    delivery's buffers (``window``), of windowed rows."""
     out = np.zeros((observers.size, 8), np.int64)
     args = (world.sorted, world.f, world.i, observers, data, count, now, False, sensor_range_m, dead_reckoning,
             N_D, N_V, X_MAX, False, out, observe_scratch(world.n, 4))
@@ -53,15 +54,15 @@ def test_windowed_rows_hold_and_show_what_copied_rows_do(n, seed, range_m, max_a
     readers[0] = True
     gone = np.zeros(n, bool)
     copied = (np.zeros((n, n, WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64), delivery_scratch(n))
-    floats, ints = np.zeros((FLOAT_ROWS, n + 1)), np.zeros((INT_ROWS, n + 1), np.int64)
-    window = delivery_views(floats, ints, np.zeros((BOOL_ROWS, n + 1), bool), n)
-    windowed = (np.zeros((n, n, WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64), window)
+    buffers = (np.zeros((FLOAT_ROWS, n + 1)), np.zeros((INT_ROWS, n + 1), np.int64), np.zeros((BOOL_ROWS, n + 1), bool))
+    window = delivery_views(*buffers, n)
+    windowed = (np.zeros((n, n, WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64), buffers)
     looks = 0
     for step in range(6):
         now = float(step)
         on = (world.lane != OFF_ROAD) & ~gone
         for data, count, cursor, scratch in (copied, windowed):
-            deliver = deliver_in_range_into if scratch is copied[3] else deliver_windowed_into
+            deliver = deliver_in_range_into if scratch is copied[3] else deliver_windowed
             args = (world.x_m, world.v_mps, world.lane, world.a_mps2, on) + ((on,) if scratch is copied[3] else ())
             assert deliver(data, count, cursor, *args, range_m, now, max_age_s, gone, readers, scratch) >= 0
         # What the observers see now, then the rows whole (reading a whole road's window entry
@@ -81,7 +82,7 @@ def test_windowed_rows_hold_and_show_what_copied_rows_do(n, seed, range_m, max_a
             observers = np.flatnonzero(on & readers)
             t = now + (SC.dt_s if moved else 0.0)
             a = _observe(world, observers, copied[0], copied[1], t, sensor_range_m, dead_reckoning)
-            b = _observe(world, observers, windowed[0], windowed[1], t, sensor_range_m, dead_reckoning, window)
+            b = _observe(world, observers, windowed[0], windowed[1], t, sensor_range_m, dead_reckoning, buffers)
             np.testing.assert_array_equal(a, b)
             looks += observers.size
         leave = on & (rng.random(n) < 0.15)  # (some forgotten, some not: their entries then age out)

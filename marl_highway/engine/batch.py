@@ -29,7 +29,7 @@ from numba import njit
 
 from comms.flight import NEXT_UNIFORM, ROOM_LOW, TABLE_FULL, clear_queue, links_in_range, room_low
 from comms.streams import stream_key, uniform
-from comms.window import BOOL_ROWS, delivery_views
+from comms.window import BOOL_ROWS
 
 from ..observations.paper import observe_views
 from ..policies.random_speed import _choose
@@ -159,11 +159,11 @@ def _views(wf, wi, slots, n):
 
 
 @njit(cache=True, inline="always")
-def _window(windows_f, windows_i, wb, b, n):
-    """Highway b's delivery buffers (``comms.window.delivery_views``): its floats and ints,
-    which keep its road order and, windowed, its last window from step to step, and the
-    call's bools."""
-    return delivery_views(windows_f[b], windows_i[b], wb[BOOL_DELIVERY:], n)
+def _window(windows_f, windows_i, wb, b):
+    """Highway b's delivery buffers (of ``comms.window.delivery_views``): its floats and
+    ints, which keep its road order and, windowed, its last window from step to step, and
+    the call's bools."""
+    return windows_f[b], windows_i[b], wb[BOOL_DELIVERY:]
 
 
 @njit(cache=True, inline="always")  # (a call would pass every buffer of ``deliveries`` along)
@@ -185,7 +185,7 @@ def deliver(b, f, ints, data, windows_f, windows_i, flight, queue, uniforms, cou
             uniforms[b, c] = uniform(key, c)
         queue[b, NEXT_UNIFORM] = 0
     links = communicate(fb, ib, data[b], count[b], cursor[b], gb, roles[Role.OBSERVER], p, now_s, on,
-                        _window(windows_f, windows_i, wb, b, fb.shape[1]), (flight[b], queue[b], uniforms[b]), windowed)
+                        _window(windows_f, windows_i, wb, b), (flight[b], queue[b], uniforms[b]), windowed)
     clock[b, Clock.LINKS] = links
     if links >= 0 and through_air and network_queue and room_low(flight[b], queue[b], uniforms[b], p[P.DRAWS] != 0):
         clock[b, Clock.LINKS] = ROOM_LOW
@@ -251,7 +251,7 @@ def first_look(b, f, ints, sorted_, data, windows_f, windows_i, flight, queue, u
         observe(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, into, _views(wf, wi, slots, n))
     else:
         observe_windowed(f[b], ints[b], sorted_[b], who[:m], data[b], count[b], p, 0.0, into,
-                         _views(wf, wi, slots, n), _window(windows_f, windows_i, wb, b, n), windowed)
+                         _views(wf, wi, slots, n), _window(windows_f, windows_i, wb, b), windowed)
     _scatter(who[:m], rows, obs[b])
     return links
 
@@ -435,7 +435,7 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
                     observe(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing)
                 else:
                     observe_windowed(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing,
-                                     _window(windows_f, windows_i, wb, b, n), windowed)
+                                     _window(windows_f, windows_i, wb, b), windowed)
                 _scatter(who[:m], rows, obs[b])
                 leave(fb, ib, sb, alive, gone[b], done)
         if stage != Stage.TO_FIRST_LOOK:
@@ -449,7 +449,7 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
                 observe(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing)
             else:
                 observe_windowed(fb, ib, sb, who[:m], data[b], count[b], p, t_s[b], into, observing,
-                                 _window(windows_f, windows_i, wb, b, n), windowed)
+                                 _window(windows_f, windows_i, wb, b), windowed)
             _scatter(who[:m], rows, obs[b])
             if ended[b] and autoreset:
                 for k in range(n):

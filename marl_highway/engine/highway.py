@@ -26,7 +26,7 @@ from numba import njit, types
 from numba.extending import typeof_impl
 
 from comms.flight import beacon_step
-from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_into, deliver_windowed
+from comms.window import PARALLEL_MIN_VEHICLES, deliver_in_range_buffers, deliver_windowed
 
 from ..observations.paper import observe_paper, observe_paper_windowed
 from ..rewards import reward
@@ -105,15 +105,15 @@ def scenario_params(sc) -> np.ndarray:
                 penetration=c.penetration, egos_equipped=c.egos_equipped, network_queue=True, autoreset=False)
 
 
-@njit(cache=True, inline="always")  # (a call would pass every buffer of ``scratch`` along, even to return 0)
-def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scratch, beacons, windowed):
+@njit(cache=True, inline="always")  # (a call would pass every buffer along, even to return 0)
+def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, buffers, beacons, windowed):
     """Every vehicle on the road (and not forgotten) beacons to all in range: straight into
     the tables (``Comms.DIRECT``), their rows copied or windowed
     (``windowed``, above); or through the air (``Comms.BEACONS``:
     ``comms.flight.beacon_step`` on ``beacons``, its (flight, state, uniforms)); nothing
     else. Only the tables of ``readers`` (a mask) are written. Returns the links made, or a
-    ``comms.flight.Status``. ``on`` (a mask, overwritten) and ``scratch``
-    (``comms.window.delivery_scratch``): buffers for the road's vehicles."""
+    ``comms.flight.Status``. ``on`` (a mask, overwritten) and ``buffers`` (the floats, ints
+    and bools of ``comms.window.delivery_views``): buffers for the road's vehicles."""
     stage = int(p[P.COMMS])
     if stage != Comms.DIRECT and stage != Comms.BEACONS:
         return 0
@@ -126,9 +126,9 @@ def communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, scrat
                            readers)
     if windowed is not None and windowed:
         return deliver_windowed(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, p[P.RANGE_M], now_s,
-                                p[P.MAX_AGE_S], gone, readers, scratch)
-    return deliver_in_range_into(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
-                                 p[P.MAX_AGE_S], gone, readers, scratch)
+                                p[P.MAX_AGE_S], gone, readers, buffers)
+    return deliver_in_range_buffers(data, count, cursor, f[X], f[V], ints[LANE], f[A], on, on, p[P.RANGE_M], now_s,
+                                    p[P.MAX_AGE_S], gone, readers, buffers)
 
 
 @njit(cache=True)
@@ -200,7 +200,7 @@ def observe(f, ints, sorted_, observers, data, count, p, now_s, out, scratch):
 @njit(cache=True, inline="always")
 def observe_windowed(f, ints, sorted_, observers, data, count, p, now_s, out, scratch, window, windowed):
     """``observe`` of tables whose rows may be ``windowed`` (``window``: the delivery's
-    scratch, whose last window they read)."""
+    buffers, whose last window they read)."""
     observe_paper_windowed(sorted_, f, ints, observers, data, count, now_s, int(p[P.COMMS]) == Comms.TRUTH,
                            p[P.SENSOR_RANGE_M], p[P.DEAD_RECKONING] != 0, int(p[P.N_D]), int(p[P.N_V]),
                            p[P.X_MAX_M], p[P.SIGNED] != 0, out, scratch, window, windowed)

@@ -24,7 +24,7 @@ from numba import njit
 
 from comms.streams import pcg64_words
 from comms.table import NeighbourTable
-from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS, delivery_views
+from comms.window import BOOL_ROWS, FLOAT_ROWS, INT_ROWS
 
 from ..env import HighwayEnv, _stream
 from ..learners import Epsilon
@@ -262,7 +262,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
     v_out, lane_out = wf[FloatWork.V_OUT, :n], wi[IntWork.LANE_OUT, :n]
     scratch = observe_views(wf[FloatWork.OWN_X:FloatWork.OWN_V + 1], wi[IntWork.OWN_LANE:IntWork.ROW_OF + 1],
                             slots, 1)  # (one observer: the ego)
-    deliveries = delivery_views(wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:], n)
+    deliveries = wf[FLOAT_DELIVERY:], wi[INT_DELIVERY:], wb[BOOL_DELIVERY:]  # (of ``delivery_views``)
     on, readers = wb[BoolWork.ON, :n], wb[BoolWork.READERS, :n]
     through_air = int(p[HighwayParam.COMMS]) == Comms.BEACONS
     flight, queue = buffers[:2]

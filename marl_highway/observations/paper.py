@@ -17,6 +17,8 @@ from .base import ObservationKind, register
 
 from .slots import (COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, _window_slots,
                     window_is_truth)
+from comms.window import delivery_views
+
 from ..world.world import LANE, ORDER, V, X
 
 
@@ -83,11 +85,13 @@ def observe_paper(sorted_, f, ints, observers, data, count, now, truth, sensor_r
 def observe_paper_windowed(sorted_, f, ints, observers, data, count, now, truth, sensor_range, dead_reckoning, n_d,
                            n_v, x_max, signed, out, scratch, window, windowed):
     """``observe_paper`` of a table whose rows are windowed if ``windowed`` (``window``: the
-    scratch of its last delivery, ``comms.window.deliver_windowed_into``). A function of its
+    buffers of its last delivery, ``comms.window.deliver_windowed``: their floats, ints and
+    bools, which the call out of line is handed rather than their views). A function of its
     own: a kernel that calls only ``observe_paper`` compiles none of the windowed rows (an
     inlined function is expanded wherever it is called, even in a branch pruned later).
     Rows that hold the ground truth (``slots.window_is_truth``) are observed as the truth is."""
-    seen = truth or (windowed and window_is_truth(window, observers, count, ints, now))
+    seen = truth or (windowed and window_is_truth(delivery_views(window[0], window[1], window[2], ints.shape[1]),
+                                                  observers, count, ints, now))
     dx, vs, inv, own_v, row_of = _paper_slots(sorted_, f, ints, observers, data, count, now, seen, sensor_range,
                                               dead_reckoning, scratch)
     if windowed and not seen:

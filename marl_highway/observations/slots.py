@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from comms.window import Header, in_road_order
+from comms.window import Header, delivery_views, in_road_order
 
 from ..world import LANE_STRIDE_M, World
 from ..world.world import INV_V_MAX, LANE, S_INV_V_MAX, S_LANE, S_U, S_V, S_X, X
@@ -265,16 +265,18 @@ def _apart(xs, m):
 
 
 @njit(cache=True, _nrt=False)  # (called seldom where the ground truth is the rule: out of line)
-def _window_slots(window, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of):
-    """After ``_table_slots`` of a windowed table's rows (``comms.window.deliver_windowed_into``):
+def _window_slots(buffers, observers, f, ints, now, sensor_range, dead_reckoning, dx, v, inv, row_of):
+    """After ``_table_slots`` of a windowed table's rows (``comms.window.deliver_windowed_into``;
+    ``buffers``: its delivery's floats, ints and bools, ``comms.window.delivery_views``):
     the entries of each observer's window, which follow its row's, compete for its slots
     as they would in the row. At the delivery's own time, with no sensors and no two
     positions alike, in two sweeps a lane along the road order (``_window_sweep``); else,
     where the believed positions keep the road order (no dead reckoning, or none yet),
     walked from each observer outwards, each way only as far as a nearer entry could
     still take a slot; else each looked at. ``row_of``: a buffer of N, overwritten."""
-    order, rank, xs, vs, lanes, _, _, lo, hi, _, _, _, _, _, header, _ = window
     n = ints.shape[1]
+    window = delivery_views(buffers[0], buffers[1], buffers[2], n)
+    order, rank, xs, vs, lanes, _, _, lo, hi, _, _, _, _, _, header, _ = window
     if order[n] == 0:  # (no window yet)
         return
     in_road_order(window, n)
