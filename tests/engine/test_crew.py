@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import marl_highway.engine.crew as crew_module
-from marl_highway.batched import BatchedEnv
+from marl_highway.batched import MIN_SLICE, BatchedEnv, slice_bounds
 from marl_highway.engine.crew import Crew, Job
 
 
@@ -28,13 +28,13 @@ def _same_state(a, b):
 
 @pytest.mark.parametrize("threads", [2, 3])
 def test_every_slice_of_every_job_is_stepped_once_whoever_claims_it(threads):
-    many, one = _twins(13, threads, **{"episode.max_steps": 30})
+    many, one = _twins(40, threads, **{"episode.max_steps": 30})
     crew, slices = many._crew, many._crew.bounds.size - 1
-    assert slices == 13  # (fewer highways than slices per thread asks for: one a slice)
+    assert slices == slice_bounds(40, threads).size - 1 == 5  # (shrinking slices, the last of 8 or fewer)
     rng = np.random.default_rng(1)
     before = crew.claimed.sum()
     for _ in range(200):
-        a = rng.integers(0, 6, (13, 11))
+        a = rng.integers(0, 6, (40, 11))
         many._act[:] = a
         assert (crew.run(Job.STEP) == -1).all()
         one.step(a)
@@ -46,19 +46,19 @@ def test_a_thread_that_does_not_come_leaves_its_slices_to_the_caller(monkeypatch
     """The crew thread asleep and kept from waking (its condition's lock held): the caller
     claims and steps every slice, and the job ends."""
     monkeypatch.setattr(crew_module, "SPINS", 1)  # (a thread sleeps as soon as a job is done)
-    many, one = _twins(6, 2)
-    crew = many._crew
+    many, one = _twins(40, 2)
+    crew, slices = many._crew, many._crew.bounds.size - 1
     time.sleep(0.2)  # (past the thread's last spin: asleep, or on its way to the lock)
     with crew.wake:
         before = crew.claimed.copy()
         for _ in range(5):
             many._act[:] = 0
             assert (crew.run(Job.STEP) == -1).all()
-            one.step(np.zeros((6, 11), int))
-        assert crew.claimed[1] == before[1] and crew.claimed[0] == before[0] + 5 * 6
+            one.step(np.zeros((40, 11), int))
+        assert crew.claimed[1] == before[1] and crew.claimed[0] == before[0] + 5 * slices
     _same_state(many, one)
-    many.step(np.zeros((6, 11), int))  # (the thread, let go, serves again)
-    one.step(np.zeros((6, 11), int))
+    many.step(np.zeros((40, 11), int))  # (the thread, let go, serves again)
+    one.step(np.zeros((40, 11), int))
     _same_state(many, one)
 
 
@@ -93,6 +93,17 @@ def test_the_threads_end_with_close_and_with_the_batch():
     while any(t.is_alive() for t in threads) and time.monotonic() < deadline:
         time.sleep(0.01)
     assert not any(t.is_alive() for t in threads)
+
+
+def test_slices_cover_the_batch_shrinking_to_the_least_size():
+    for num_envs in (1, 7, 8, 40, 1024, 10**5):
+        for threads in (2, 3, 8):
+            bounds = slice_bounds(num_envs, threads)
+            sizes = np.diff(bounds)
+            assert bounds[0] == 0 and bounds[-1] == num_envs and (sizes > 0).all()
+            assert (np.diff(sizes) <= 0).all()  # (never growing)
+            assert (sizes[:-1] >= MIN_SLICE).all() and sizes[0] >= num_envs // (2 * threads)
+    assert slice_bounds(1024, 2).size - 1 == 17  # (against 128 slices of the least size)
 
 
 def test_a_crew_refuses_slices_it_cannot_number():
