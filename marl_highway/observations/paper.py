@@ -13,12 +13,11 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from .base import ObservationKind, register
-
-from .slots import (COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, _window_slots,
-                    window_is_truth)
 from comms.window import delivery_views
 
+from .base import ObservationKind, register
+from .slots import (COUNT_MAX_VEHICLES, Slots, _road_slots, _table_slots, _truth_slots, _window_slots,
+                    window_is_truth)
 from ..world.world import LANE, ORDER, V, X
 
 
