@@ -264,13 +264,17 @@ class BatchedEnv:
     def _step(self) -> int:
         """One step of the batch under ``_act``, on the threads or on this one, whichever has been faster.
         Each mode keeps its last ``SAMPLES`` step times; the first steps time both (one
-        thread's, then the threads'). Every ``TUNE_EVERY`` steps the mode behind runs ``TRIAL``
-        steps, timed afresh (its first not counted: it wakes the threads), and a trial that
+        thread's, then the threads', until their mean can no longer come under the bar).
+        Every ``TUNE_EVERY`` steps the mode behind runs ``TRIAL`` steps, timed afresh (its
+        first not counted: it wakes the threads or sends them to sleep), and a trial that
         leaves the same mode ahead makes the next come twice as late (up to
-        ``SELDOM_EVERY``); between trials the step goes to the mode ahead by the times it
-        has. So a core taken by another process never makes the threads cost more than one
-        thread would, for long, and a core that stays taken costs ever fewer trials. The
-        split changes no result. On one thread the kernel checks the actions itself; for
+        ``SELDOM_EVERY``). Between trials the steps go to the mode ahead, until its own
+        times say it lost: then a trial comes at once, for the other mode's times are old
+        (the machine's load may have changed both). So a core taken by another process
+        never makes the threads cost more than one thread would, for long, a core that
+        stays taken costs ever fewer trials, and a hiccup of the machine costs a trial, not
+        the threads.
+        The split changes no result. On one thread the kernel checks the actions itself; for
         the threads they are checked before any slice steps. Returns BAD_NONE, the first
         bad action's flat index (nothing stepped) or COMMS_FAILED."""
         self._k += 1
@@ -279,12 +283,15 @@ class BatchedEnv:
             pooled = len(serial) == SAMPLES
         else:
             phase = self._k % self._every
+            if phase > TRIAL and self._threads_ahead() != self._ahead:  # (the mode ahead's own times say it lost)
+                self._k = phase = 0
             if phase == 0:  # a trial of the mode behind, timed afresh
-                self._ahead = self._threads_ahead()
                 self._times[not self._ahead].clear()
             elif phase == TRIAL:  # a trial just ended
-                self._every = min(2 * self._every, SELDOM_EVERY) if self._threads_ahead() == self._ahead else TUNE_EVERY
-            pooled = (not self._ahead) if phase < TRIAL else self._threads_ahead()
+                ahead = self._threads_ahead()
+                self._every = min(2 * self._every, SELDOM_EVERY) if ahead == self._ahead else TUNE_EVERY
+                self._ahead = ahead
+            pooled = (not self._ahead) if phase < TRIAL else self._ahead
         start = time.perf_counter()
         if pooled:  # (all checked before any slice steps)
             code = first_bad_action(self._state["flags"], self.roles, self._p, self._act, 0, self.num_envs)
@@ -296,7 +303,9 @@ class BatchedEnv:
         spent = time.perf_counter() - start
         if pooled == self._last and code == BAD_NONE:  # (a step refused stepped nothing: not timed)
             self._times[pooled].append(spent)
-            if self._ahead is None and len(threads) == SAMPLES:  # (both timed: the first verdict)
+            # (The first verdict: both timed, or the threads' mean can no longer come under the bar.)
+            if self._ahead is None and (len(threads) == SAMPLES or
+                                        sum(threads) > PREFER_ONE * statistics.median(serial) * SAMPLES):
                 self._ahead = self._threads_ahead()
         self._last = pooled
         return code

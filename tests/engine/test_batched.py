@@ -369,9 +369,9 @@ def test_a_bad_action_steps_no_highway_whichever_way_the_steps_go():
     assert modes == {True, False}  # (the good steps went both ways)
 
 
-def _ticking_batch(monkeypatch, crew_ticks):
-    """A batch of two highways on two threads whose clock ticks once a step on one thread
-    and ``crew_ticks(k)`` for the crew's k-th step."""
+def _ticking_batch(monkeypatch, crew_ticks, serial_ticks=lambda: 1.0):
+    """A batch of two highways on two threads whose clock ticks ``serial_ticks()`` a call on
+    one thread and ``crew_ticks(k)`` for the crew's k-th step."""
     import types
 
     from marl_highway.engine.crew import Crew
@@ -383,7 +383,7 @@ def _ticking_batch(monkeypatch, crew_ticks):
         step = compiled_for(kernel, args)
 
         def tick(*a):
-            clock[0] += 1.0
+            clock[0] += serial_ticks()
             return step(*a)
         return tick
 
@@ -406,9 +406,38 @@ def test_threads_that_keep_losing_are_tried_ever_more_seldom(monkeypatch):
     for _ in range(2000):
         batch.step(np.zeros((2, 11), int))
         pooled += batch._last
-    # The start: one thread's samples, then the threads' (their first step not timed); then
-    # trials at steps 128, 256, 512 and 1024, 4 steps each.
-    assert batch._every == 2048 and pooled == mb.SAMPLES + 1 + 4 * mb.TRIAL
+    # The start: one thread's samples, then the threads' (their first step not timed) until
+    # their sum passes the bar of 32 steps, 0.9 x 32 = 28.8 ticks: at the 15th, 30 ticks;
+    # then trials at steps 128, 256, 512 and 1024, 4 steps each.
+    assert mb.PREFER_ONE == 0.9 and mb.SAMPLES == 32
+    assert batch._every == 2048 and pooled == 1 + 15 + 4 * mb.TRIAL
+
+
+def test_a_mode_whose_own_times_say_it_lost_brings_a_trial_at_once(monkeypatch):
+    """Between trials the steps go to the mode ahead until its own times say it lost
+    against the other's, which are old: then the other is timed afresh, at once."""
+    now = [0]
+    batch = _ticking_batch(monkeypatch, lambda k: 10.0 if now[0] >= 150 else 2.0,
+                           lambda: 5.0 if now[0] >= 60 else 1.0)
+    runs = []  # [threads?, first step, last step] of each run of steps in one mode
+    for now[0] in range(1, 257):
+        batch.step(np.zeros((2, 11), int))
+        if runs and runs[-1][0] == batch._last:
+            runs[-1][2] = now[0]
+        else:
+            runs.append([batch._last, now[0], now[0]])
+    assert mb.PREFER_ONE == 0.9 and mb.SAMPLES == 32 and mb.TRIAL == 4
+    # (The first step of a mode after the other is never timed.)
+    assert runs == [
+        [False, 1, 33],  # one thread timed 32 times
+        [True, 34, 49],  # the threads at 2 ticks: the 15th passes the bar of 32 steps, 0.9 x 32
+        [False, 50, 75],  # one thread, 5 ticks from step 60: its median of 32 passes 2 / 0.9 at the 16th (3)
+        [True, 76, 152],  # the threads' trial (76-79) finds them ahead, 2 against 0.9 x 3; from step 150 they
+        # take 10 ticks: their mean passes 2.7 at the third (152)
+        [False, 153, 156],  # one thread's trial: 5 ticks now
+        [True, 157, 165],  # the threads lead still (mean 2.75 against 4.5), until the 11th step at 10 ticks
+        [False, 166, 256],  # one thread's trial finds it ahead; the next trial comes 128 steps later
+    ]
 
 
 @pytest.mark.parametrize("stall_every, stall_ticks, threads_win", [(4, 6.0, False), (16, 3.0, True)])
@@ -417,7 +446,9 @@ def test_the_threads_are_judged_by_what_their_stalls_cost_on_average(monkeypatch
     """With a core taken, most of the crew's steps are fast and some stall: half a tick,
     and six ticks every 4th costs 1.875 ticks a step on average, more than one thread's one
     though most are faster (and any three in a row cost 2.33); three ticks every 16th
-    cost 0.66 on average."""
+    cost 0.66 on average. The threads' first timing stops once their sum passes the bar of
+    32 steps, 0.9 x 32 = 28.8 ticks: for the first at the 14th step timed (the crew's 15th,
+    the reset its 0th: 29 ticks); never for the second (21 ticks in 32)."""
     batch = _ticking_batch(monkeypatch, lambda k: stall_ticks if k % stall_every == stall_every - 1 else 0.5)
     pooled = 0
     for _ in range(1000):
@@ -425,7 +456,8 @@ def test_the_threads_are_judged_by_what_their_stalls_cost_on_average(monkeypatch
         pooled += batch._last
     # The start times both (one thread first); trials of the mode behind at steps 128, 256
     # and 512, 4 steps each.
-    start, trials = mb.SAMPLES + 1, 3 * mb.TRIAL
+    assert mb.PREFER_ONE == 0.9 and mb.SAMPLES == 32
+    start, trials = (mb.SAMPLES + 1 if threads_win else 1 + 14), 3 * mb.TRIAL
     assert pooled == (1000 - start - trials if threads_win else start + trials)
 
 
