@@ -322,7 +322,7 @@ class BatchedEnv:
         serial, threads = self._times
         if not serial or not threads:
             return bool(self._ahead)
-        return statistics.fmean(threads) <= PREFER_ONE * statistics.median(serial)
+        return sum(threads) / len(threads) <= PREFER_ONE * statistics.median(serial)
 
     def _whole_batch(self) -> int:
         """The step of the whole batch in one call on this thread (again, where it stopped,

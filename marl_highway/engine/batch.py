@@ -346,6 +346,11 @@ def first_bad_action(flags, roles, p, actions, lo, hi):
     """b * N + k of the first action of highways lo .. hi - 1 outside 0 .. 3L - 1 of an alive
     agent that is not scripted (the others' actions are ignored), or BAD_NONE."""
     n, n_actions = actions.shape[1], 3 * int(p[P.LANES])
+    flat, outside = actions[lo:hi].reshape(-1), False
+    for i in range(flat.size):  # (actions are most often all legal: one pass that the compiler vectorises says so)
+        outside |= np.uint64(flat[i]) >= np.uint64(n_actions)
+    if not outside:
+        return BAD_NONE
     for b in range(lo, hi):
         for k in range(n):
             if not 0 <= actions[b, k] < n_actions and flags[b, Flag.ALIVE, k] and not roles[Role.SCRIPTED, k]:
