@@ -41,17 +41,21 @@ def timed(fn, seconds: float) -> float:
 
 def interleaved(fns: dict, seconds: float, chunk_s: float = 0.2) -> dict:
     """Calls per second of each function, measured in alternating chunks, so that the
-    machine's drift hits all of them alike and their ratios hold."""
+    machine's drift hits all of them alike and their ratios hold. Each round starts one
+    further along the functions, so that none always runs first."""
     for fn in fns.values():
         fn()
     calls, spent = dict.fromkeys(fns, 0), dict.fromkeys(fns, 0.0)
+    names, turn = list(fns), 0
     while min(spent.values()) < seconds:
-        for name, fn in fns.items():
+        for name in names[turn:] + names[:turn]:
+            fn = fns[name]
             start = time.perf_counter()
             while (elapsed := time.perf_counter() - start) < chunk_s:
                 fn()
                 calls[name] += 1
             spent[name] += elapsed
+        turn = (turn + 1) % len(names)
     return {name: calls[name] / spent[name] for name in fns}
 
 
