@@ -304,8 +304,7 @@ class BatchedEnv:
         if pooled == self._last and code == BAD_NONE:  # (a step refused stepped nothing: not timed)
             self._times[pooled].append(spent)
             # (The first verdict: both timed, or the threads' mean can no longer come under the bar.)
-            if self._ahead is None and (len(threads) == SAMPLES or
-                                        sum(threads) > PREFER_ONE * statistics.median(serial) * SAMPLES):
+            if self._ahead is None and (len(threads) == SAMPLES or sum(threads) > self._bar() * SAMPLES):
                 self._ahead = self._threads_ahead()
         self._last = pooled
         return code
@@ -322,7 +321,11 @@ class BatchedEnv:
         serial, threads = self._times
         if not serial or not threads:
             return bool(self._ahead)
-        return sum(threads) / len(threads) <= PREFER_ONE * statistics.median(serial)
+        return sum(threads) / len(threads) <= self._bar()
+
+    def _bar(self) -> float:
+        """The most the threads' mean step time may be to lead: ``PREFER_ONE`` of one thread's median."""
+        return PREFER_ONE * statistics.median(self._times[0])
 
     def _whole_batch(self) -> int:
         """The step of the whole batch in one call on this thread (again, where it stopped,
