@@ -120,6 +120,8 @@ class BatchedEnv:
         self._info = {"x_m": out[:, Out.X_M], "v_mps": out[:, Out.V_MPS], "lane": out[:, Out.LANE],
                       "collision": flags[:, Flag.COLLIDED], "final_obs": st["final_obs"],
                       "_final_obs": st["ended"]}
+        # What every step returns: the same buffers each time.
+        self._returned = self._obs, self._reward, self._terminated, self._truncated, self._info
         self.seed: int | None = None
 
     @staticmethod
@@ -213,17 +215,25 @@ class BatchedEnv:
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
         act = self._act
-        if type(actions) is np.ndarray and actions.dtype is act.dtype and actions.shape == act.shape:
-            act[...] = actions  # (the common case, with the fewest checks: 0.1-0.2 us of a 3.4 us step at B = 1)
-        else:
+        # The common case, with the fewest checks: an array the kernel can read as it is
+        # (int64, C-contiguous, aligned), on one thread not even copied (a copy took a tenth
+        # of a step at B = 1). The crew's calls are bound to ``_act``: theirs are copied.
+        if not (type(actions) is np.ndarray and actions.dtype is act.dtype and actions.shape == act.shape
+                and actions.flags.carray):
             act[...] = self._actions(actions)
-        bad = self._whole_batch() if self._crew is None else self._step()
+            actions = act
+        if self._crew is None:
+            bad = self._whole_batch(actions)
+        else:
+            if actions is not act:
+                act[...] = actions
+            bad = self._step()
         if bad != BAD_NONE:  # (nothing stepped)
             self._check(bad)
             b, k = divmod(bad, len(self.agents))
-            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(self._act[b, k])}: allowed values "
+            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(actions[b, k])}: allowed values "
                              f"are integers 0 .. {self.n_actions - 1} (Table I)")
-        return self._obs, self._reward, self._terminated, self._truncated, self._info
+        return self._returned
 
     def _actions(self, actions) -> np.ndarray:
         arr = np.asarray(actions)
@@ -257,7 +267,9 @@ class BatchedEnv:
         """The calls' arguments changed: those of the whole batch on this thread, kept, and
         the crew's."""
         resets, _, steps = self._args[0]
-        self._whole_reset, self._whole_step = resets + (0, self.num_envs), steps + (0, self.num_envs)
+        # The whole step's arguments as a list: each step puts its actions in (``_whole_batch``).
+        self._whole_reset, self._whole_step = resets + (0, self.num_envs), [*steps, 0, self.num_envs]
+        self._actions_at = next(k for k, a in enumerate(steps) if a is self._act)
         if self._crew is not None:
             self._crew.bind([(resets, steps) for resets, steps, _ in self._args])
 
@@ -299,7 +311,7 @@ class BatchedEnv:
         else:  # (as a batch of one thread: the same work, when the threads lose)
             if self._last:
                 self._crew.rest()
-            code = self._whole_batch()
+            code = self._whole_batch(self._act)
         spent = time.perf_counter() - start
         if pooled == self._last and code == BAD_NONE:  # (a step refused stepped nothing: not timed)
             self._times[pooled].append(spent)
@@ -327,11 +339,16 @@ class BatchedEnv:
         """The most the threads' mean step time may be to lead: ``PREFER_ONE`` of one thread's median."""
         return PREFER_ONE * statistics.median(self._times[0])
 
-    def _whole_batch(self) -> int:
-        """The step of the whole batch in one call on this thread (again, where it stopped,
-        each time the tables had to grow)."""
-        while (code := self._kernel(*self._whole_step)) == GROW:
+    def _whole_batch(self, actions: np.ndarray) -> int:
+        """The step of the whole batch under ``actions`` (int64, C-contiguous, aligned: read
+        as they are) in one call on this thread (again, where it stopped, each time the
+        tables had to grow). The call's arguments keep them until the next step."""
+        call = self._whole_step
+        call[self._actions_at] = actions
+        while (code := self._kernel(*call)) == GROW:
             self._grow_tables()
+            call = self._whole_step
+            call[self._actions_at] = actions
         return code
 
     def _run(self, job: Job) -> int:

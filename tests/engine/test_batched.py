@@ -483,6 +483,45 @@ def test_the_kernel_is_called_only_with_the_types_it_was_compiled_for(threads):
 
 
 
+def _laid_out(actions: np.ndarray, how: int) -> np.ndarray:
+    """``actions`` as an array of another layout: as they are (int64, C order), a strided
+    view, Fortran order, read-only, int32."""
+    if how == 1:
+        wide = np.zeros((actions.shape[0], 2 * actions.shape[1]), np.int64)
+        wide[:, ::2] = actions
+        return wide[:, ::2]
+    if how == 2:
+        return np.asfortranarray(actions)
+    if how == 3:
+        actions = actions.copy()
+        actions.flags.writeable = False
+    return actions.astype(np.int32) if how == 4 else actions
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_actions_of_any_layout_step_as_their_contiguous_copy(threads):
+    """The step reads an int64 C-contiguous aligned array of actions as it is (on one thread
+    it is not even copied) and copies any other: each layout steps as its copy in C order
+    does, the actions are left as they were, and the kernel sees only the types it was
+    compiled for."""
+    batch, twin = (BatchedEnv("paper-n5", 3, threads=threads, **{"episode.max_steps": 25}) for _ in range(2))
+    batch.reset(seed=4)
+    twin.reset(seed=4)
+    compiled = tuple(numba.typeof(a) for a in batch._whole_step)
+    rng = np.random.default_rng(1)
+    for step in range(60):
+        actions = _laid_out(rng.integers(0, 6, (3, 11)), step % 5)
+        kept = actions.copy()
+        got, want = batch.step(actions), twin.step(np.array(actions, np.int64, order="C"))
+        np.testing.assert_array_equal(actions, kept)
+        for a, b in zip(got[:4], want[:4]):
+            np.testing.assert_array_equal(a, b)
+        for k in got[4]:
+            np.testing.assert_array_equal(got[4][k], want[4][k], err_msg=k)
+    assert batch.episodes.sum() > 0  # (episodes ended and reset inside the call)
+    assert compiled == tuple(numba.typeof(a) for a in batch._whole_step)
+
+
 def _rows(batch):
     """Every highway's table rows whole."""
     return [batch.table_row(b, a) for b in range(batch.num_envs) for a in batch.agents]
