@@ -343,13 +343,12 @@ class BatchedEnv:
         """The step of the whole batch under ``actions`` (int64, C-contiguous, aligned: read
         as they are) in one call on this thread (again, where it stopped, each time the
         tables had to grow). The call's arguments keep them until the next step."""
-        call = self._whole_step
-        call[self._actions_at] = actions
-        while (code := self._kernel(*call)) == GROW:
-            self._grow_tables()
-            call = self._whole_step
+        while True:
+            call = self._whole_step  # (growing the tables binds a new one)
             call[self._actions_at] = actions
-        return code
+            if (code := self._kernel(*call)) != GROW:
+                return code
+            self._grow_tables()
 
     def _run(self, job: Job) -> int:
         """The reset or the step of the batch: its slices shared by the crew and this thread,
