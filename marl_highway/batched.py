@@ -45,6 +45,7 @@ from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
 
 MAX_SEED = 2**64 - 1
+INT64 = np.dtype(np.int64)  # (the actions' dtype; numpy's dtypes of the native order are singletons)
 TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 32  # every 128 steps, 4 of the mode (threads or one) behind; 32 times kept
 SELDOM_EVERY = 8192  # a trial that changed nothing comes half as often, down to once in this many steps
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
@@ -113,6 +114,7 @@ class BatchedEnv:
         self._times, self._k, self._last = (deque(maxlen=SAMPLES), deque(maxlen=SAMPLES)), 0, None
         self._every, self._ahead = TUNE_EVERY, None  # steps between trials; whether the threads led, once timed
         self._act = np.zeros((self.num_envs, n), np.int64)
+        self._shape, self._one_thread = self._act.shape, None  # (``step``'s fast path: see _bound)
         st = self._state
         out, flags = st["out"], st["flags"]
         self._obs, self._reward = st["obs"], out[:, Out.REWARD]
@@ -212,28 +214,43 @@ class BatchedEnv:
         return self._obs, self._info
 
     def step(self, actions):
+        # The common case, in the fewest Python steps (they were a quarter of a step at B = 1):
+        # on one thread, an array the kernel can read as it is (int64, C-contiguous, aligned),
+        # not even copied (a copy took a tenth of a step at B = 1).
+        call = self._one_thread  # (None before the first reset, and with a crew)
+        if (call is not None and type(actions) is np.ndarray and actions.dtype is INT64
+                and actions.shape == self._shape and actions.flags.carray):
+            call[self._actions_at] = actions
+            if (code := self._kernel(*call)) == BAD_NONE:
+                return self._returned
+            if code == GROW:  # (the step goes on where it stopped, once the tables grew)
+                self._grow_tables()
+                code = self._whole_batch(actions)
+        else:
+            actions, code = self._step_any(actions)
+        if code != BAD_NONE:  # (nothing stepped)
+            self._check(code)
+            b, k = divmod(code, len(self.agents))
+            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(actions[b, k])}: allowed values "
+                             f"are integers 0 .. {self.n_actions - 1} (Table I)")
+        return self._returned
+
+    def _step_any(self, actions) -> tuple[np.ndarray, int]:
+        """``step`` of actions of any layout, or on a crew: the actions as stepped (the
+        batch's own array, where they had to be copied: the crew's calls are bound to it),
+        and the step's code."""
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
         act = self._act
-        # The common case, with the fewest checks: an array the kernel can read as it is
-        # (int64, C-contiguous, aligned), on one thread not even copied (a copy took a tenth
-        # of a step at B = 1). The crew's calls are bound to ``_act``: theirs are copied.
         if not (type(actions) is np.ndarray and actions.dtype is act.dtype and actions.shape == act.shape
                 and actions.flags.carray):
             act[...] = self._actions(actions)
             actions = act
         if self._crew is None:
-            bad = self._whole_batch(actions)
-        else:
-            if actions is not act:
-                act[...] = actions
-            bad = self._step()
-        if bad != BAD_NONE:  # (nothing stepped)
-            self._check(bad)
-            b, k = divmod(bad, len(self.agents))
-            raise ValueError(f"actions[{b}, {k}] (agent {self.agents[k]!r}) = {int(actions[b, k])}: allowed values "
-                             f"are integers 0 .. {self.n_actions - 1} (Table I)")
-        return self._returned
+            return actions, self._whole_batch(actions)
+        if actions is not act:
+            act[...] = actions
+        return act, self._step()
 
     def _actions(self, actions) -> np.ndarray:
         arr = np.asarray(actions)
@@ -270,6 +287,7 @@ class BatchedEnv:
         # The whole step's arguments as a list: each step puts its actions in (``_whole_batch``).
         self._whole_reset, self._whole_step = resets + (0, self.num_envs), [*steps, 0, self.num_envs]
         self._actions_at = next(k for k, a in enumerate(steps) if a is self._act)
+        self._one_thread = self._whole_step if self._crew is None else None
         if self._crew is not None:
             self._crew.bind([(resets, steps) for resets, steps, _ in self._args])
 
