@@ -1,5 +1,5 @@
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 import scenarios
@@ -55,12 +55,18 @@ def brute_force(x_prev, x, lane, length):
 
 
 # Positions at mm resolution: the road coordinate resolves ~1e-7 m (float64 at the lane stride).
+# Bodies that end up exactly touching (a gap of 0 on that grid) overlap or not by the rounding of
+# x here and of the road coordinate in the world: a vehicle whose verdict turns on such a tie
+# (it differs for a body 1 um shorter or longer) is left out; every other must match.
 @given(st.lists(st.tuples(st.integers(0, 300_000).map(lambda mm: mm / 1000), st.sampled_from([0.0, 10.0, 20.0, 30.0]),
                           st.integers(0, 1), st.sampled_from([0, 1, 2, 3, 4, 5])),
                 min_size=1, max_size=25))
+@example([(0.361, 0.0, 0, 3), (5.361, 0.0, 0, 3)])  # (touching after both move into lane 2)
 def test_collision_iff_overlap_or_swap(vehicles):
     x, v, lane, action = (np.array(c) for c in zip(*vehicles))
     w = world_of(x, v, lane)
     x_prev = w.x_m.copy()
     hit = w.step(action.astype(np.int64))
-    np.testing.assert_array_equal(hit, brute_force(x_prev, w.x_m, w.lane, 5.0))
+    shorter, longer = (brute_force(x_prev, w.x_m, w.lane, 5.0 + d) for d in (-1e-6, 1e-6))
+    sure = shorter == longer
+    np.testing.assert_array_equal(hit[sure], brute_force(x_prev, w.x_m, w.lane, 5.0)[sure])
