@@ -217,9 +217,10 @@ class BatchedEnv:
         # The common case, in the fewest Python steps (they were a quarter of a step at B = 1):
         # on one thread, an array the kernel can read as it is (int64, C-contiguous, aligned),
         # not even copied (a copy took a tenth of a step at B = 1).
+        as_is = (type(actions) is np.ndarray and actions.dtype is INT64 and actions.shape == self._shape
+                 and actions.flags.carray)
         call = self._one_thread  # (None before the first reset, and with a crew)
-        if (call is not None and type(actions) is np.ndarray and actions.dtype is INT64
-                and actions.shape == self._shape and actions.flags.carray):
+        if as_is and call is not None:
             call[self._actions_at] = actions
             if (code := self._kernel(*call)) == BAD_NONE:
                 return self._returned
@@ -227,7 +228,7 @@ class BatchedEnv:
                 self._grow_tables()
                 code = self._whole_batch(actions)
         else:
-            actions, code = self._step_any(actions)
+            actions, code = self._step_any(actions, as_is)
         if code != BAD_NONE:  # (nothing stepped)
             self._check(code)
             b, k = divmod(code, len(self.agents))
@@ -235,15 +236,14 @@ class BatchedEnv:
                              f"are integers 0 .. {self.n_actions - 1} (Table I)")
         return self._returned
 
-    def _step_any(self, actions) -> tuple[np.ndarray, int]:
-        """``step`` of actions of any layout, or on a crew: the actions as stepped (the
-        batch's own array, where they had to be copied: the crew's calls are bound to it),
-        and the step's code."""
+    def _step_any(self, actions, as_is: bool) -> tuple[np.ndarray, int]:
+        """``step`` of actions of any layout (``as_is``: ones the kernel reads as they are),
+        or on a crew: the actions as stepped (the batch's own array, where they had to be
+        copied: the crew's calls are bound to it), and the step's code."""
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
         act = self._act
-        if not (type(actions) is np.ndarray and actions.dtype is act.dtype and actions.shape == act.shape
-                and actions.flags.carray):
+        if not as_is:
             act[...] = self._actions(actions)
             actions = act
         if self._crew is None:
