@@ -40,6 +40,7 @@ from .engine.crew import Crew, Job
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
 from .engine.highway import Windowed, uncovered
+from .engine.load import OtherLoad
 from .env import HighwayEnv, memory_limit_bytes
 from .world.placement import place_egos, placement_params
 from .world.world import World, fixed_rows
@@ -113,6 +114,10 @@ class BatchedEnv:
         # The last step times on one thread and on the crew (see _step).
         self._times, self._k, self._last = (deque(maxlen=SAMPLES), deque(maxlen=SAMPLES)), 0, None
         self._every, self._ahead = TUNE_EVERY, None  # steps between trials; whether the threads led, once timed
+        # Whether the other processes leave no second core free (None: not known yet; see _step).
+        load = OtherLoad() if self._crew is not None else None
+        self._load = load if load is not None and load.known else None  # (None: the timing decides alone)
+        self._crowded = None if self._load is not None else False
         self._act = np.zeros((self.num_envs, n), np.int64)
         self._shape, self._one_thread = self._act.shape, None  # (``step``'s fast path: see _bound)
         st = self._state
@@ -239,18 +244,13 @@ class BatchedEnv:
     def _step_any(self, actions, as_is: bool) -> tuple[np.ndarray, int]:
         """``step`` of actions of any layout (``as_is``: ones the kernel reads as they are),
         or on a crew: the actions as stepped (the batch's own array, where they had to be
-        copied: the crew's calls are bound to it), and the step's code."""
+        copied), and the step's code."""
         if self.seed is None:
             raise RuntimeError("step() called before reset()")
-        act = self._act
         if not as_is:
-            act[...] = self._actions(actions)
-            actions = act
-        if self._crew is None:
-            return actions, self._whole_batch(actions)
-        if actions is not act:
-            act[...] = actions
-        return act, self._step()
+            self._act[...] = self._actions(actions)
+            actions = self._act
+        return actions, (self._whole_batch(actions) if self._crew is None else self._step(actions))
 
     def _actions(self, actions) -> np.ndarray:
         arr = np.asarray(actions)
@@ -291,25 +291,36 @@ class BatchedEnv:
         if self._crew is not None:
             self._crew.bind([(resets, steps) for resets, steps, _ in self._args])
 
-    def _step(self) -> int:
-        """One step of the batch under ``_act``, on the threads or on this one, whichever has been faster.
-        Each mode keeps its last ``SAMPLES`` step times; the first steps time both (one
+    def _step(self, actions: np.ndarray) -> int:
+        """One step of the batch under ``actions`` (as ``_whole_batch`` takes them), on the
+        threads or on this one, whichever has been faster.
+        While the other processes leave no second core free (``OtherLoad``, every
+        ``WINDOW_S``; until it is known, too), all steps go to one thread, untimed: the
+        threads could only lose, and a trial of them would be the slowest steps. With the
+        cores free, each mode keeps its last ``SAMPLES`` step times; the first steps time both (one
         thread's, then the threads', until their mean can no longer come under the bar).
         Every ``TUNE_EVERY`` steps the mode behind runs ``TRIAL`` steps, timed afresh (its
         first not counted: it wakes the threads or sends them to sleep), and a trial that
         leaves the same mode ahead makes the next come twice as late (up to
         ``SELDOM_EVERY``). Between trials the steps go to the mode ahead, until its own
         times say it lost: then a trial comes at once, for the other mode's times are old
-        (the machine's load may have changed both). So a core taken by another process
-        never makes the threads cost more than one thread would, for long, a core that
-        stays taken costs ever fewer trials, and a hiccup of the machine costs a trial, not
-        the threads.
+        (the machine's load may have changed both). So a hiccup of the machine costs a
+        trial, not the threads, and a core taken by a process the count does not show
+        (another machine's, on a shared host) costs ever fewer trials while it stays taken.
         The split changes no result. On one thread the kernel checks the actions itself; for
         the threads they are checked before any slice steps. Returns BAD_NONE, the first
         bad action's flat index (nothing stepped) or COMMS_FAILED."""
         self._k += 1
         serial, threads = self._times
-        if self._ahead is None:  # (the first steps)
+        if self._load is not None and (free := self._load.free_cores(time.perf_counter())) is not None:
+            crowded = free < 1.5  # (no second core free, within half a core: the threads could only wait)
+            if self._crowded is not False and not crowded:  # (cores free again: time both afresh)
+                serial.clear(), threads.clear()
+                self._ahead, self._every, self._k = None, TUNE_EVERY, 0
+            self._crowded = crowded
+        if self._crowded is not False:
+            pooled = False
+        elif self._ahead is None:  # (the first steps)
             pooled = len(serial) == SAMPLES
         else:
             phase = self._k % self._every
@@ -324,14 +335,16 @@ class BatchedEnv:
             pooled = (not self._ahead) if phase < TRIAL else self._ahead
         start = time.perf_counter()
         if pooled:  # (all checked before any slice steps)
+            if actions is not self._act:  # (the crew's calls are bound to the batch's own array)
+                self._act[...] = actions
             code = first_bad_action(self._state["flags"], self.roles, self._p, self._act, 0, self.num_envs)
             code = self._run(Job.STEP) if code == BAD_NONE else code
         else:  # (as a batch of one thread: the same work, when the threads lose)
             if self._last:
                 self._crew.rest()
-            code = self._whole_batch(self._act)
+            code = self._whole_batch(actions)
         spent = time.perf_counter() - start
-        if pooled == self._last and code == BAD_NONE:  # (a step refused stepped nothing: not timed)
+        if pooled == self._last and code == BAD_NONE and self._crowded is False:  # (a step refused: not timed)
             self._times[pooled].append(spent)
             # (The first verdict: both timed, or the threads' mean can no longer come under the bar.)
             if self._ahead is None and (len(threads) == SAMPLES or sum(threads) > self._bar() * SAMPLES):

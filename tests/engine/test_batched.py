@@ -21,6 +21,25 @@ from marl_highway.world.world import ACTION
 LOSSY = {"comms.model": "bernoulli", "comms.channel.loss": 0.3, "comms.latency_s": 0.1}
 
 
+class _Load:
+    """A machine whose load the batch is told: ``free(step)`` cores, or None (the window
+    not over), at the batch's step ``step``; ``known=False``: nothing is told."""
+
+    def __init__(self, free=lambda step: None, known=True):
+        self.free, self.known, self.step = free, known, 0
+
+    def free_cores(self, now):
+        self.step += 1
+        return self.free(self.step)
+
+
+@pytest.fixture(autouse=True)
+def _timing_alone(monkeypatch):
+    """The threads' tests here time both modes, whatever else runs on the machine: the
+    batches are told nothing of its load (those of the load are told it themselves)."""
+    monkeypatch.setattr(mb, "OtherLoad", lambda: _Load(known=False))
+
+
 def _start(batch, b=0):
     """Highway b's current vehicles as ``HighwayEnv.reset(options={"initial_state": ...})`` takes them."""
     info = batch._info
@@ -593,3 +612,40 @@ def test_a_road_the_env_delivers_with_threads_steps_highway_by_highway_as_the_en
         taken = batch._state["ints"][0, ACTION]  # (the ego's, and what the scripted drivers chose inside the call)
         obs, *_ = env.step(dict(zip(batch.agents, taken.tolist())))
     np.testing.assert_array_equal(batch._obs[0], np.stack([obs[a] for a in batch.agents]))
+
+
+def test_while_other_processes_keep_a_core_busy_every_step_goes_to_one_thread_untimed(monkeypatch):
+    """The load is told each window; until it is known, and while the others leave no
+    second core free (within half a core), the steps go to one thread and time nothing;
+    once the cores are free (again), both modes are timed afresh."""
+    windows = {6: 2.0, 100: 1.0, 150: 1.4, 200: 1.9}  # free cores told at these steps; between them, None
+    monkeypatch.setattr(mb, "OtherLoad", lambda: _Load(windows.get))
+    batch = _ticking_batch(monkeypatch, lambda k: 0.5)  # the crew's step: half a tick, one thread's one
+    runs, now, times = [], [0], [[], []]
+    for now[0] in range(1, 301):
+        batch.step(np.zeros((2, 11), int))
+        if now[0] < 6 or 100 <= now[0] < 200:
+            assert [list(t) for t in batch._times] == times  # (none taken)
+        times = [list(t) for t in batch._times]
+        if runs and runs[-1][0] == batch._last:
+            runs[-1][2] = now[0]
+        else:
+            runs.append([batch._last, now[0], now[0]])
+        if now[0] == 99:
+            assert len(batch._times[1]) == mb.SAMPLES and batch._ahead
+    assert mb.SAMPLES == 32
+    assert runs == [
+        [False, 1, 37],  # not known until step 6; then one thread timed 32 times (6-37)
+        [True, 38, 99],  # the threads, their first not timed: ahead at step 70, and on
+        [False, 100, 231],  # a core short from step 100 (still at 150); free at 200: one thread timed afresh
+        [True, 232, 300],  # the threads again
+    ]
+
+
+def test_a_batch_on_one_thread_is_told_nothing_of_the_load(monkeypatch):
+    told = []
+    monkeypatch.setattr(mb, "OtherLoad", lambda: told.append(1) or _Load())
+    BatchedEnv("paper-n5", 2, threads=1).reset(seed=0)
+    assert told == []
+    BatchedEnv("paper-n5", 2, threads=2).reset(seed=0)
+    assert told == [1]
