@@ -208,9 +208,10 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
         spinner = multiprocessing.Process(target=_spin, args=(stop,)) if busy else None
         if spinner:
             spinner.start()
-        try:
+        try:  # (slices of 20 ms: this host's speed shifts for a fraction of a second to seconds, and
+            # its noise here, one thread against another, spread 0.95-1.03 over runs with slices of 0.2 s)
             t = interleaved({"one": batched_stepper(big), "two": batched_stepper(big, threads=2),
-                             "control": batched_stepper(big)}, s)
+                             "control": batched_stepper(big)}, s, chunk_s=0.02)
         finally:
             if spinner:
                 stop.set()
