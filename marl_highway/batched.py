@@ -312,7 +312,10 @@ class BatchedEnv:
         bad action's flat index (nothing stepped) or COMMS_FAILED."""
         self._k += 1
         serial, threads = self._times
-        if self._load is not None and (free := self._load.free_cores(time.perf_counter())) is not None:
+        free = None if self._load is None else self._load.free_cores(time.perf_counter())
+        if self._load is not None and not self._load.known:  # (the count stopped: the timing decides alone)
+            self._load, free = None, float("inf")
+        if free is not None:
             crowded = free < 1.5  # (no second core free, within half a core: the threads could only wait)
             if self._crowded is not False and not crowded:  # (cores free again: time both afresh)
                 serial.clear(), threads.clear()

@@ -25,12 +25,14 @@ class _Load:
     """A machine whose load the batch is told: ``free(step)`` cores, or None (the window
     not over), at the batch's step ``step``; ``known=False``: nothing is told."""
 
-    def __init__(self, free=lambda step: None, known=True):
-        self.free, self.known, self.step = free, known, 0
+    def __init__(self, free=lambda step: None, known=True, lost_at=None):
+        self.free, self.known, self.step, self.lost_at = free, known, 0, lost_at
 
     def free_cores(self, now):
         self.step += 1
-        return self.free(self.step)
+        if self.step == self.lost_at:  # (the kernel stops telling, as a failed read of /proc/stat)
+            self.known = False
+        return None if not self.known else self.free(self.step)
 
 
 @pytest.fixture(autouse=True)
@@ -649,3 +651,17 @@ def test_a_batch_on_one_thread_is_told_nothing_of_the_load(monkeypatch):
     assert told == []
     BatchedEnv("paper-n5", 2, threads=2).reset(seed=0)
     assert told == [1]
+
+
+def test_a_count_that_stops_leaves_the_timing_to_decide_alone(monkeypatch):
+    """Crowded from the first window (step 6); at step 50 the count fails: the steps are
+    no longer held on one thread, and both modes are timed afresh."""
+    monkeypatch.setattr(mb, "OtherLoad", lambda: _Load({6: 1.0}.get, lost_at=50))
+    batch = _ticking_batch(monkeypatch, lambda k: 0.5)
+    pooled = []
+    for _ in range(150):
+        batch.step(np.zeros((2, 11), int))
+        pooled.append(batch._last)
+    assert mb.SAMPLES == 32 and batch._load is None
+    # One thread to step 81 (timed from 50: 32 steps), then the threads.
+    assert not any(pooled[:81]) and all(pooled[81:])
