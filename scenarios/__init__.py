@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import (
+    MAX_LANES,
     SECTIONS,
     Comms,
     Ego,
@@ -24,8 +25,8 @@ from .config import (
     merge_overrides,
 )
 
-__all__ = ["SECTIONS", "Comms", "Ego", "Episode", "Idm", "Mobil", "Observation", "Reward", "Road", "Scenario",
-           "Traffic", "describe", "load", "names", "parse_sets", "parse_value"]
+__all__ = ["MAX_LANES", "SECTIONS", "Comms", "Ego", "Episode", "Idm", "Mobil", "Observation", "Reward", "Road",
+           "Scenario", "Traffic", "describe", "load", "names", "parse_sets", "parse_value"]
 
 _DATA = resources.files(__package__) / "data"
 TOP_LEVEL_FIELDS = ("dt_s",)  # the one scenario field outside the sections that --set may change

@@ -89,10 +89,13 @@ OBSERVATION_KINDS: list[str] = ["paper", "kinematic"]
 TRAFFIC_POLICIES: list[str] = ["random_speed", "idm_mobil", "fcd"]
 
 
+MAX_LANES = 16  # the most lanes a road may have
+
+
 @dataclass(frozen=True)
 class Road(_Section):
     section: ClassVar[str] = "road"
-    lanes: int = between(2, 1, 16)
+    lanes: int = between(2, 1, MAX_LANES)
     length_m: float = between(1500.0, 1.0, 1e8)
     finish_m: float = between(1000.0, 1.0, 1e8)
 

@@ -396,8 +396,7 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
         fb, ib, sb, alive = f[b], ints[b], sorted_[b], flags[b, Flag.ALIVE]
         if stage == Stage.TO_STEP:
             for k in range(n):
-                was_alive[k] = alive[k]
-                done[k] = False
+                was_alive[k], done[k], act[k] = alive[k], False, actions[b, k]
             if p_change > 0 and n_scripted:  # the scripted drivers' new wanted speeds (TargetSpeeds), this step's draws
                 key = stream_key(seed, b, clock[b, Clock.EPISODE])
                 base = n_uniforms + 2 * n * clock[b, Clock.STEPS]
@@ -406,8 +405,6 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
                         out[b, Out.TARGET_MPS, i] = p[P.SPEED_MIN_MPS] + \
                             (p[P.SPEED_MAX_MPS] - p[P.SPEED_MIN_MPS]) * uniform(key, base + 2 * i + 1)
             _choose(scripted, out[b, Out.TARGET_MPS], fb, ib, dt, min_gap, scripted_act)
-            for k in range(n):
-                act[k] = actions[b, k]
             for r in range(n_scripted):
                 act[scripted[r]] = scripted_act[r]
             t_s[b] += dt
@@ -415,17 +412,16 @@ def step_batch(f, ints, sorted_, data, windows_f, windows_i, flight, queue, unif
             rew = out[b, Out.REWARD]
             rew[:] = 0.0
             egos_left, n_done = move_and_score(fb, ib, sb, alive, act, p, rew, done, v_out, lane_out)
+            ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
             for k in range(n):
                 flags[b, Flag.TERMINATED, k] = was_alive[k] and done[k]
                 flags[b, Flag.COLLIDED, k] = was_alive[k] and ib[COLLISION, k] != 0
+                # The step that ends the episode truncates everyone in it, finishers too (as the env).
+                flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
                 if was_alive[k]:
                     out[b, Out.X_M, k], out[b, Out.V_MPS, k], out[b, Out.LANE, k] = fb[X, k], v_out[k], lane_out[k] + 1
                     out[b, Out.X_BEFORE_M, k] = fb[X_PREV, k]
             focus_done = focus >= 0 and flags[b, Flag.TERMINATED, focus]
-            ended_for_all = clock[b, Clock.STEPS] >= max_steps or egos_left == 0
-            for k in range(n):
-                # The step that ends the episode truncates everyone in it, finishers too (as the env).
-                flags[b, Flag.TRUNCATED, k] = ended_for_all and was_alive[k]
             ended[b] = ended_for_all or focus_done  # (a single-agent view starts anew when its agent is done)
             if outside:
                 continue

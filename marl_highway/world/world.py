@@ -8,7 +8,7 @@ import numpy as np
 from numba import njit
 
 from comms.order import sort_all
-from scenarios import Scenario
+from scenarios import MAX_LANES, Scenario
 
 from .collisions import collided
 from .kinematics import displacement_m, speed_update
@@ -20,6 +20,11 @@ OFF_ROAD = -1  # lane index of a vehicle that left the road (finished or crashed
 # At this stride float64 resolves positions to about 1e-7 m (2^-23 m in the top lane).
 LANE_STRIDE_M = 1e9
 ACCEL_SIGN = np.array([1.0, -1.0, 0.0])  # Table I: accelerate, decelerate, maintain speed
+# Table I by action (3 * lane + kind), for as many lanes as a road may have: the lane
+# chosen and the sign of the acceleration, looked up (Python's // and % of a signed int
+# cost a vehicle's move more than a third of its time).
+TARGET_LANE = np.arange(3 * MAX_LANES) // 3
+SIGN_OF_ACTION = np.tile(ACCEL_SIGN, MAX_LANES)
 
 
 
@@ -194,11 +199,12 @@ def _advance(f, i, action, dt):
         if lane[k] == OFF_ROAD:
             a_out[k] = 0.0
             continue
+        a = min(max(action[k], 0), TARGET_LANE.size - 1)  # (checked by the callers: clipped, a read stays inside)
         # One lane per step towards the chosen lane, without a branch (random choices mispredict).
-        target = action[k] // 3
+        target = TARGET_LANE[a]
         lane[k] += (target > lane[k]) - (target < lane[k])
         v_prev = v[k]
-        v[k] = speed_update(v_prev, ACCEL_SIGN[action[k] % 3] * f[ACCEL, k], dt, f[V_MAX, k])  # eq. (3)
+        v[k] = speed_update(v_prev, SIGN_OF_ACTION[a] * f[ACCEL, k], dt, f[V_MAX, k])  # eq. (3)
         a_out[k] = (v[k] - v_prev) / dt  # eq. (2): the acceleration realised
         x[k] += displacement_m(v_prev, v[k], dt)  # eq. (2)
 
