@@ -51,6 +51,7 @@ TARGETS = {
     "scale-10k through the batched engine, world + comms (windowed rows, no observation), one thread":
         (">=", 3_000_000),
     "marl-highway replicate: training, figures and report": ("<=", 15.0),
+    "replication training, 34 seeds x 6 configurations x 200 episodes, warm": ("<=", 3.0),
 }
 COMPARE = {">=": operator.ge, "<=": operator.le}
 
@@ -79,6 +80,8 @@ def table(runs: list[list[tuple[str, float, str]]]) -> str:
             met = sum(COMPARE[op](v, bound) for v in vals)
             target = f"{op} {shown(bound, unit)}: met in {met} of {len(vals)}"
         lines.append(f"| {what} | {lo if lo == hi else f'{lo} - {hi}'} | {'' if unit == '%' else unit} | {target} |")
+    for what in TARGETS.keys() - values.keys():  # (a row renamed would otherwise drop its target unseen)
+        print(f"target {what!r}: no row of that name was measured", file=sys.stderr)
     return "\n".join(lines)
 
 

@@ -27,3 +27,10 @@ def test_each_round_of_interleaved_chunks_starts_one_further_along():
     chunks = [k for i, k in enumerate(order) if i == 0 or order[i - 1] != k]
     assert chunks[:12] == list("abc" + "abc" + "bca" + "cab")  # (one call each first, to warm up)
     assert set(rates) == set(fns) and all(r > 0 for r in rates.values())
+
+
+def test_a_target_whose_row_was_not_measured_is_named(capsys):
+    speed_table.table([[("paper-n5 ideal channel against comms off", 0.80, "%")]])
+    err = capsys.readouterr().err
+    assert "'paper-n5 ideal channel against comms off'" not in err
+    assert "'batched_env B = 1024, comms off, one thread': no row of that name was measured" in err
