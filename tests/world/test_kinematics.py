@@ -48,7 +48,6 @@ def test_stopping_distance_equals_stepping_the_kinematics(v, b, dt):
     assert stopping_distance_m(v, b, dt) >= v * v / (2 * b) - 1e-9
 
 
-
 @settings(max_examples=60, deadline=None)
 @given(st.integers(1, MAX_LANES), st.integers(1, 40), st.integers(0, 2**32 - 1))
 def test_a_table_i_action_on_any_road_moves_one_lane_towards_its_lane_and_accelerates_by_its_kind(lanes, n, seed):
