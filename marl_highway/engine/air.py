@@ -257,8 +257,9 @@ def _deliver_decided(f, ints, data, count, cursor, gone, readers, p, cp, now_s, 
 
 
 @njit(cache=True, inline="always")
-def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliveries, buffers, received):
-    """``highway.communicate``, the channel's draws made first. Returns the links sent (or
+def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliveries, buffers, received, windowed):
+    """``highway.communicate`` (its rows ``windowed`` or copied), the channel's draws made
+    first. Returns the links sent (or
     a ``comms.flight.Status``), and adds to ``received[0]`` the receptions of every link,
     whoever reads (the env's network writes every table: its delivery ratio counts them
     all)."""
@@ -271,7 +272,7 @@ def deliver(f, ints, data, count, cursor, gone, readers, p, cp, now_s, on, deliv
     if draws:
         _top_up(uniforms, queue, words, count.size * (count.size - 1))
         u = queue[NEXT_UNIFORM]
-    links = communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons, None)
+    links = communicate(f, ints, data, count, cursor, gone, readers, p, now_s, on, deliveries, beacons, windowed)
     if draws and links > 0:
         for k in range(u, queue[NEXT_UNIFORM]):
             received[0] += uniforms[k] < p[P.RECEIVE]

@@ -35,7 +35,8 @@ from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
 from .batch import EQUIPMENT
 from .air import ChannelParam, air, channel_params, decided, deliver, draws_from_stream, start_air
-from .highway import leave, move_and_score, observe, start_highway, time_to_collision_s, uncovered_comms, uncovered_road
+from .highway import (Windowed, leave, move_and_score, observe, observe_windowed, start_highway, time_to_collision_s,
+                      uncovered_comms, uncovered_road)
 from .measures import Sum, measure_buffers, record_step, start_measures
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
 
@@ -165,6 +166,9 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
     plan_rows, starts, streams, equipped, labels = plan_episodes(spec, env, traffic_seed, eval_seed,
                                                                  draws_from_stream(p, cp))
     start_lanes = starts[:, 2].astype(np.int64)
+    # Straight into the tables, their rows are windowed, as a batch's: only the observation
+    # reads them (and sees the truth where they hold it), unless the measures read every entry.
+    windowed = Windowed(True) if int(p[HighwayParam.COMMS]) == Comms.DIRECT and not measuring else None
     rows = _rows_needed[0]
     while True:  # (the same run from the start with a bigger table, if it needed one: the same bits)
         world = World(sc, *starts[0, :2], start_lanes[0], *_fixed(env))
@@ -180,7 +184,7 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
                       np.empty((1, 4 * sc.road.lanes), np.int64), outcomes, traces, new_keys(rows),
                       np.empty((rows, n_actions)), np.empty(pairs), np.empty(pairs, np.int64),
                       np.full(pairs, -1, np.int8), np.empty(pairs, np.int64), np.zeros(3, np.int64),
-                      *workspace(n, 4 * sc.road.lanes), cp, air(n, p), measuring, measure_buffers(n))
+                      *workspace(n, 4 * sc.road.lanes), cp, air(n, p), measuring, measure_buffers(n), windowed)
         if used == COMMS_FAILED:
             raise RuntimeError(f"run {spec.label!r}: a beacon step found no room in the run's buffers")
         if used != NEED_ROOM:
@@ -243,10 +247,11 @@ def workspace(n: int, width: int) -> tuple[np.ndarray, ...]:
 @njit(cache=True, nogil=True, _nrt=False)
 def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts, start_lanes, streams, equipped, bits,
            gen, obs, outcomes, traces, keys, q, model_r, model_next, model_done, seen, counters, wf, wi, wb, slots,
-           cp, buffers, measuring, measures):
+           cp, buffers, measuring, measures, windowed):
     """Every episode of the plan: ``train.run``'s loop (``train._episode``), step for step,
     and if ``measuring`` the network's measures (``engine.measures``: every table is then
-    written). Returns the rows of ``q`` used, NEED_ROOM or COMMS_FAILED."""
+    written). The tables' rows are ``windowed`` (``engine.highway``) or, with None, copied.
+    Returns the rows of ``q`` used, NEED_ROOM or COMMS_FAILED."""
     n = f.shape[1]
     dyna = int(lp[LearnerParam.ALGORITHM]) == Algorithm.DYNA_Q
     cap = q.shape[0]
@@ -283,14 +288,19 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
                 gone[k] = not equipped[plan_rows[row, PLAN_NETWORK], k]
         if through_air:  # a new episode's network: an empty queue, and its own stream
             start_air(buffers, streams[plan_rows[row, PLAN_NETWORK]], cp, dt)
-        links = deliver(f, ints, data, count, cursor, gone, readers, p, cp, 0.0, on, deliveries, buffers, received)
+        deliveries[1][0, n] = 0  # (no road order, nor window, of this episode yet)
+        links = deliver(f, ints, data, count, cursor, gone, readers, p, cp, 0.0, on, deliveries, buffers, received,
+                        windowed)
         if links < 0:
             return COMMS_FAILED
         if measuring:
             start_measures(measures, 0.0)
             record_step(measures, f[X], on, 0.0, direct_range_m, flight, queue, aoi_range_m, data, count)
         t_s = 0.0
-        observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
+        if windowed is None:  # (the kernel's own body chooses: see engine.highway)
+            observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
+        else:
+            observe_windowed(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch, deliveries, windowed)
         key = pack_key(obs[0], bits)
         eps_start = 0.0 if greedy else epsilon(lp, episode, steps)
         x_start = x_m = f[X, EGO]
@@ -314,7 +324,7 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             if n_done:
                 leave(f, ints, sorted_, alive, gone, done_out)
             made = deliver(f, ints, data, count, cursor, gone, readers, p, cp, t_s, on, deliveries, buffers,
-                           received)
+                           received, windowed)
             if made < 0:
                 return COMMS_FAILED
             links += made
@@ -327,7 +337,10 @@ def _train(f, ints, sorted_, data, count, cursor, gone, p, lp, plan_rows, starts
             r, done, x_m = reward_out[EGO], done_out[EGO], f[X, EGO]
             next_key, next_action = key, -1
             if not done:
-                observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
+                if windowed is None:
+                    observe(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch)
+                else:
+                    observe_windowed(f, ints, sorted_, ego, data, count, p, t_s, obs, scratch, deliveries, windowed)
                 next_key = pack_key(obs[0], bits)
                 next_action = act(keys, q, n_rows, lp, episode, steps, next_key, greedy, gen)
             if not greedy:

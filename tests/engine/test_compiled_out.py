@@ -3,9 +3,9 @@
 Numba expands an ``inline="always"`` function wherever it is called, before it prunes any
 branch, so the windowed observation (``observations.slots.window_is_truth``, inlined; the
 sweeps it may call instead of the truth's slots are out of line) must not be reachable
-through inlined calls from the copied-rows observation, nor from the training runs'
-kernel; the batch's kernels reach it only through ``observe_windowed``, which their
-own bodies call under ``windowed is None`` (pruned by type for the env, and for the batch,
+through inlined calls from the copied-rows observation; the batch's and the training
+runs' kernels reach it only through ``observe_windowed``, which their own bodies call
+under ``windowed is None`` (pruned by type for the env, and for the batch and a run,
 whose ``windowed`` numba types as a literal). Reachability is read from the functions'
 code: the globals each names, followed through inlined ones.
 """
@@ -40,15 +40,15 @@ def _inlined_reach(dispatcher) -> set:
     return seen
 
 
-@pytest.mark.parametrize("kernel", [highway.observe, paper.observe_paper, paper.observe_truth_paper,
-                                    training._train], ids=lambda k: k.py_func.__name__)
+@pytest.mark.parametrize("kernel", [highway.observe, paper.observe_paper, paper.observe_truth_paper],
+                         ids=lambda k: k.py_func.__name__)
 def test_what_reads_copied_rows_expands_no_windowed_code(kernel):
     assert slots.window_is_truth not in _inlined_reach(kernel)
 
 
 def test_the_windowed_observation_and_the_batchs_kernels_expand_it():
     # (the check above can fail: the same walk finds it where it is)
-    for kernel in (highway.observe_windowed, batch.first_look, batch.step_batch):
+    for kernel in (highway.observe_windowed, batch.first_look, batch.step_batch, training._train):
         assert slots.window_is_truth in _inlined_reach(kernel)
 
 

@@ -41,6 +41,9 @@ CASES = {
         "comms.range_m": 60.0, "comms.max_age_s": 3.0, "comms.dead_reckoning": True}),
     "sensors": RunSpec("j", "sarsa", "paper-n5", episodes=20, overrides={"comms.range_m": 80.0,
                                                                           "comms.sensor_range_m": 30.0}),
+    # Episodes cut short with the ego on the road: its rows' last window must not outlive the episode.
+    "stalled-short-range": RunSpec("x", "qlearning", "paper-n5", episodes=20, overrides={
+        "episode.max_steps": 30, "comms.range_m": 60.0, "comms.max_age_s": 100.0}),
     # Beacons through the air: losses drawn from each episode's network stream, messages in flight.
     "lossy": RunSpec("l", "qlearning", "paper-n5", episodes=25, eval_every=10, trace_episodes=(24,), overrides={
         "comms.model": "bernoulli", "comms.channel.loss": 0.4}),
