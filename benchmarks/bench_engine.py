@@ -4,7 +4,8 @@
 
 Prints, on paper-n5 (random actions for every agent): agent-steps/s of ``batched_env`` at
 each batch size with comms off, the ideal channel and the lossy one (paper-n5-lossy's), and
-on two threads with comms off, in one endless episode as ``ParallelEnv.step`` (the dict
+on two threads with comms off (and the same work as two processes of half the batch: what
+the two cores give two independent streams at the time), in one endless episode as ``ParallelEnv.step`` (the dict
 API) is measured in the same run, and on the scenario as it is (episodes end and reset
 inside the call); the most the ideal channel could reach with rows that copy each link
 (comms off plus only writing each link's entry and reading it once: the batch's windowed
@@ -159,6 +160,54 @@ def _spin(stop) -> None:
         pass
 
 
+def _steps_per_s(step, seconds: float) -> float:
+    calls, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        step()
+        calls += 1
+    return calls / elapsed
+
+
+def _half(conn, b: int) -> None:
+    """The other process of ``pair_against_crew``: steps a batch of ``b`` on one thread for
+    as long as it is told, and answers with its steps/s, until told None."""
+    step = batched_stepper(b, **OFF, **ENDLESS)
+    step()
+    conn.send("ready")
+    while (seconds := conn.recv()) is not None:
+        conn.send(_steps_per_s(step, seconds))
+
+
+def pair_against_crew(b: int, seconds: float, chunk_s: float = 0.2, settle_s: float = 0.3) -> tuple[float, float]:
+    """Agent-steps/s of B = ``b`` with comms off on two threads, and of the same work as
+    two processes of b / 2 highways on one thread each, in alternating chunks: what two
+    cores give two independent streams (the most threads could reach) at that moment.
+    Each chunk of the threads comes after ``settle_s`` of steps not timed: the batch's
+    count of the other processes' load (``engine.load``) has just seen the other process
+    keep a core busy, and sends the steps to one thread until it sees the cores free."""
+    ctx = multiprocessing.get_context("spawn")  # (a fork would copy this process's crew threads' locks)
+    here, there = ctx.Pipe()
+    child = ctx.Process(target=_half, args=(there, b // 2), daemon=True)
+    child.start()
+    try:
+        crew, half = batched_stepper(b, threads=2, **OFF, **ENDLESS), batched_stepper(b // 2, **OFF, **ENDLESS)
+        crew(), half()
+        here.recv()  # (the other is ready)
+        crew_s = pair_s = spent = 0.0
+        while spent < seconds:
+            _steps_per_s(crew, settle_s)
+            crew_s += _steps_per_s(crew, chunk_s) * chunk_s
+            here.send(chunk_s)
+            pair_s += (_steps_per_s(half, chunk_s) + here.recv()) * chunk_s / 2
+            spent += chunk_s
+        here.send(None)
+    finally:
+        child.join(timeout=30)
+        if child.is_alive():
+            child.kill()
+    return crew_s / spent * b * 11, pair_s / spent * b * 11
+
+
 def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
     """Every figure of this benchmark as (what, value, unit), measured in this order."""
     s, n = seconds, 11
@@ -182,6 +231,11 @@ def measure(seconds: float, sizes: list[int]) -> list[tuple[str, float, str]]:
                  (f"batched_env B = {b}, comms off, episodes ending and resetting", reset, "agent-steps/s")]
     rows.append((f"batched_env B = {big}, comms off, 2 threads, both cores free", rate["two"] * big * n,
                  "agent-steps/s"))
+    crew, pair = pair_against_crew(big, s)
+    rows += [(f"batched_env B = {big}, comms off, as 2 processes of B = {big // 2} on one thread each, both cores free",
+              pair, "agent-steps/s"),
+             (f"batched_env B = {big}, comms off, 2 threads against 2 processes of half the batch, both cores free",
+              crew / pair, "x")]
     # The ideal channel's ceiling with rows that copy each link: comms off plus each link's entry written and read.
     off_s, writes_s = 1 / rate[f"off{big}"], 1 / rate["table_floor"]
     rows.append((f"batched_env B = {big}, the most rows that copy each link could reach against comms off (each link's "
