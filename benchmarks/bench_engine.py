@@ -160,14 +160,6 @@ def _spin(stop) -> None:
         pass
 
 
-def _steps_per_s(step, seconds: float) -> float:
-    calls, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < seconds:
-        step()
-        calls += 1
-    return calls / elapsed
-
-
 def _half(conn, b: int) -> None:
     """The other process of ``pair_against_crew``: steps a batch of ``b`` on one thread for
     as long as it is told, and answers with its steps/s, until told None."""
@@ -175,7 +167,7 @@ def _half(conn, b: int) -> None:
     step()
     conn.send("ready")
     while (seconds := conn.recv()) is not None:
-        conn.send(_steps_per_s(step, seconds))
+        conn.send(timed(step, seconds))
 
 
 def pair_against_crew(b: int, seconds: float, chunk_s: float = 0.2, settle_s: float = 0.3) -> tuple[float, float]:
@@ -191,14 +183,13 @@ def pair_against_crew(b: int, seconds: float, chunk_s: float = 0.2, settle_s: fl
     child.start()
     try:
         crew, half = batched_stepper(b, threads=2, **OFF, **ENDLESS), batched_stepper(b // 2, **OFF, **ENDLESS)
-        crew(), half()
         here.recv()  # (the other is ready)
         crew_s = pair_s = spent = 0.0
         while spent < seconds:
-            _steps_per_s(crew, settle_s)
-            crew_s += _steps_per_s(crew, chunk_s) * chunk_s
+            timed(crew, settle_s)
+            crew_s += timed(crew, chunk_s) * chunk_s
             here.send(chunk_s)
-            pair_s += (_steps_per_s(half, chunk_s) + here.recv()) * chunk_s / 2
+            pair_s += (timed(half, chunk_s) + here.recv()) * chunk_s / 2
             spent += chunk_s
         here.send(None)
     finally:

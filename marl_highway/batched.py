@@ -39,7 +39,7 @@ from .engine.batch import (BAD_NONE, COMMS_FAILED, GROW, Clock, Flag, Out, Role,
 from .engine.crew import Crew, Job
 from .engine.fields import Comms
 from .engine.fields import HighwayParam as P
-from .engine.highway import Windowed, uncovered
+from .engine.highway import uncovered, windowed_rows
 from .engine.load import OtherLoad
 from .env import HighwayEnv, memory_limit_bytes
 from .world.placement import place_egos, placement_params
@@ -104,7 +104,7 @@ class BatchedEnv:
             self._p[P.COMMS] = Comms.DIRECT
         # Straight into the tables, their rows are windowed (``table_row`` reads one whole);
         # any other way, None compiles the windowed rows' code out of the kernels.
-        self._windowed = Windowed(True) if self._p[P.COMMS] == Comms.DIRECT else None
+        self._windowed = windowed_rows(self._p)
         self._placement = placement_params(self.scenario)
         self._egos = np.stack(place_egos(self.scenario)).astype(np.float64)
         self._state = self._allocate(env)

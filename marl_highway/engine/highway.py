@@ -61,6 +61,13 @@ def _typeof_windowed(val, c):
     return types.BooleanLiteral(val.value)
 
 
+def windowed_rows(p: np.ndarray, every_entry_read: bool = False) -> Windowed | None:
+    """A kernel's ``windowed`` for its ``HighwayParam`` ``p``: rows delivered straight into
+    the tables are windowed (only the observations read them, and see the truth where they
+    hold it), unless something reads every entry; otherwise None, copied rows."""
+    return Windowed(True) if int(p[P.COMMS]) == Comms.DIRECT and not every_entry_read else None
+
+
 def uncovered(env) -> str | None:
     """What of a ``HighwayEnv``'s scenario the compiled highway does not cover, or None."""
     return uncovered_road(env) or uncovered_comms(env)

@@ -35,8 +35,8 @@ from ..world.world import A, COLLISION, X, World, fixed_rows
 from .fields import Algorithm, Comms, HighwayParam, LearnerParam, Outcome, pack
 from .batch import EQUIPMENT
 from .air import ChannelParam, air, channel_params, decided, deliver, draws_from_stream, start_air
-from .highway import (Windowed, leave, move_and_score, observe, observe_windowed, start_highway, time_to_collision_s,
-                      uncovered_comms, uncovered_road)
+from .highway import (leave, move_and_score, observe, observe_windowed, start_highway, time_to_collision_s,
+                      uncovered_comms, uncovered_road, windowed_rows)
 from .measures import Sum, measure_buffers, record_step, start_measures
 from .tabular import act, epsilon, new_keys, pack_key, plan, update
 
@@ -166,9 +166,7 @@ def run(spec, env: HighwayEnv, learner_seed: np.random.SeedSequence, traffic_see
     plan_rows, starts, streams, equipped, labels = plan_episodes(spec, env, traffic_seed, eval_seed,
                                                                  draws_from_stream(p, cp))
     start_lanes = starts[:, 2].astype(np.int64)
-    # Straight into the tables, their rows are windowed, as a batch's: only the observation
-    # reads them (and sees the truth where they hold it), unless the measures read every entry.
-    windowed = Windowed(True) if int(p[HighwayParam.COMMS]) == Comms.DIRECT and not measuring else None
+    windowed = windowed_rows(p, every_entry_read=measuring)  # (the measures read every entry)
     rows = _rows_needed[0]
     while True:  # (the same run from the start with a bigger table, if it needed one: the same bits)
         world = World(sc, *starts[0, :2], start_lanes[0], *_fixed(env))
