@@ -50,23 +50,27 @@ INT64 = np.dtype(np.int64)  # (the actions' dtype; numpy's dtypes of the native 
 TUNE_EVERY, TRIAL, SAMPLES = 128, 4, 32  # every 128 steps, 4 of the mode (threads or one) behind; 32 times kept
 SELDOM_EVERY = 8192  # a trial that changed nothing comes half as often, down to once in this many steps
 PREFER_ONE = 0.9  # the threads go on only while their step takes under 90 % of one thread's
-# A step's slices shrink as it goes (``slice_bounds``), down to this many highways: a
-# thread that comes late (its core taken) leaves the others its slices, and a slice under
-# way is all a step can wait for.
+# A region's slices shrink towards its back (``slice_bounds``), down to this many
+# highways: a thread that comes late (its core taken) leaves the others its slices, and a
+# slice under way is all a step can wait for.
 MIN_SLICE = 8
 
 
-def slice_bounds(num_envs: int, threads: int) -> np.ndarray:
+def slice_bounds(num_envs: int, threads: int) -> tuple[np.ndarray, np.ndarray]:
     """Where the slices of a step of ``num_envs`` highways on ``threads`` threads start,
-    then the end: each takes the share of what is left that a thread would take of half of
-    it, and at least ``MIN_SLICE`` highways (guided self-scheduling, Polychronopoulos and
-    Kuck 1987): few claims while much is left, and little for a thread to wait for at the
-    end (even slices left it half a slice on average)."""
-    bounds = [0]
-    while bounds[-1] < num_envs:
-        left = num_envs - bounds[-1]
-        bounds.append(bounds[-1] + min(left, max(MIN_SLICE, left // (2 * threads))))
-    return np.array(bounds, np.int64)
+    then the end; and the first slice of each thread's region (an equal share of the
+    batch), then the slices' number (``engine.crew.claim``). Within a region each slice
+    takes half of what is left of it, and at least ``MIN_SLICE`` highways: its thread claims
+    few while much is left, and one that finished its own region takes the least from the
+    back, so that neither waits long for the other at the end."""
+    bounds, first = [0], [0]
+    for r in range(threads):
+        end = (r + 1) * num_envs // threads
+        while bounds[-1] < end:
+            left = end - bounds[-1]
+            bounds.append(bounds[-1] + min(left, max(MIN_SLICE, left // 2)))
+        first.append(len(bounds) - 1)
+    return np.array(bounds, np.int64), np.array(first, np.int64)
 
 
 class BatchedEnv:
@@ -110,7 +114,7 @@ class BatchedEnv:
         self._state = self._allocate(env)
         self._threads = int(min(threads, self.num_envs))
         # The calling thread is one of the crew: it claims slices as the others do.
-        self._crew = Crew(self._threads - 1, slice_bounds(self.num_envs, self._threads)) if self._threads > 1 else None
+        self._crew = Crew(self._threads - 1, *slice_bounds(self.num_envs, self._threads)) if self._threads > 1 else None
         # The last step times on one thread and on the crew (see _step).
         self._times, self._k, self._last = (deque(maxlen=SAMPLES), deque(maxlen=SAMPLES)), 0, None
         self._every, self._ahead = TUNE_EVERY, None  # steps between trials; whether the threads led, once timed

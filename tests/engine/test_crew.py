@@ -30,7 +30,7 @@ def _same_state(a, b):
 def test_every_slice_of_every_job_is_stepped_once_whoever_claims_it(threads):
     many, one = _twins(40, threads, **{"episode.max_steps": 30})
     crew, slices = many._crew, many._crew.bounds.size - 1
-    assert slices == slice_bounds(40, threads).size - 1 == 5  # (shrinking slices, the last of 8 or fewer)
+    assert slices == slice_bounds(40, threads)[0].size - 1 == 6  # (regions of 20 as 10, 8, 2; of 13 as 8, 5)
     rng = np.random.default_rng(1)
     before = crew.claimed.sum()
     for _ in range(200):
@@ -95,22 +95,61 @@ def test_the_threads_end_with_close_and_with_the_batch():
     assert not any(t.is_alive() for t in threads)
 
 
-def test_slices_cover_the_batch_shrinking_to_the_least_size():
+def test_slices_cover_the_batch_in_one_region_a_thread_each_shrinking_to_the_least_size():
     for num_envs in (1, 7, 8, 40, 1024, 10**5):
-        for threads in (2, 3, 8):
-            bounds = slice_bounds(num_envs, threads)
+        for threads in (t for t in (1, 2, 3, 8) if t <= num_envs):  # (a batch has no more threads than highways)
+            bounds, first = slice_bounds(num_envs, threads)
             sizes = np.diff(bounds)
             assert bounds[0] == 0 and bounds[-1] == num_envs and (sizes > 0).all()
-            assert (np.diff(sizes) <= 0).all()  # (never growing)
-            assert (sizes[:-1] >= MIN_SLICE).all() and sizes[0] >= num_envs // (2 * threads)
-    assert slice_bounds(1024, 2).size - 1 == 17  # (against 128 slices of the least size)
+            assert first[0] == 0 and first[-1] == bounds.size - 1 and first.size == threads + 1
+            shares = np.diff(bounds[first])  # (each region an equal share, within one highway)
+            assert shares.max() - shares.min() <= 1 and shares.sum() == num_envs
+            for r in range(threads):
+                region = sizes[first[r]:first[r + 1]]
+                assert (np.diff(region) <= 0).all()  # (never growing towards its back)
+                assert (region[:-1] >= MIN_SLICE).all() and region[0] == min(shares[r], max(MIN_SLICE, shares[r] // 2))
+    bounds, first = slice_bounds(1024, 2)
+    assert first.tolist() == [0, 7, 14] and np.diff(bounds)[:7].tolist() == [256, 128, 64, 32, 16, 8, 8]
+
+
+def test_each_thread_claims_its_own_region_from_the_front_then_the_others_from_the_back():
+    """``claim`` on a job posted to a crew of three regions, called for one thread after
+    another as if they kept pace, then for thread 0 alone: its own slices in order, then
+    what is left of region 1's and region 2's, the least first; and nothing of an earlier job."""
+    bounds, first = slice_bounds(96, 3)  # (regions of 32: slices 16, 8, 8)
+    crew = Crew(2, bounds, first)
+    number = 5
+    crew_module.post(crew.words, crew.first, number, int(Job.STEP))
+    claimed = [[crew_module.claim(crew.words, crew.first, me, number) for me in range(3)] for _ in range(2)]
+    assert claimed == [[0, 3, 6], [1, 4, 7]]  # (each its own region's, from the front)
+    rest = [crew_module.claim(crew.words, crew.first, 0, number) for _ in range(4)]
+    assert rest == [2, 5, 8, -1]  # (its own last, then region 1's from the back, then region 2's)
+    crew_module.post(crew.words, crew.first, number + 1, int(Job.STEP))
+    assert crew_module.claim(crew.words, crew.first, 1, number) == -1  # (a thread late from job 5)
+    assert crew_module.claim(crew.words, crew.first, 1, number + 1) == 3
+    crew.close()
+
+
+def test_a_thread_that_finished_its_region_takes_the_others_from_the_back():
+    bounds, first = slice_bounds(64, 2)  # (regions of 32: slices 16, 8, 8 each)
+    crew = Crew(1, bounds, first)
+    crew_module.post(crew.words, crew.first, 1, int(Job.STEP))
+    assert crew_module.claim(crew.words, crew.first, 1, 1) == 3  # (thread 1 starts on its 16)
+    mine = [crew_module.claim(crew.words, crew.first, 0, 1) for _ in range(6)]
+    assert mine == [0, 1, 2, 5, 4, -1]  # (the caller's three, then region 1's 8s from the back)
+    assert crew_module.claim(crew.words, crew.first, 1, 1) == -1
+    crew.close()
 
 
 def test_a_crew_refuses_slices_it_cannot_number():
     with pytest.raises(ValueError, match="slices = 0"):
-        Crew(1, np.array([0]))
+        Crew(1, np.array([0]), np.array([0, 0, 0]))
     with pytest.raises(ValueError, match="slices = 65536"):
-        Crew(1, np.arange(65537))
+        Crew(1, np.arange(65537), np.array([0, 1, 65536]))
+    with pytest.raises(ValueError, match=r"first = \[0, 2\]: the first slice of each of the 2 threads' regions"):
+        Crew(1, np.arange(3), np.array([0, 2]))
+    with pytest.raises(ValueError, match=r"first = \[0, 0, 2\]"):
+        Crew(1, np.arange(3), np.array([0, 0, 2]))
 
 
 def _rollout(batch, seed):
