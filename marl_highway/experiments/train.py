@@ -130,26 +130,30 @@ def run(spec: RunSpec, engine: str = "auto", record: tuple[int, ...] = ()) -> di
 
 
 def _run_compiled(spec: RunSpec, env, learner_seed, traffic_seed: int) -> dict[str, list[tuple]]:
-    """``run`` through ``engine.training``: its outcome arrays as the rows ``_episode`` makes."""
+    """``run`` through ``engine.training``: its outcome arrays as the rows ``_episode`` makes
+    (made a column at a time: a row of named fields at a time took four times as long,
+    2 ms of a run of 220 episodes)."""
     sc = env.scenario
     outcomes, traces, labels = training.run(spec, env, learner_seed, traffic_seed, eval_seed(spec.seed))
     n, dt = sc.traffic.n_per_lane, sc.dt_s
-    episodes, schedule, measured = [], spec.options.epsilon.label, training.measured(env)
-    for (phase, number), o in zip(labels, outcomes.tolist()):
-        sent = o[O.LINKS]
-        ratio = None if sc.comms.model == "ground_truth" else (o[O.RECEIVED] / sent if sent else float("nan"))
-        aoi = o[O.AGE_SUM_S] / o[O.AGES] if measured and o[O.AGES] else None  # (as comm_stats() gives them)
-        error = o[O.ERROR_SUM_M] / o[O.ERRORS] if measured and o[O.ERRORS] else None
-        steps = int(o[O.STEPS])
-        episodes.append(Episode(
-            label=spec.label, algorithm=spec.algorithm, scenario=sc.name, n=n, epsilon_schedule=schedule,
-            seed=spec.seed, episode=number, collision=int(o[O.COLLIDED]), reached=int(o[O.REACHED]),
-            stalled=int(o[O.STALLED]), distance_m=o[O.DISTANCE_M], travel_time_s=steps * dt, steps=steps,
-            return_=o[O.RETURN], epsilon=o[O.EPSILON], mean_speed_mps=o[O.MEAN_SPEED_MPS], min_ttc_s=o[O.MIN_TTC_S],
-            share_ttc_below_3s=o[O.SHARE_TTC_BELOW], delivery_ratio=ratio, aoi_mean_s=aoi, position_error_m=error,
-            cbr_mean=None, dcc_level_mean=None, phase=phase))
+    o = dict(zip(O, outcomes.T.tolist()))  # (each column as Python floats)
+    steps = [int(k) for k in o[O.STEPS]]
+    nan = float("nan")
+    if sc.comms.model == "ground_truth":
+        ratio = [None] * len(steps)
+    else:
+        ratio = [got / sent if sent else nan for got, sent in zip(o[O.RECEIVED], o[O.LINKS])]
+    measured = training.measured(env)  # (the means as comm_stats() gives them)
+    aoi = [total / k if measured and k else None for total, k in zip(o[O.AGE_SUM_S], o[O.AGES])]
+    error = [total / k if measured and k else None for total, k in zip(o[O.ERROR_SUM_M], o[O.ERRORS])]
+    run_of = (spec.label, spec.algorithm, sc.name, n, spec.options.epsilon.label, spec.seed)
+    episodes = [Episode._make((*run_of, number, int(hit), int(got_there), int(stalled), distance, k * dt, k, ret, eps,
+                               speed, ttc, share, r, a, e, None, None, phase))
+                for (phase, number), hit, got_there, stalled, distance, k, ret, eps, speed, ttc, share, r, a, e
+                in zip(labels, o[O.COLLIDED], o[O.REACHED], o[O.STALLED], o[O.DISTANCE_M], steps, o[O.RETURN],
+                       o[O.EPSILON], o[O.MEAN_SPEED_MPS], o[O.MIN_TTC_S], o[O.SHARE_TTC_BELOW], ratio, aoi, error)]
     rows = []
-    train_steps = {number: int(o[O.STEPS]) for (phase, number), o in zip(labels, outcomes) if phase == "train"}
+    train_steps = {number: k for (phase, number), k in zip(labels, steps) if phase == "train"}
     for slot, episode in enumerate(sorted(set(spec.trace_episodes))):
         if episode >= spec.episodes:
             continue
