@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from functools import partial
 
 import numpy as np
 
@@ -114,11 +113,10 @@ class Network:
         self._hidden_seed = int(self.rng.integers(0, 2**63)) if self._survival is not None else 0
         self._steps = 0
         self._p_receive = 1.0 if p is None else p
-        # The last step's links, or a function that works them out (a beacon step's are read
-        # from the queue whenever asked).
-        self._last = self._links_landed_in_order if self._beacons else None
+        # The last step's links, worked out when first asked (``_defer_links``; a beacon step's
+        # are read from the queue whenever asked).
+        self._last, self._links_from = None, (Network._links_landed_in_order, ()) if self._beacons else None
         self._draws = p is not None and p < 1.0  # beacon steps draw a uniform per link
-        self.table.on_grow = self._arrays_moved
         self._arrays_moved()
 
     @property
@@ -137,18 +135,29 @@ class Network:
     @property
     def last_links(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(sender, receiver, distance [m], latency [s]) of the messages delivered in the last step."""
-        if self._last is None:
+        if self._last is not None:
+            return self._last
+        if self._links_from is None:
             return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
-        last = self._last
-        if callable(last):  # worked out only when asked, from what the step left
-            last = last()
-            if not self._beacons:  # (the queue changes with every step: read it again)
-                self._last = last
+        work, args = self._links_from  # worked out only when asked, from what the step left
+        last = work(self, *args)
+        if not self._beacons:  # (the queue changes with every step: read it again)
+            self._last = last
         return last
+
+    def _defer_links(self, work, *args) -> None:
+        """The last step's links are ``work(self, *args)``, worked out if asked for before
+        the next step. ``work`` is a function of the class, not a bound method, nor a
+        partial of one: the network then holds no reference to itself, so it is freed as
+        soon as its owner lets go of it (not at the next collection of cycles), and it pickles."""
+        self._last, self._links_from = None, (work, args)
 
     def _links_heard_on_road(self, x_m, on_road) -> tuple[np.ndarray, ...]:
         on = on_road() & ~self._gone
         return self.links_heard(x_m, on, on)
+
+    def _links_landed(self, landed) -> tuple[np.ndarray, ...]:
+        return links_of(landed)
 
     def links_heard(self, x_m, senders, on) -> tuple[np.ndarray, ...]:
         """A direct step's links: everyone in range heard every sender, at once."""
@@ -165,10 +174,11 @@ class Network:
     def record_direct(self, links: int, x_m: np.ndarray, on_road) -> None:
         """Book a step delivered by the caller (see ``every_step_direct``): ``links`` written,
         ``x_m`` the positions it used and ``on_road()`` who was on the road, evaluated only
-        if ``last_links`` is asked for before the next step."""
+        if ``last_links`` is asked for before the next step (a callable that holds no reference
+        to whoever owns the network, which would then not be freed until a collection of cycles)."""
         self._metrics.sent += links
         self._metrics.delivered += links
-        self._last = partial(self._links_heard_on_road, x_m, on_road)  # (a partial: the network pickles)
+        self._defer_links(Network._links_heard_on_road, x_m, on_road)
 
     @property
     def every_step_beacons(self) -> bool:
@@ -185,14 +195,22 @@ class Network:
         (replaced when they grow: fetch them for every step)."""
         return self._flight, self._state, self._uniforms
 
-    def _arrays_moved(self) -> None:
-        """Set ``step_arrays``: the table's (data, count, cursor), the forgotten vehicles,
-        then ``beacon_arrays``: what a fused step takes (``comms.window.deliver_in_range``,
-        ``flight.beacon_step``). Read every step, so it is kept, and set again whenever one
-        of them is replaced: the queue or the uniforms grown here, or the table's records
-        (which tell it, however they are replaced)."""
+    @property
+    def step_arrays(self) -> tuple[np.ndarray, ...]:
+        """The table's (data, count, cursor), the forgotten vehicles, then ``beacon_arrays``:
+        what a fused step takes (``comms.window.deliver_in_range``, ``flight.beacon_step``).
+        Read every step, so it is kept, and made again whenever one of them was replaced:
+        the queue or the uniforms grown here, or the table's records, however they were
+        replaced (the one array that others may replace)."""
+        arrays = self._step_arrays
+        if arrays[0] is not self.table.data:
+            arrays = self._arrays_moved()
+        return arrays
+
+    def _arrays_moved(self) -> tuple[np.ndarray, ...]:
         t = self.table
-        self.step_arrays = (t.data, t.count, t._cursor, self._gone, self._flight, self._state, self._uniforms)
+        self._step_arrays = (t.data, t.count, t._cursor, self._gone, self._flight, self._state, self._uniforms)
+        return self._step_arrays
 
     @property
     def beacon_constants(self) -> tuple[float, float, bool, float]:
@@ -247,7 +265,7 @@ class Network:
 
     def _set_landed(self) -> None:
         landed = self._landed[:self._state[ARRIVED]]
-        self._last = partial(links_of, landed)
+        self._defer_links(Network._links_landed, landed)
 
     def _land_after_growing(self, now_s: float) -> None:
         """A table row filled while messages landed: grow the table and land again."""
@@ -309,7 +327,7 @@ class Network:
         self._metrics.delivered += received
         # References, not copies: the state changes only in the caller's next step, which
         # calls this again first.
-        self._last = partial(self._links_decided, x_m, senders, on, ok if decisions[-1].size else None)
+        self._defer_links(Network._links_decided, x_m, senders, on, ok if decisions[-1].size else None)
         self._landed_state = (now_s, x_m, v_mps, lane, a_mps2)
 
     def _hidden_key(self) -> np.uint64:
@@ -398,7 +416,7 @@ class Network:
                 t.grow()
             # References, not copies: the state changes only in the caller's next step,
             # which calls this again first.
-            self._last = partial(self.links_heard, x_m, senders, on)
+            self._defer_links(Network.links_heard, x_m, senders, on)
             self._metrics.sent += links
             self._metrics.delivered += links
             return

@@ -12,7 +12,6 @@ hears more senders than fit, so nothing is ever dropped for lack of room.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from enum import IntEnum
 
 import numpy as np
@@ -57,20 +56,9 @@ class NeighbourTable:
         self._all_read = np.ones(n_vehicles, dtype=bool)  # every row is kept up to date
         if capacity is None:
             capacity = initial_capacity(n_vehicles)
-        self.on_grow: Callable[[], None] | None = None  # told whenever ``data`` is replaced
+        # The records, (receivers, capacity, fields): replaced when they grow, so fetch them anew
+        # rather than keep them (``Network.step_arrays`` does).
         self.data = np.zeros((n_vehicles, max(1, min(capacity, n_vehicles)), len(Record) if with_sources else WIDTH))
-
-    @property
-    def data(self) -> np.ndarray:
-        """The records, (receivers, capacity, fields). Whoever replaces it (``grow``, or a
-        caller) tells ``on_grow``, so that what holds the old array fetches the new one."""
-        return self._data
-
-    @data.setter
-    def data(self, records: np.ndarray) -> None:
-        self._data = records
-        if self.on_grow is not None:
-            self.on_grow()
 
     @property
     def capacity(self) -> int:

@@ -81,7 +81,7 @@ class HighwayEnv(ParallelEnv):
         self._params = scenario_params(sc)  # (the comms stage set by each reset: it depends on the network)
         self._mode = Comms.OUTSIDE
         self._one: dict[str, np.ndarray] = {}  # the step's arrays of a batch of one highway (made at reset)
-        self._kernel, self._args, self._bound_to = self._first_step, None, None
+        self._kernel, self._args, self._bound_to = None, None, None
         self._scratch: tuple = (None,)
         self.world: World | None = None  # (made by the first reset, or by asking the step's constants before it)
         self.start_x_m: np.ndarray | None = None  # where each vehicle started this episode: set by reset
@@ -99,14 +99,14 @@ class HighwayEnv(ParallelEnv):
 
     # Pickled (and deep-copied), the step's compiled entry and its views of the world's and
     # the network's arrays are left behind and made anew for the copies.
-    _REBOUND = ("_kernel", "_args", "_bound_to")
+    _REBOUND = ("_kernel", "_args", "_bound_to", "_lanes_on_road")
 
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if k not in self._REBOUND}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._kernel, self._args, self._bound_to = self._first_step, None, None
+        self._kernel, self._args, self._bound_to = None, None, None
         if self.world is not None:
             self._bind_step()
 
@@ -188,6 +188,8 @@ class HighwayEnv(ParallelEnv):
         if net is not None and net.step_arrays is not self._bound_to:  # (the network replaced some)
             self._bind_step()
         head = (live, self._action_array(actions), fout, iout, obs_buf)
+        if self._kernel is None:  # (a first step compiles it: a run that only resets does not)
+            self._kernel = compiled_for(step_live, head + self._args)
         while (code := self._kernel(*head, *self._args)) == GROW:  # a table row filled: it grows, the step goes on
             net.table.grow()
             self._bind_step()
@@ -252,7 +254,7 @@ class HighwayEnv(ParallelEnv):
                 if code == COMMS_FAILED:
                     return self._observe(observers)
             elif mode == Comms.DIRECT:
-                net.record_direct(links, w.x_m, self._on_road)
+                net.record_direct(links, w.x_m, self._lanes_on_road)
             # (A beacon step has nothing to book: the queue keeps its counts and landed links.)
         return seen
 
@@ -307,6 +309,9 @@ class HighwayEnv(ParallelEnv):
         """The step's arguments: the world's arrays and the network's as they are now (whose
         rows are copied: ``windowed`` None)."""
         w, one = self.world, self._one
+        # Who is on the road, for the network to work out its links from if asked: of this
+        # world's lanes, and not a method of the env's, which the network would keep the env by.
+        self._lanes_on_road = partial(np.not_equal, w.lane, OFF_ROAD)
         arrays = one["no_comms"] if self.network is None else self.network.step_arrays
         data, count, cursor, gone, flight, queue, uniforms = (a[None] for a in arrays)
         self._args = (w.f[None], w.i[None], w.sorted[None], data, one["windows_f"], one["windows_i"], flight, queue,
@@ -314,13 +319,6 @@ class HighwayEnv(ParallelEnv):
                       one["ended"], one["t_s"], one["roles"], self._params, None, *_NO_RESETS, one["actions"], False,
                       -1, one["obs"], _NO_FINAL_OBS, *one["work"], 0, 1)
         self._bound_to = arrays
-
-    def _first_step(self, *args) -> int:
-        """``step_live`` compiled for the types of ``args`` (as ``step`` hands them), kept in
-        ``_kernel`` and called. Only a first step compiles it: a run that only resets (the
-        compiled training reads its scenario's constants from a reset) does not."""
-        self._kernel = compiled_for(step_live, args)
-        return self._kernel(*args)
 
     # -- helpers ---------------------------------------------------------------------------
     def _action_array(self, actions: dict[str, Any]) -> np.ndarray:

@@ -108,6 +108,8 @@ def test_a_live_env_pickles_and_steps_on_with_the_same_bits():
         for _ in range(3):
             env.step({a: int(rng.integers(6)) for a in env.agents})
         twin = pickle.loads(pickle.dumps(env))
+        links = zip(env.network.last_links, twin.network.last_links)  # (worked out when asked: from what pickled)
+        assert all(np.array_equal(a, b) for a, b in links) and env.network.last_links[0].size, scenario
         for _ in range(25):
             if not env.agents:
                 break

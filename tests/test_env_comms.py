@@ -165,7 +165,7 @@ def test_the_fused_step_is_the_step_of_its_parts(scenario, overrides):
         env.reset(seed=2)
         if env.network is not None:  # a table with room for one sender: rows fill and grow while driving
             t = env.network.table
-            t.data, t.count[:] = np.zeros((env.world.n, 1, t.data.shape[2])), 0  # (the network is told)
+            t.data, t.count[:] = np.zeros((env.world.n, 1, t.data.shape[2])), 0  # (the network notices)
         if not fused:
             env._params[HighwayParam.COMMS] = env._mode = Comms.OUTSIDE
         rng = np.random.default_rng(0)
@@ -249,3 +249,43 @@ def test_the_config_offers_every_channel_model_and_passes_each_parameter_through
                 break
             else:
                 raise AssertionError(f"no value tried for {name}.{f.name}")
+
+
+@pytest.mark.parametrize("make", [
+    lambda: marl_highway.parallel_env("paper-n5", comms={"model": "ground_truth"}),
+    lambda: marl_highway.parallel_env("paper-n5"),  # ideal: delivered inside the step, its links deferred
+    lambda: marl_highway.parallel_env("paper-n5-lossy"),  # through the air
+    lambda: marl_highway.parallel_env("paper-n5", comms={"model": "winner_b1"}),  # the network's own step
+    lambda: marl_highway.single_agent_env("paper-n5"),
+    lambda: marl_highway.vector_env("paper-n5", 4, threads=2)],
+    ids=["truth", "ideal", "through-the-air", "network-step", "single-agent", "vector-2-threads"])
+def test_an_env_let_go_of_is_freed_at_once_not_by_a_collection_of_cycles(make):
+    """Nothing an env, its network or its table hold refers back to them (a bound method
+    kept as a callback would): so an env with a big network gives its memory back when
+    dropped, and makes no work for the cyclic garbage collector."""
+    import gc
+    import weakref
+
+    def drive():
+        env = make()
+        env.reset(seed=0)
+        for _ in range(5):
+            if hasattr(env, "num_envs"):
+                env.step(env.action_space.sample())
+            elif hasattr(env, "possible_agents"):
+                env.step({a: 2 for a in env.agents})
+            else:
+                env.step(2)
+        base = env.unwrapped if hasattr(env, "possible_agents") else env
+        refs = [weakref.ref(base)] + ([weakref.ref(base.network)] if getattr(base, "network", None) else [])
+        env.close()
+        return refs
+
+    drive()  # (compiled and cached first)
+    gc.collect()
+    gc.disable()
+    try:
+        refs = drive()
+        assert all(r() is None for r in refs)
+    finally:
+        gc.enable()
