@@ -41,11 +41,12 @@ class Header(IntEnum):
 
     SENT_S = 0  # when its window was sent
     SORTED = 1  # 1: in road order, as ``plan`` leaves it; 0: a whole road's, in index order (``_whole_window``)
-    BARE = 2  # (a whole road's) 1: every reader's row is the window alone, no two of its positions alike
+    BARE = 2  # (a whole road's) 1: every reader's row is the window alone
 
 
 # Up to this many vehicles a delivery without a range limit keeps its window in index order
-# (``_whole_window``): its check that no two positions are alike compares every pair.
+# (``_whole_window``), unsorted until it is read in road order (``in_road_order``: a sort from
+# scratch, where ``plan`` sorts on from the last step's order).
 WHOLE_MAX_VEHICLES = 32
 
 
@@ -321,12 +322,8 @@ def _whole_window(x, v, lane, a, on, scratch, bare_rows):
         order[m] = j  # (the next one on overwrites it unless j is on)
         xs[m], vs[m], lanes[m], accs[m] = x[j], v[j], lane[j], a[j]
         m += on[j]
-    alike = False
-    for k in range(1, m):  # (every pair, without a branch: few vehicles)
-        for j in range(k):
-            alike |= xs[j] == xs[k]
     order[n] = m
-    header[Header.SORTED], header[Header.BARE] = 0.0, 1.0 if bare_rows and not alike else 0.0
+    header[Header.SORTED], header[Header.BARE] = 0.0, 1.0 if bare_rows else 0.0
     return m
 
 

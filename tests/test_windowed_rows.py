@@ -19,6 +19,7 @@ from comms.table import WIDTH
 from comms.window import (BOOL_ROWS, FLOAT_ROWS, INT_ROWS, deliver_in_range_into, deliver_windowed,
                           delivery_scratch, delivery_views, window_row)
 from marl_highway.observations.paper import observe_paper, observe_paper_windowed, observe_scratch
+from marl_highway.observations.slots import window_is_truth
 from marl_highway.world import World
 from marl_highway.world.world import OFF_ROAD
 
@@ -26,17 +27,27 @@ SC = scenarios.load("paper-n5")
 N_D, N_V, X_MAX = SC.observation.n_d, SC.observation.n_v, SC.observation.x_max_m
 
 
-def _observe(world, observers, data, count, now, sensor_range_m, dead_reckoning, window=None):
+def _observe(world, observers, data, count, now, sensor_range_m, dead_reckoning, window=None, truth=False):
     """The paper observations of copied rows (``observe_paper``, the env's) or, given their
-    delivery's buffers (``window``), of windowed rows."""
+    delivery's buffers (``window``), of windowed rows; or of the ground truth."""
     out = np.zeros((observers.size, 8), np.int64)
-    args = (world.sorted, world.f, world.i, observers, data, count, now, False, sensor_range_m, dead_reckoning,
+    args = (world.sorted, world.f, world.i, observers, data, count, now, truth, sensor_range_m, dead_reckoning,
             N_D, N_V, X_MAX, False, out, observe_scratch(world.n, 4))
     if window is None:
         observe_paper(*args)
     else:
         observe_paper_windowed(*args, window, True)
     return out
+
+
+def _table(n):
+    """A neighbour table's rows, counts and cursors for a road of ``n``, empty."""
+    return np.zeros((n, n, WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64)
+
+
+def _buffers(n):
+    """A windowed delivery's floats, ints and bools (``delivery_views``) for a road of ``n``."""
+    return np.zeros((FLOAT_ROWS, n + 1)), np.zeros((INT_ROWS, n + 1), np.int64), np.zeros((BOOL_ROWS, n + 1), bool)
 
 
 @settings(max_examples=150, deadline=None)
@@ -53,10 +64,10 @@ def test_windowed_rows_hold_and_show_what_copied_rows_do(n, seed, range_m, max_a
     readers = np.ones(n, bool) if all_read else rng.random(n) < 0.6
     readers[0] = True
     gone = np.zeros(n, bool)
-    copied = (np.zeros((n, n, WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64), delivery_scratch(n))
-    buffers = (np.zeros((FLOAT_ROWS, n + 1)), np.zeros((INT_ROWS, n + 1), np.int64), np.zeros((BOOL_ROWS, n + 1), bool))
+    copied = (*_table(n), delivery_scratch(n))
+    buffers = _buffers(n)
     window = delivery_views(*buffers, n)
-    windowed = (np.zeros((n, n, WIDTH)), np.zeros(n, np.int64), np.zeros(n, np.int64), buffers)
+    windowed = (*_table(n), buffers)
     looks = 0
     for step in range(6):
         now = float(step)
@@ -90,3 +101,23 @@ def test_windowed_rows_hold_and_show_what_copied_rows_do(n, seed, range_m, max_a
         gone |= leave & (rng.random(n) < 0.5)
         world.sort()
     assert looks > 0
+
+
+def test_a_whole_roads_bare_rows_are_the_truth_unless_two_vehicles_are_level_in_one_lane():
+    """A whole road's window, every row bare, at its own time: the truth (``window_is_truth``)
+    with two vehicles level in different lanes, which take slots of different lanes there
+    too; not with two level in one lane, where the truth's rear slot is the later vehicle
+    and the rows' the first heard. Either way the observation is the copied rows'."""
+    x, v = np.array([0.0, 10.0, 10.0, 25.0]), np.array([20.0, 0.0, 30.0, 5.0])
+    n = x.size
+    on, gone, readers, observers = np.ones(n, bool), np.zeros(n, bool), np.ones(n, bool), np.arange(n)
+    for lane, truth in (([0, 0, 1, 1], True), ([0, 1, 1, 0], False)):
+        world = World(SC, x, v, np.array(lane), np.full(n, 5.0), np.full(n, 30.0), np.full(n, 2.0), np.zeros(n, bool))
+        copied, windowed, buffers = _table(n), _table(n), _buffers(n)
+        road = (world.x_m, world.v_mps, world.lane, world.a_mps2, on)
+        assert deliver_in_range_into(*copied, *road, on, np.inf, 0.0, 5.0, gone, readers, delivery_scratch(n)) == 12
+        assert deliver_windowed(*windowed, *road, np.inf, 0.0, 5.0, gone, readers, buffers) == 12
+        assert window_is_truth(delivery_views(*buffers, n), observers, windowed[1], world.i, world.sorted, 0.0) == truth
+        rows = _observe(world, observers, *copied[:2], 0.0, 0.0, False)
+        np.testing.assert_array_equal(_observe(world, observers, *windowed[:2], 0.0, 0.0, False, buffers), rows)
+        assert np.array_equal(_observe(world, observers, *copied[:2], 0.0, 0.0, False, truth=True), rows) == truth

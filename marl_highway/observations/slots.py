@@ -228,25 +228,32 @@ def _window_sweep(window, observers, row_of, f, dx, v, inv):
 
 
 @njit(cache=True, inline="always")
-def window_is_truth(window, observers, count, ints, now):
+def window_is_truth(window, observers, count, ints, sorted_, now):
     """Whether the windowed rows of ``observers`` (readers of the delivery, on the road)
-    hold the ground truth at ``now``: each row holds no entry of its own and its window is
-    every vehicle on the road, sent at ``now``, no two at one position (``_window_slots``'
-    own precondition for its sweep). Then each observer's slots are the truth's, to the
-    bit (an entry is the sender's x, v and lane as they are; the nearest of a lane is the
-    truth's neighbour), and the observation reads them off the world's sorted copy
-    instead: the ideal channel's common case, where the sweeps cost more than the search.
-    A whole road's window (``comms.window.Header``) says the most of it itself."""
+    hold the ground truth at ``now``: each row holds no entry of its own, its window is
+    every vehicle on the road, sent at ``now``, and no two vehicles are level in one lane
+    (at one road coordinate, in the world's sorted copy ``sorted_``). Then each observer's
+    slots are the truth's, to the bit (an entry is the sender's x, v and lane as they are;
+    the nearest of a lane is the truth's neighbour: vehicles level in different lanes take
+    slots of different lanes, and one level with the observer in another lane is ahead of
+    it in both), and the observation reads them off the sorted copy instead: the ideal
+    channel's common case, where the sweeps cost more than the search. A whole road's
+    window (``comms.window.Header``) says the most of it itself; one in road order asks
+    for no two at one position at all (``_window_slots``' own precondition for its sweep)."""
     order, rank, xs, _, _, _, _, lo, hi, _, _, _, _, _, header, _ = window
     n = ints.shape[1]
     m = order[n]
     if m == 0 or header[Header.SENT_S] != now:
         return False
-    on_road = 0
+    # The vehicles on the road, and whether two of them are level in one lane: neighbours
+    # in the world's sorted copy at one road coordinate (the sentinel, in no lane, ends it).
+    su, sl = sorted_[S_U], sorted_[S_LANE]
+    on_road, level = 0, False
     for k in range(n):
-        on_road += ints[LANE, k] >= 0
+        on_road += sl[k] >= 0
+        level |= (su[k] == su[k + 1]) & (sl[k] >= 0)
     if header[Header.SORTED] == 0.0:
-        return on_road == m and header[Header.BARE] != 0.0
+        return on_road == m and header[Header.BARE] != 0.0 and not level
     full = on_road == m
     for r in range(observers.size):  # (tests made without a branch, as in deliver_windowed_into)
         i = observers[r]
