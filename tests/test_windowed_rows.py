@@ -117,7 +117,7 @@ def test_a_whole_roads_bare_rows_are_the_truth_unless_two_vehicles_are_level_in_
         road = (world.x_m, world.v_mps, world.lane, world.a_mps2, on)
         assert deliver_in_range_into(*copied, *road, on, np.inf, 0.0, 5.0, gone, readers, delivery_scratch(n)) == 12
         assert deliver_windowed(*windowed, *road, np.inf, 0.0, 5.0, gone, readers, buffers) == 12
-        assert window_is_truth(delivery_views(*buffers, n), observers, windowed[1], world.i, world.sorted, 0.0) == truth
+        assert window_is_truth(delivery_views(*buffers, n), observers, windowed[1], world.sorted, 0.0) == truth
         rows = _observe(world, observers, *copied[:2], 0.0, 0.0, False)
         np.testing.assert_array_equal(_observe(world, observers, *windowed[:2], 0.0, 0.0, False, buffers), rows)
         assert np.array_equal(_observe(world, observers, *copied[:2], 0.0, 0.0, False, truth=True), rows) == truth

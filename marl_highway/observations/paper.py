@@ -90,7 +90,7 @@ def observe_paper_windowed(sorted_, f, ints, observers, data, count, now, truth,
     inlined function is expanded wherever it is called, even in a branch pruned later).
     Rows that hold the ground truth (``slots.window_is_truth``) are observed as the truth is."""
     seen = truth or (windowed and window_is_truth(delivery_views(window[0], window[1], window[2], ints.shape[1]),
-                                                  observers, count, ints, sorted_, now))
+                                                  observers, count, sorted_, now))
     dx, vs, inv, own_v, row_of = _paper_slots(sorted_, f, ints, observers, data, count, now, seen, sensor_range,
                                               dead_reckoning, scratch)
     if windowed and not seen:

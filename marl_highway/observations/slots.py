@@ -228,7 +228,7 @@ def _window_sweep(window, observers, row_of, f, dx, v, inv):
 
 
 @njit(cache=True, inline="always")
-def window_is_truth(window, observers, count, ints, sorted_, now):
+def window_is_truth(window, observers, count, sorted_, now):
     """Whether the windowed rows of ``observers`` (readers of the delivery, on the road)
     hold the ground truth at ``now``: each row holds no entry of its own, its window is
     every vehicle on the road, sent at ``now``, and no two vehicles are level in one lane
@@ -241,7 +241,7 @@ def window_is_truth(window, observers, count, ints, sorted_, now):
     window (``comms.window.Header``) says the most of it itself; one in road order asks
     for no two at one position at all (``_window_slots``' own precondition for its sweep)."""
     order, rank, xs, _, _, _, _, lo, hi, _, _, _, _, _, header, _ = window
-    n = ints.shape[1]
+    n = sorted_.shape[1] - 1  # (the road's vehicles, then the sentinel)
     m = order[n]
     if m == 0 or header[Header.SENT_S] != now:
         return False
